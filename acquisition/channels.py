@@ -1,0 +1,295 @@
+"""Declarations of what a run records: sampled channels, encoders, CAN buses.
+
+A run file is created from a list of these declarations, and a reader hands
+them back unchanged. They carry metadata only; the data arrive later in blocks
+(:mod:`torsionlab.acquisition.blocks`).
+
+Units are SI inside torsionlab: sample rates in Hz, times in s. The ``unit`` of a
+sampled channel is the unit of its stored samples (``"m/s^2"``, ``"V"``, ``"Pa"``,
+``"rad"``...), written as text and never inferred from a name.
+
+Examples
+--------
+>>> from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
+>>> acc = SampledChannel(name="acc_gearbox", fs=51200.0, unit="m/s^2",
+...                      quantity="acceleration", station="gearbox")
+>>> enc = EncoderChannel(name="enc_input", ppr=60, station="input", timebase_hz=80e6)
+>>> enc.pulses_per_rev, enc.uses_ticks
+(60, True)
+>>> EncoderChannel(name="crank", ppr=60, missing_teeth=(58, 59)).pulses_per_rev
+58
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from torsionlab._validate import (
+    finite,
+    identifier,
+    nonnegative_int,
+    one_of,
+    positive_finite,
+    positive_int,
+)
+
+__all__ = [
+    "QUANTITIES",
+    "SAMPLE_DTYPES",
+    "CanBus",
+    "CanSignal",
+    "ChannelSpec",
+    "EncoderChannel",
+    "RunInfo",
+    "SampledChannel",
+]
+
+#: Sample types a sampled channel can store.
+SAMPLE_DTYPES: tuple[str, ...] = ("float32", "float64", "int16", "int32")
+
+#: Quantity kinds of sampled channels.
+QUANTITIES: tuple[str, ...] = (
+    "acceleration",
+    "velocity",
+    "displacement",
+    "angle",
+    "angular_velocity",
+    "torque",
+    "force",
+    "sound_pressure",
+    "pulse_train",
+    "voltage",
+    "current",
+    "temperature",
+    "other",
+)
+
+#: Which encoder edges are time-stamped.
+EDGE_POLARITIES: tuple[str, ...] = ("rising", "falling", "both")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SampledChannel:
+    """A channel sampled at a constant rate: accelerometer, analog tacho, microphone, ...
+
+    Parameters
+    ----------
+    name : str
+        Unique name of the sensor in the run.
+    fs : float
+        Sample rate in Hz.
+    unit : str
+        Unit of the stored samples (after the sensitivity is applied), e.g. ``"m/s^2"``.
+    quantity : str
+        Quantity kind, one of :data:`QUANTITIES`.
+    station : str
+        Where on the powertrain the sensor sits (``"input"``, ``"gearbox"``, ...).
+    sensitivity : float, optional
+        Sensor sensitivity in ``sensitivity_unit`` (kept as metadata).
+    sensitivity_unit : str
+        Unit of ``sensitivity``, e.g. ``"mV/(m/s^2)"``.
+    serial : str
+        Serial number of the sensor.
+    dtype : str
+        Stored sample type, one of :data:`SAMPLE_DTYPES`.
+    """
+
+    kind: ClassVar[str] = "sampled"
+
+    name: str
+    fs: float
+    unit: str
+    quantity: str = "other"
+    station: str = ""
+    sensitivity: float | None = None
+    sensitivity_unit: str = ""
+    serial: str = ""
+    dtype: str = "float32"
+
+    def __post_init__(self) -> None:
+        identifier("name", self.name)
+        object.__setattr__(self, "fs", positive_finite("fs", self.fs))
+        one_of("quantity", self.quantity, QUANTITIES)
+        one_of("dtype", self.dtype, SAMPLE_DTYPES)
+        if self.sensitivity is not None:
+            object.__setattr__(self, "sensitivity", finite("sensitivity", self.sensitivity))
+
+
+@dataclass(frozen=True, kw_only=True)
+class EncoderChannel:
+    """An encoder, tacho or gear-tooth pickup delivered as edge timestamps.
+
+    Parameters
+    ----------
+    name : str
+        Unique name of the sensor in the run.
+    ppr : int
+        Pulses per revolution of the full wheel: the number of equally spaced
+        tooth (or tape stripe) positions, missing ones included (60 for a 60-2 wheel).
+    station : str
+        Where on the powertrain the sensor sits.
+    speed_ratio : float
+        Speed of this shaft divided by the speed of the input shaft (1/1.35 for a
+        gearbox output behind a 1.35 transmission ratio).
+    missing_teeth : tuple of int
+        Positions (0 ... ppr-1) of the missing teeth; ``(58, 59)`` for a 60-2 wheel.
+    timebase_hz : float, optional
+        Counter frequency in Hz when edges are stored as integer counter ticks;
+        ``None`` when edges are stored as float64 seconds.
+    tick_offset : int
+        Counter value at run time 0 (ticks runs only): ``t = (tick - tick_offset) / timebase_hz``.
+    edge : str
+        Which edges are stamped: ``"rising"``, ``"falling"`` or ``"both"``.
+    """
+
+    kind: ClassVar[str] = "encoder"
+
+    name: str
+    ppr: int
+    station: str = ""
+    speed_ratio: float = 1.0
+    missing_teeth: tuple[int, ...] = ()
+    timebase_hz: float | None = None
+    tick_offset: int = 0
+    edge: str = "rising"
+
+    def __post_init__(self) -> None:
+        identifier("name", self.name)
+        positive_int("ppr", self.ppr)
+        object.__setattr__(self, "speed_ratio", positive_finite("speed_ratio", self.speed_ratio))
+        teeth = tuple(nonnegative_int("missing_teeth", int(t)) for t in self.missing_teeth)
+        if len(set(teeth)) != len(teeth) or any(t >= self.ppr for t in teeth):
+            raise ValueError(
+                f"missing_teeth={teeth!r} must be distinct positions below ppr={self.ppr}"
+            )
+        if len(teeth) >= self.ppr:
+            raise ValueError(f"missing_teeth={teeth!r} leaves no tooth of ppr={self.ppr}")
+        object.__setattr__(self, "missing_teeth", tuple(sorted(teeth)))
+        if self.timebase_hz is not None:
+            object.__setattr__(
+                self, "timebase_hz", positive_finite("timebase_hz", self.timebase_hz)
+            )
+        if isinstance(self.tick_offset, bool) or not isinstance(self.tick_offset, int | np.integer):
+            raise ValueError(f"tick_offset={self.tick_offset!r} must be an integer")
+        object.__setattr__(self, "tick_offset", int(self.tick_offset))
+        one_of("edge", self.edge, EDGE_POLARITIES)
+
+    @property
+    def pulses_per_rev(self) -> int:
+        """Edges per revolution actually seen: ``ppr`` less the missing teeth
+        (twice that when both edges are stamped)."""
+        pulses = self.ppr - len(self.missing_teeth)
+        return 2 * pulses if self.edge == "both" else pulses
+
+    @property
+    def uses_ticks(self) -> bool:
+        """True when edges are stored as integer counter ticks."""
+        return self.timebase_hz is not None
+
+
+@dataclass(frozen=True, kw_only=True)
+class CanSignal:
+    """A decoded CAN signal, stored as a (t, value) series.
+
+    Parameters
+    ----------
+    name : str
+        ``"<message>.<signal>"``, e.g. ``"EEC1.EngineSpeed"``.
+    unit : str
+        Unit of the decoded value as the database gives it (``"rpm"``, ``"N m"``...).
+    """
+
+    name: str
+    unit: str = ""
+
+    def __post_init__(self) -> None:
+        identifier("name", self.name)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CanBus:
+    """A CAN or CAN FD bus: raw frames, and the signals decoded from them.
+
+    Parameters
+    ----------
+    name : str
+        Unique name of the bus in the run.
+    fd : bool
+        True for CAN FD (frames of up to 64 data bytes), False for classic CAN (8).
+    bitrate, data_bitrate : int, optional
+        Nominal and (CAN FD) data bit rates in bit/s.
+    interface, device : str
+        python-can interface and its channel (``"socketcan"``, ``"can0"``), or empty for replays.
+    database_name : str
+        File name of the signal database (DBC, ARXML, KCD...).
+    database_text : str
+        The database file's text, kept so the decoding can be repeated.
+    database_sha256 : str
+        SHA-256 of the database file; computed from ``database_text`` when empty.
+    signals : tuple of CanSignal
+        The decoded signals the run stores.
+    """
+
+    kind: ClassVar[str] = "can"
+
+    name: str
+    fd: bool = False
+    bitrate: int | None = None
+    data_bitrate: int | None = None
+    interface: str = ""
+    device: str = ""
+    database_name: str = ""
+    database_text: str = ""
+    database_sha256: str = ""
+    signals: tuple[CanSignal, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        identifier("name", self.name)
+        for rate_name in ("bitrate", "data_bitrate"):
+            rate = getattr(self, rate_name)
+            if rate is not None:
+                positive_int(rate_name, rate)
+        object.__setattr__(self, "signals", tuple(self.signals))
+        names = [s.name for s in self.signals]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ValueError(
+                f"signals={duplicates!r} are declared more than once on bus {self.name}"
+            )
+        if self.database_text and not self.database_sha256:
+            digest = hashlib.sha256(self.database_text.encode()).hexdigest()
+            object.__setattr__(self, "database_sha256", digest)
+
+    @property
+    def data_width(self) -> int:
+        """Maximum data bytes per frame: 64 for CAN FD, 8 for classic CAN."""
+        return 64 if self.fd else 8
+
+
+ChannelSpec = SampledChannel | EncoderChannel | CanBus
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunInfo:
+    """Descriptive metadata of a run, written to the run file's root.
+
+    Parameters
+    ----------
+    operator : str
+        Who ran the bench.
+    notes : str
+        Free text.
+    bench_config : str
+        Text of the bench configuration (TOML) that produced the run.
+    time_origin_utc : str
+        UTC time (ISO 8601) of run time 0, when an absolute clock is known.
+    """
+
+    operator: str = ""
+    notes: str = ""
+    bench_config: str = ""
+    time_origin_utc: str = ""

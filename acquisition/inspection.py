@@ -1,0 +1,376 @@
+"""Summary and integrity check of a run file, read in chunks (memory does not grow with the file).
+
+For every channel: kind, station, unit, rate or count, time span, rpm range
+where derivable (encoders, and CAN signals in rpm), drop counters, and problems:
+gaps and overlaps of sampled channels, NaN samples, non-increasing or
+duplicated timestamps, gaps in edge streams. For the run: whether the writer
+finished it.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> from torsionlab.acquisition.synthetic import write_synthetic_run
+>>> path = write_synthetic_run(pathlib.Path(tempfile.mkdtemp()) / "run.h5", duration=2.0)
+>>> summary = inspect_run(path)
+>>> enc = summary.channel("enc_input")
+>>> round(enc.rpm_min), round(enc.rpm_max), summary.problems
+(1004, 1496, [])
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from torsionlab.acquisition.channels import EncoderChannel
+from torsionlab.acquisition.runreader import (
+    CanBusReader,
+    EncoderReader,
+    RunMetadata,
+    SampledReader,
+    open_run,
+)
+
+__all__ = ["ChannelSummary", "RunSummary", "inspect_run"]
+
+#: An edge interval this many times the median interval of its neighbourhood is a gap.
+EDGE_GAP_FACTOR = 10.0
+_CHUNK = 1 << 20
+_RPM_UNITS = ("rpm", "1/min", "min^-1", "r/min")
+
+
+@dataclass
+class ChannelSummary:
+    """What :func:`inspect_run` found about one channel, bus or decoded signal.
+
+    ``detail`` says what identifies the data (sensor serial, pulses per
+    revolution and timebase, frame ids); ``count`` is samples, edges, frames or
+    values; ``rate_hz`` the sample rate of sampled channels or the mean event
+    rate otherwise; ``rpm_min``/``rpm_max`` the range of the channel's own shaft,
+    ``input_rpm_*`` referred to the input shaft.
+    """
+
+    name: str
+    kind: str
+    station: str
+    unit: str
+    detail: str
+    count: int
+    rate_hz: float | None
+    t_start: float | None
+    t_end: float | None
+    rpm_min: float | None = None
+    rpm_max: float | None = None
+    input_rpm_min: float | None = None
+    input_rpm_max: float | None = None
+    counters: dict[str, int] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def duration(self) -> float | None:
+        """``t_end - t_start`` in s."""
+        if self.t_start is None or self.t_end is None:
+            return None
+        return self.t_end - self.t_start
+
+
+@dataclass
+class RunSummary:
+    """What :func:`inspect_run` found about a run file."""
+
+    path: str
+    size_bytes: int
+    metadata: RunMetadata
+    recovered: bool
+    channels: list[ChannelSummary]
+    n_events: int
+    problems: list[str]
+
+    def channel(self, name: str) -> ChannelSummary:
+        """Summary of the channel called ``name``."""
+        for summary in self.channels:
+            if summary.name == name:
+                return summary
+        raise KeyError(name)
+
+    @property
+    def all_problems(self) -> list[str]:
+        """Run problems and every channel's, prefixed with the channel name."""
+        return self.problems + [f"{c.name}: {p}" for c in self.channels for p in c.problems]
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dictionary."""
+        meta = asdict(self.metadata)
+        meta["finalized"] = self.metadata.finalized
+        channels = []
+        for c in self.channels:
+            entry = asdict(c)
+            entry["duration_s"] = c.duration
+            entry["t_start_s"] = entry.pop("t_start")
+            entry["t_end_s"] = entry.pop("t_end")
+            channels.append(entry)
+        return {
+            "path": self.path,
+            "size_bytes": self.size_bytes,
+            "metadata": meta,
+            "recovered": self.recovered,
+            "channels": channels,
+            "n_events": self.n_events,
+            "problems": self.problems,
+        }
+
+
+def _at(t: float) -> str:
+    return f"t={t:.6g} s"
+
+
+def _overlapping(chunks: Iterable[np.ndarray], overlap: int) -> Iterator[tuple[np.ndarray, int]]:
+    """Chunks with up to ``overlap`` values of the previous ones prepended, and how many."""
+    tail = np.empty(0)
+    for chunk in chunks:
+        joined = np.concatenate([tail, chunk])
+        yield joined, tail.size
+        tail = joined[-overlap:]
+
+
+class _TimeChecks:
+    """Accumulates non-increasing timestamps over chunks of one time series."""
+
+    def __init__(self) -> None:
+        self.t_first: float | None = None
+        self.t_last: float | None = None
+        self.backwards = 0
+        self.duplicates = 0
+        self.first_bad: float | None = None
+
+    def feed(self, t: np.ndarray) -> None:
+        if t.size == 0:
+            return
+        series = t if self.t_last is None else np.concatenate([[self.t_last], t])
+        dt = np.diff(series)
+        backwards, duplicates = np.flatnonzero(dt < 0), np.flatnonzero(dt == 0)
+        self.backwards += backwards.size
+        self.duplicates += duplicates.size
+        bad = np.concatenate([backwards, duplicates])
+        if bad.size and self.first_bad is None:
+            self.first_bad = float(series[bad.min() + 1])
+        self.t_first = float(t[0]) if self.t_first is None else self.t_first
+        self.t_last = float(t[-1])
+
+    def problems(self, what: str) -> list[str]:
+        found = []
+        if self.backwards:
+            found.append(
+                f"{self.backwards} {what} go back in time (first at {_at(self.first_bad or 0)})"
+            )
+        if self.duplicates:
+            found.append(
+                f"{self.duplicates} duplicated {what} (first at {_at(self.first_bad or 0)})"
+            )
+        return found
+
+
+def _summarize_sampled(reader: SampledReader) -> ChannelSummary:
+    spec = reader.spec
+    starts, t0s = reader.segment_table()
+    n = reader.n_samples
+    problems = []
+    for k in range(1, starts.size):
+        expected = t0s[k - 1] + (starts[k] - starts[k - 1]) / spec.fs
+        jump = t0s[k] - expected
+        if jump > 0:
+            problems.append(f"gap of {jump:.6g} s at {_at(expected)}")
+        else:
+            problems.append(
+                f"time goes back by {-jump:.6g} s at {_at(t0s[k])} (overlapping blocks)"
+            )
+    non_finite = 0
+    if np.issubdtype(np.dtype(spec.dtype), np.floating):
+        for block in reader.iter_chunks(_CHUNK):
+            non_finite += int(np.count_nonzero(~np.isfinite(block.samples)))
+    if non_finite:
+        problems.append(f"{non_finite} NaN or infinite samples")
+    t_end = None
+    if n:
+        t_end = float(t0s[-1] + (n - starts[-1]) / spec.fs)
+    return ChannelSummary(
+        name=spec.name,
+        kind="sampled",
+        station=spec.station,
+        unit=spec.unit,
+        detail=f"{spec.quantity}, {spec.dtype}"
+        + (f", serial {spec.serial}" if spec.serial else ""),
+        count=n,
+        rate_hz=spec.fs,
+        t_start=float(t0s[0]) if n else None,
+        t_end=t_end,
+        counters=reader.counters(),
+        problems=problems,
+    )
+
+
+def _summarize_encoder(reader: EncoderReader) -> ChannelSummary:
+    spec = reader.spec
+    per_rev = spec.pulses_per_rev
+    checks = _TimeChecks()
+    rpm_min, rpm_max = np.inf, -np.inf
+    gaps, longest, longest_at = 0, 0.0, 0.0
+    for chunk, n_old in _overlapping(reader.iter_chunks(_CHUNK), per_rev):
+        checks.feed(chunk[n_old:])
+        dt = np.diff(chunk)
+        positive = dt[dt > 0]
+        if positive.size:
+            big = np.flatnonzero(dt > EDGE_GAP_FACTOR * np.median(positive))
+            gaps += big.size
+            if big.size and dt[big].max() > longest:
+                longest = float(dt[big].max())
+                longest_at = float(chunk[big[np.argmax(dt[big])]])
+        if chunk.size > per_rev:
+            revolution = chunk[per_rev:] - chunk[:-per_rev]  # s per revolution, tooth errors cancel
+            revolution = revolution[revolution > 0]
+            if revolution.size:
+                rpm_min = min(rpm_min, 60.0 / float(revolution.max()))
+                rpm_max = max(rpm_max, 60.0 / float(revolution.min()))
+    problems = checks.problems("edge timestamps")
+    if gaps:
+        problems.append(
+            f"{gaps} gaps in the edge stream (longest {longest:.6g} s at {_at(longest_at)})"
+        )
+    n = reader.n_edges
+    summary = ChannelSummary(
+        name=spec.name,
+        kind="encoder",
+        station=spec.station,
+        unit="tick" if spec.uses_ticks else "s",
+        detail=_encoder_detail(spec),
+        count=n,
+        rate_hz=_mean_rate(n, checks),
+        t_start=checks.t_first,
+        t_end=checks.t_last,
+        counters=reader.counters(),
+        problems=problems,
+    )
+    if np.isfinite(rpm_min):
+        summary.rpm_min, summary.rpm_max = rpm_min, rpm_max
+        summary.input_rpm_min, summary.input_rpm_max = (
+            rpm_min / spec.speed_ratio,
+            rpm_max / spec.speed_ratio,
+        )
+    return summary
+
+
+def _encoder_detail(spec: EncoderChannel) -> str:
+    wheel = f"{spec.ppr}-{len(spec.missing_teeth)}" if spec.missing_teeth else f"{spec.ppr}"
+    clock = f"ticks of {spec.timebase_hz / 1e6:.6g} MHz" if spec.timebase_hz else "seconds"
+    return f"{wheel} ppr, {spec.edge} edges, ratio {spec.speed_ratio:.6g}, {clock}"
+
+
+def _mean_rate(n: int, checks: _TimeChecks) -> float | None:
+    if n < 2 or checks.t_first is None or checks.t_last is None or checks.t_last <= checks.t_first:
+        return None
+    return (n - 1) / (checks.t_last - checks.t_first)
+
+
+def _summarize_can(reader: CanBusReader) -> list[ChannelSummary]:
+    spec = reader.spec
+    checks = _TimeChecks()
+    ids: set[int] = set()
+    error_frames = 0
+    for frames in reader.iter_chunks():
+        checks.feed(frames["timestamp"])
+        ids.update(np.unique(frames["arbitration_id"]).tolist())
+        error_frames += int(np.count_nonzero(frames["is_error"]))
+    problems = checks.problems("frame timestamps")
+    if error_frames:
+        problems.append(f"{error_frames} error frames")
+    n = reader.n_frames
+    bus = ChannelSummary(
+        name=spec.name,
+        kind="can",
+        station="",
+        unit="",
+        detail=f"{'CAN FD' if spec.fd else 'CAN'}, {len(ids)} frame ids",
+        count=n,
+        rate_hz=_mean_rate(n, checks),
+        t_start=checks.t_first,
+        t_end=checks.t_last,
+        counters=reader.counters(),
+        problems=problems,
+    )
+    summaries = [bus]
+    for signal in spec.signals:
+        t, values = reader.signal(signal.name)
+        signal_checks = _TimeChecks()
+        signal_checks.feed(t)
+        problems = signal_checks.problems("timestamps")
+        summary = ChannelSummary(
+            name=f"{spec.name}/{signal.name}",
+            kind="can-signal",
+            station="",
+            unit=signal.unit,
+            detail="decoded signal",
+            count=t.size,
+            rate_hz=_mean_rate(t.size, signal_checks),
+            t_start=signal_checks.t_first,
+            t_end=signal_checks.t_last,
+            problems=problems,
+        )
+        finite = values[np.isfinite(values)]
+        if signal.unit.strip().lower() in _RPM_UNITS and finite.size:
+            summary.rpm_min, summary.rpm_max = float(finite.min()), float(finite.max())
+        summaries.append(summary)
+    return summaries
+
+
+def inspect_run(path: str | os.PathLike[str]) -> RunSummary:
+    """Summarize a run file and check its integrity.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A run file, finished or not.
+
+    Returns
+    -------
+    RunSummary
+
+    Raises
+    ------
+    RunFileError
+        If the file cannot be opened as a run file (see :func:`open_run`).
+    """
+    path = Path(path)
+    with open_run(path) as run:
+        channels: list[ChannelSummary] = []
+        for sampled in run.sampled.values():
+            channels.append(_summarize_sampled(sampled))
+        for encoder in run.encoders.values():
+            channels.append(_summarize_encoder(encoder))
+        for bus in run.can.values():
+            channels.extend(_summarize_can(bus))
+        events_t, _ = run.events()
+        problems = []
+        if not run.metadata.finalized:
+            problems.append(
+                "recording not finalized: the writer stopped without closing the file "
+                "(data up to its last flush are intact)"
+            )
+        for summary in channels:
+            dropped = {k: v for k, v in summary.counters.items() if v}
+            if dropped:
+                listed = ", ".join(f"{k}={v}" for k, v in dropped.items())
+                summary.problems.append(f"counters: {listed}")
+        return RunSummary(
+            path=str(path),
+            size_bytes=path.stat().st_size,
+            metadata=run.metadata,
+            recovered=run.recovered,
+            channels=channels,
+            n_events=int(events_t.size),
+            problems=problems,
+        )

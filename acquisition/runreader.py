@@ -1,0 +1,509 @@
+"""Reading run files: metadata, numpy arrays, lazy slices by time, chunk iteration.
+
+:func:`open_run` opens a run file and checks that it is one: it tells apart a
+missing file, a file that is not HDF5, a truncated or corrupt HDF5 file, an HDF5
+file of another program, a torsionlab results file and a run file of a newer
+format version, each with its own message. A file whose writer was killed
+(its SWMR status flag still set) is opened in SWMR read mode, so nothing written
+before the writer's last flush is lost and no external tool is needed.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> from torsionlab.acquisition.synthetic import write_synthetic_run
+>>> path = write_synthetic_run(pathlib.Path(tempfile.mkdtemp()) / "run.h5", duration=2.0)
+>>> with open_run(path) as run:
+...     enc = run.encoders["enc_input"]
+...     edges = enc.read(t_start=0.5, t_stop=1.0)
+...     bool((edges >= 0.5).all() and (edges < 1.0).all())
+True
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+
+import h5py
+import numpy as np
+
+from torsionlab.acquisition import runformat as fmt
+from torsionlab.acquisition.appendtable import committed_rows
+from torsionlab.acquisition.blocks import FRAME_DTYPE, SampledBlock
+from torsionlab.acquisition.channels import (
+    CanBus,
+    CanSignal,
+    EncoderChannel,
+    RunInfo,
+    SampledChannel,
+)
+from torsionlab.errors import RunFileError
+
+__all__ = [
+    "CanBusReader",
+    "EncoderReader",
+    "RunMetadata",
+    "RunReader",
+    "SampledReader",
+    "open_run",
+]
+
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+_DEFAULT_CHUNK_ROWS = 1 << 20
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunMetadata:
+    """Root metadata of a run file.
+
+    ``finished_utc`` is empty and ``finalized`` false when the writer never closed
+    the file (it crashed, was killed, or is still recording).
+    """
+
+    format_version: int
+    run_id: str
+    created_utc: str
+    software_version: str
+    flush_interval_s: float
+    finished_utc: str
+    info: RunInfo
+
+    @property
+    def finalized(self) -> bool:
+        """True when the writer closed the file cleanly."""
+        return bool(self.finished_utc)
+
+
+def _text(value: object) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def _bisect(
+    dataset: h5py.Dataset, n: int, value: float, scale: float = 1.0, offset: float = 0.0
+) -> int:
+    """First index ``i < n`` with ``(dataset[i] - offset) / scale >= value`` in a sorted
+    1-D dataset, reading only O(log n) elements."""
+    lo, hi = 0, n
+    while hi - lo > 4096:
+        mid = (lo + hi) // 2
+        if (float(dataset[mid]) - offset) / scale < value:
+            lo = mid + 1
+        else:
+            hi = mid
+    window = (dataset[lo:hi].astype(np.float64) - offset) / scale
+    return lo + int(np.searchsorted(window, value, side="left"))
+
+
+def _iter_ranges(n: int, chunk_rows: int) -> Iterator[tuple[int, int]]:
+    if chunk_rows <= 0:
+        raise ValueError(f"{chunk_rows=} must be a positive integer")
+    for start in range(0, n, chunk_rows):
+        yield start, min(n, start + chunk_rows)
+
+
+class _ChannelReader:
+    def __init__(self, group: h5py.Group) -> None:
+        self.group = group
+
+    def counters(self) -> dict[str, int]:
+        """Drop and rejection counters of this channel at the last flush."""
+        dataset = self.group[fmt.COUNTERS]
+        names = [_text(n) for n in dataset.attrs["names"]]
+        return dict(zip(names, (int(v) for v in dataset[()]), strict=True))
+
+    def _refresh(self) -> None:
+        for item in self.group.values():
+            if isinstance(item, h5py.Dataset):
+                item.refresh()
+
+
+class SampledReader(_ChannelReader):
+    """A sampled channel of a run file.
+
+    Samples are read lazily: only the requested range is read from disk.
+    """
+
+    def __init__(self, group: h5py.Group, spec: SampledChannel) -> None:
+        super().__init__(group)
+        self.spec = spec
+
+    @property
+    def samples(self) -> h5py.Dataset:
+        """The raw samples dataset (lazy; slice it to read)."""
+        return self.group["samples"]
+
+    @property
+    def n_samples(self) -> int:
+        """Samples stored (committed at the last flush)."""
+        return committed_rows(self.group)
+
+    def segment_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """Start index and start time (s) of every contiguous segment."""
+        group = self.group[fmt.SEGMENTS]
+        n = committed_rows(group)
+        return group["start"][:n], group["t0"][:n]
+
+    def segments(
+        self, t_start: float | None = None, t_stop: float | None = None
+    ) -> list[SampledBlock]:
+        """Contiguous stretches of samples within ``[t_start, t_stop)`` s, one block each."""
+        starts, t0s = self.segment_table()
+        n = self.n_samples
+        ends = np.append(starts[1:], n)
+        fs = self.spec.fs
+        blocks = []
+        for start, end, t0 in zip(starts, ends, t0s, strict=True):
+            end = min(int(end), n)
+            lo, hi = int(start), end
+            if t_start is not None:
+                lo = max(lo, int(start) + int(np.ceil((t_start - t0) * fs - 1e-9)))
+            if t_stop is not None:
+                hi = min(hi, int(start) + int(np.ceil((t_stop - t0) * fs - 1e-9)))
+            if hi > lo:
+                t_first = float(t0) + (lo - int(start)) / fs
+                blocks.append(SampledBlock(self.spec.name, t_first, fs, self.samples[lo:hi]))
+        return blocks
+
+    def read(self, t_start: float | None = None, t_stop: float | None = None) -> SampledBlock:
+        """Samples within ``[t_start, t_stop)`` s as one block.
+
+        Raises
+        ------
+        RunFileError
+            If the range spans a gap in the recording (use :meth:`segments`).
+        """
+        blocks = self.segments(t_start, t_stop)
+        if len(blocks) > 1:
+            raise RunFileError(
+                f"the range spans {len(blocks) - 1} gap(s) in the recording; read it by segments",
+                where=self.spec.name,
+            )
+        if not blocks:
+            t0 = 0.0 if t_start is None else float(t_start)
+            return SampledBlock(self.spec.name, t0, self.spec.fs, np.empty(0, self.spec.dtype))
+        return blocks[0]
+
+    def iter_chunks(self, chunk_samples: int = _DEFAULT_CHUNK_ROWS) -> Iterator[SampledBlock]:
+        """Blocks of at most ``chunk_samples`` samples, in time order, never spanning a gap."""
+        for segment_start, segment_t0, segment_end in self._segment_bounds():
+            for lo, hi in _iter_ranges(segment_end - segment_start, chunk_samples):
+                t0 = segment_t0 + lo / self.spec.fs
+                samples = self.samples[segment_start + lo : segment_start + hi]
+                yield SampledBlock(self.spec.name, t0, self.spec.fs, samples)
+
+    def _segment_bounds(self) -> list[tuple[int, float, int]]:
+        starts, t0s = self.segment_table()
+        n = self.n_samples
+        ends = np.append(starts[1:], n)
+        return [
+            (int(s), float(t), min(int(e), n)) for s, t, e in zip(starts, t0s, ends, strict=True)
+        ]
+
+
+class EncoderReader(_ChannelReader):
+    """An encoder channel of a run file: edge times, lazily read."""
+
+    def __init__(self, group: h5py.Group, spec: EncoderChannel) -> None:
+        super().__init__(group)
+        self.spec = spec
+
+    @property
+    def edges(self) -> h5py.Dataset:
+        """The raw edges dataset (float64 s, or int64 ticks; lazy)."""
+        return self.group["edges"]
+
+    @property
+    def n_edges(self) -> int:
+        """Edges stored (committed at the last flush)."""
+        return committed_rows(self.group)
+
+    def raw(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Stored edges ``[start, stop)`` as written: ticks (int64) or seconds (float64)."""
+        n = self.n_edges
+        stop = n if stop is None else min(stop, n)
+        return self.edges[start:stop]
+
+    def to_seconds(self, raw: np.ndarray) -> np.ndarray:
+        """Convert stored edge values to run time in s."""
+        if self.spec.timebase_hz is None:
+            return np.asarray(raw, dtype=np.float64)
+        return (raw.astype(np.int64) - self.spec.tick_offset) / self.spec.timebase_hz
+
+    def read(self, t_start: float | None = None, t_stop: float | None = None) -> np.ndarray:
+        """Edge times in s within ``[t_start, t_stop)`` (assumes time order, as recorded)."""
+        n = self.n_edges
+        scale = self.spec.timebase_hz or 1.0
+        offset = float(self.spec.tick_offset) if self.spec.timebase_hz else 0.0
+        lo = 0 if t_start is None else _bisect(self.edges, n, t_start, scale, offset)
+        hi = n if t_stop is None else _bisect(self.edges, n, t_stop, scale, offset)
+        return self.to_seconds(self.raw(lo, max(lo, hi)))
+
+    def iter_chunks(self, chunk_edges: int = _DEFAULT_CHUNK_ROWS) -> Iterator[np.ndarray]:
+        """Edge times in s, in pieces of at most ``chunk_edges``."""
+        for lo, hi in _iter_ranges(self.n_edges, chunk_edges):
+            yield self.to_seconds(self.edges[lo:hi])
+
+
+class CanBusReader(_ChannelReader):
+    """A CAN bus of a run file: raw frames and decoded signals."""
+
+    def __init__(self, group: h5py.Group, spec: CanBus) -> None:
+        super().__init__(group)
+        self.spec = spec
+
+    @property
+    def n_frames(self) -> int:
+        """Frames stored (committed at the last flush)."""
+        return committed_rows(self.group[fmt.FRAMES])
+
+    def frames(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Frames ``[start, stop)`` as an array of :data:`~.blocks.FRAME_DTYPE`."""
+        group = self.group[fmt.FRAMES]
+        n = self.n_frames
+        stop = n if stop is None else min(stop, n)
+        start = min(start, stop)
+        out = np.zeros(stop - start, FRAME_DTYPE)
+        out["timestamp"] = group["timestamp"][start:stop]
+        out["arbitration_id"] = group["arbitration_id"][start:stop]
+        out["dlc"] = group["dlc"][start:stop]
+        out["data"][:, : self.spec.data_width] = group["data"][start:stop]
+        flags = group["flags"][start:stop]
+        for bit, name in enumerate(fmt.FRAME_FLAG_BITS):
+            out[name] = (flags >> bit) & 1
+        return out
+
+    def read_frames(self, t_start: float | None = None, t_stop: float | None = None) -> np.ndarray:
+        """Frames with timestamps within ``[t_start, t_stop)`` s (assumes time order)."""
+        timestamps = self.group[fmt.FRAMES]["timestamp"]
+        n = self.n_frames
+        lo = 0 if t_start is None else _bisect(timestamps, n, t_start)
+        hi = n if t_stop is None else _bisect(timestamps, n, t_stop)
+        return self.frames(lo, max(lo, hi))
+
+    def iter_chunks(self, chunk_frames: int = _DEFAULT_CHUNK_ROWS // 16) -> Iterator[np.ndarray]:
+        """Frames in pieces of at most ``chunk_frames``."""
+        for lo, hi in _iter_ranges(self.n_frames, chunk_frames):
+            yield self.frames(lo, hi)
+
+    def signal(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Times (s) and values of a decoded signal."""
+        signals = self.group[fmt.SIGNALS]
+        if name not in signals:
+            known = ", ".join(s.name for s in self.spec.signals) or "none"
+            raise RunFileError(
+                f"no signal {name!r} on this bus (signals: {known})", where=self.spec.name
+            )
+        group = signals[name]
+        n = committed_rows(group)
+        return group["t"][:n], group["value"][:n]
+
+    def _refresh(self) -> None:
+        for item in (self.group[fmt.COUNTERS], *self.group[fmt.FRAMES].values()):
+            item.refresh()
+        for signal in self.group[fmt.SIGNALS].values():
+            for item in signal.values():
+                item.refresh()
+
+
+class RunReader:
+    """An open run file. Use :func:`open_run` to create one.
+
+    Attributes
+    ----------
+    path : Path
+        The file.
+    metadata : RunMetadata
+        Root metadata.
+    sampled, encoders, can : dict
+        Readers of the sampled channels, encoders and CAN buses by name.
+    recovered : bool
+        True when the file still had its SWMR writer flag set (the writer was
+        killed or is still running) and was opened in SWMR read mode.
+    """
+
+    def __init__(self, file: h5py.File, path: Path, *, recovered: bool) -> None:
+        self._file = file
+        self.path = path
+        self.recovered = recovered
+        self.metadata = _read_metadata(file, path)
+        self.sampled: dict[str, SampledReader] = {}
+        self.encoders: dict[str, EncoderReader] = {}
+        self.can: dict[str, CanBusReader] = {}
+        try:
+            for name, group in file.get(fmt.CHANNELS, {}).items():
+                spec = fmt.spec_from_attributes(group.attrs)
+                if isinstance(spec, SampledChannel):
+                    self.sampled[name] = SampledReader(group, spec)
+                elif isinstance(spec, EncoderChannel):
+                    self.encoders[name] = EncoderReader(group, spec)
+            for name, group in file.get(fmt.CAN, {}).items():
+                signals = tuple(
+                    CanSignal(name=s, unit=_text(g["value"].attrs["unit"]))
+                    for s, g in group[fmt.SIGNALS].items()
+                )
+                spec = fmt.spec_from_attributes(group.attrs, signals)
+                assert isinstance(spec, CanBus)
+                self.can[name] = CanBusReader(group, spec)
+        except (KeyError, ValueError, TypeError) as exc:
+            raise RunFileError(f"corrupt run file: {exc}", where=path) from exc
+
+    @property
+    def channels(self) -> dict[str, SampledReader | EncoderReader]:
+        """Sampled channels and encoders by name, in file order."""
+        return {**self.sampled, **self.encoders}
+
+    @property
+    def specs(self) -> list[SampledChannel | EncoderChannel | CanBus]:
+        """The channel declarations the run was created with."""
+        specs: list[SampledChannel | EncoderChannel | CanBus] = []
+        specs += [r.spec for r in self.sampled.values()]
+        specs += [r.spec for r in self.encoders.values()]
+        specs += [r.spec for r in self.can.values()]
+        return specs
+
+    def events(self) -> tuple[np.ndarray, list[str]]:
+        """Times (s) and labels of the recorded events."""
+        group = self._file[fmt.EVENTS]
+        n = committed_rows(group)
+        return group["t"][:n], [label.decode() for label in group["label"][:n]]
+
+    def counters(self) -> dict[str, dict[str, int]]:
+        """Drop and rejection counters of every channel and bus."""
+        readers = {**self.channels, **self.can}
+        return {name: reader.counters() for name, reader in readers.items()}
+
+    def refresh(self) -> None:
+        """See data a running writer flushed since the file was opened (SWMR readers)."""
+        if not self._file.swmr_mode:
+            return
+        for reader in (*self.sampled.values(), *self.encoders.values(), *self.can.values()):
+            reader._refresh()
+        for item in self._file[fmt.EVENTS].values():
+            item.refresh()
+
+    def close(self) -> None:
+        """Close the file."""
+        self._file.close()
+
+    def __enter__(self) -> RunReader:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def _read_metadata(file: h5py.File, path: Path) -> RunMetadata:
+    attrs = file.attrs
+    if "format" not in attrs:
+        raise RunFileError(
+            "HDF5 file of another program, not a torsionlab run file (no 'format' attribute)",
+            where=path,
+        )
+    name = _text(attrs["format"])
+    if name == fmt.RESULTS_FORMAT_NAME:
+        raise RunFileError("this is a torsionlab results file, not a run file", where=path)
+    if name != fmt.FORMAT_NAME:
+        raise RunFileError(f"HDF5 file of format {name!r}, not a torsionlab run file", where=path)
+    version = attrs.get("format_version")
+    if not isinstance(version, int | np.integer) or version < 1:
+        raise RunFileError(f"invalid run format version {version!r}", where=path)
+    if version > fmt.FORMAT_VERSION:
+        raise RunFileError(
+            f"run format version {int(version)} is newer than this torsionlab reads "
+            f"(up to {fmt.FORMAT_VERSION}); upgrade torsionlab",
+            where=path,
+        )
+
+    def get(key: str) -> str:
+        return _text(attrs.get(key, ""))
+
+    return RunMetadata(
+        format_version=int(version),
+        run_id=get("run_id"),
+        created_utc=get("created_utc"),
+        software_version=get("software_version"),
+        flush_interval_s=float(attrs.get("flush_interval_s", np.nan)),
+        finished_utc=get("finished_utc"),
+        info=RunInfo(
+            operator=get("operator"),
+            notes=get("notes"),
+            bench_config=get("bench_config"),
+            time_origin_utc=get("time_origin_utc"),
+        ),
+    )
+
+
+def _has_hdf5_signature(path: Path) -> bool:
+    """HDF5's signature at offset 0, 512, 1024, 2048, ... (user blocks shift it)."""
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        offset = 0
+        while offset + len(_HDF5_SIGNATURE) <= size:
+            f.seek(offset)
+            if f.read(len(_HDF5_SIGNATURE)) == _HDF5_SIGNATURE:
+                return True
+            offset = 512 if offset == 0 else offset * 2
+    return False
+
+
+def _open_hdf5(path: Path) -> tuple[h5py.File, bool]:
+    """Open for reading; fall back to SWMR read mode for files a writer left open."""
+    try:
+        return h5py.File(path, "r"), False
+    except OSError as plain_error:
+        message = str(plain_error)
+        if any(s in message for s in ("already open for write", "unable to lock file")):
+            try:
+                return h5py.File(path, "r", swmr=True), True
+            except OSError as swmr_error:
+                message = str(swmr_error)
+        truncated = re.search(r"eof = (\d+).*stored_eof = (\d+)", message)
+        if truncated:
+            found, expected = truncated.groups()
+            raise RunFileError(
+                f"truncated HDF5 file: {found} of {expected} bytes present", where=path
+            ) from None
+        detail = message.split("(", 1)[-1].rstrip(")") if "(" in message else message
+        raise RunFileError(f"corrupt HDF5 file: {detail}", where=path) from None
+
+
+def open_run(path: str | os.PathLike[str]) -> RunReader:
+    """Open a run file for reading.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The run file (``.h5``), finished or not (``.partial.h5``).
+
+    Returns
+    -------
+    RunReader
+
+    Raises
+    ------
+    RunFileError
+        If the file is missing, not HDF5, truncated or corrupt, written by
+        another program, a results file, or of a newer format version.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise RunFileError("file not found", where=path)
+    if path.is_dir():
+        raise RunFileError("is a directory, not a run file", where=path)
+    if not _has_hdf5_signature(path):
+        raise RunFileError("not an HDF5 file", where=path)
+    file, recovered = _open_hdf5(path)
+    try:
+        return RunReader(file, path, recovered=recovered)
+    except BaseException:
+        file.close()
+        raise

@@ -1,0 +1,226 @@
+"""The ``torsionlab`` command line: parse, call the library, print.
+
+Bad input ends with one line ``error: <what> (<file/field>)`` on stderr and exit
+code 2; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+import torsionlab
+from torsionlab.acquisition.inspection import RunSummary, inspect_run
+from torsionlab.errors import TorsionlabError
+
+app = typer.Typer(
+    name="torsionlab",
+    help="Torsional vibration of test benches: acquire, process, model, compare, report.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+#: Commands of later stages: name -> (what it will do, the issue that builds it).
+RESERVED_COMMANDS: dict[str, tuple[str, int]] = {
+    "acquire": ("Record a run from a bench configuration.", 3),
+    "import": ("Replay vendor files (MDF4, TDMS, UFF58, CSV, CAN logs) into a run file.", 3),
+    "process": ("Speed, torsional vibration, orders, RMS per rpm and resonances of a run.", 4),
+    "simulate": ("Simulated sweep of a driveline model, written as a run file.", 5),
+    "modal": ("Natural frequencies and mode shapes of a driveline model.", 5),
+    "compare": ("Match measured and simulated resonances and report the errors.", 6),
+    "report": ("Self-contained HTML validation report.", 6),
+    "view": ("Send a run or its results to the Rerun viewer.", 6),
+}
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        print(f"torsionlab {torsionlab.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks of errors.")] = False,
+) -> None:
+    """Torsional vibration of powertrain test benches."""
+
+
+def _fmt(value: float | None, spec: str = ".6g") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _range(low: float | None, high: float | None) -> str:
+    return "-" if low is None or high is None else f"{low:.0f}-{high:.0f}"
+
+
+def _console() -> Console:
+    """A console that does not squeeze tables into 80 columns when output is piped."""
+    console = Console()
+    return console if console.is_terminal else Console(width=200)
+
+
+def _print_summary(summary: RunSummary, console: Console) -> None:
+    meta = summary.metadata
+    status = f"finished {meta.finished_utc}" if meta.finalized else "NOT FINALIZED"
+    console.print(f"[bold]{summary.path}[/bold]  ({summary.size_bytes / 1e6:.3g} MB)")
+    console.print(
+        f"torsionlab run format v{meta.format_version}, run {meta.run_id}, "
+        f"created {meta.created_utc}, {status}, software {meta.software_version}"
+    )
+    if meta.info.operator or meta.info.notes:
+        console.print(f"operator: {meta.info.operator or '-'}; notes: {meta.info.notes or '-'}")
+    table = Table(show_header=True, header_style="bold")
+    for column in (
+        "channel",
+        "kind",
+        "station",
+        "unit",
+        "count",
+        "rate Hz",
+        "t0 s",
+        "duration s",
+        "rpm",
+        "input rpm",
+        "detail",
+    ):
+        table.add_column(column)
+    for c in summary.channels:
+        table.add_row(
+            c.name,
+            c.kind,
+            c.station or "-",
+            c.unit or "-",
+            str(c.count),
+            _fmt(c.rate_hz),
+            _fmt(c.t_start),
+            _fmt(c.duration),
+            _range(c.rpm_min, c.rpm_max),
+            _range(c.input_rpm_min, c.input_rpm_max),
+            c.detail,
+        )
+    console.print(table)
+    console.print(f"events: {summary.n_events}")
+    problems = summary.all_problems
+    if problems:
+        console.print(f"[bold red]integrity problems ({len(problems)}):[/bold red]")
+        for problem in problems:
+            console.print(f"  - {problem}", markup=False)
+    else:
+        console.print("integrity: no problems found")
+
+
+@app.command()
+def inspect(
+    run: Annotated[Path, typer.Argument(help="Run file (.h5), finished or not (.partial.h5).")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Channels, rates, durations, rpm ranges, drop counters and integrity problems of a run."""
+    summary = inspect_run(run)
+    if as_json:
+        print(json.dumps(summary.to_dict(), indent=2))
+    else:
+        _print_summary(summary, _console())
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option("--out", help="Directory for the demo's files.")] = Path(
+        "demo-output"
+    ),
+    force: Annotated[bool, typer.Option("--force", help="Overwrite earlier demo files.")] = False,
+) -> None:
+    """Run the built-in default end to end (today: record a synthetic run-up and inspect it)."""
+    from torsionlab.acquisition.synthetic import write_synthetic_run
+
+    if out.exists() and not out.is_dir():
+        raise TorsionlabError("--out must be a directory", where=out)
+    run_path = write_synthetic_run(out / "run.h5", force=force, operator="demo")
+    summary = inspect_run(run_path)
+    _print_summary(summary, _console())
+    print(f"run file: {run_path}")
+
+
+def _reserved(name: str, summary: str, issue: int) -> None:
+    def command(ctx: typer.Context) -> None:
+        raise TorsionlabError(
+            f"'torsionlab {name}' is not available yet (planned in issue {issue})"
+        )
+
+    command.__doc__ = f"{summary} [not available yet]"
+    app.command(name, context_settings={"allow_extra_args": True, "ignore_unknown_options": True})(
+        command
+    )
+
+
+for _name, (_summary, _issue) in RESERVED_COMMANDS.items():
+    _reserved(_name, _summary, _issue)
+
+
+def _error(message: str) -> None:
+    print(f"error: {message}", file=sys.stderr)
+
+
+def _usage_message(exc: Exception) -> str | None:
+    """The one-line message of a command-line usage error, or None for other errors.
+
+    Typer raises its (click-derived) usage errors with ``format_message`` and exit
+    code 2; they are recognised by that shape, whichever click Typer bundles.
+    """
+    if getattr(exc, "exit_code", None) != 2 or not hasattr(exc, "format_message"):
+        return None
+    ctx = getattr(exc, "ctx", None)
+    hint = f" (see 'torsionlab {ctx.info_name} --help')" if ctx is not None and ctx.parent else ""
+    return f"{exc.format_message()}{hint}"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``torsionlab`` console script; returns the exit code."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in args
+    command = typer.main.get_command(app)
+    try:
+        result = command.main(args=args, prog_name="torsionlab", standalone_mode=False)
+    except typer.Exit as exit_:
+        return int(exit_.exit_code)
+    except typer.Abort:
+        _error("aborted")
+        return 130
+    except (TorsionlabError, ValueError, OSError) as exc:
+        if debug:
+            raise
+        _error(str(exc) if isinstance(exc, TorsionlabError) else f"{type(exc).__name__}: {exc}")
+        return 2
+    except Exception as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            return 0  # Typer has printed the help
+        usage = _usage_message(exc)
+        if usage is not None:
+            _error(usage)
+            return 2
+        if debug:
+            raise
+        _error(
+            f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)"
+        )
+        return 1
+    return int(result) if isinstance(result, int) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
