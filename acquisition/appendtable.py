@@ -2,10 +2,11 @@
 
 An :class:`AppendTable` is an HDF5 group of equal-length columns (1-D or 2-D
 datasets, chunked, resizable) plus a scalar ``rows`` dataset: the number of
-rows committed at the last flush. Appended rows wait in memory; a flush writes
-them with direct chunk writes, so the compression of full chunks (byte shuffle
-and deflate, the standard HDF5 filters any reader has) runs in a thread pool
-across cores instead of inside HDF5's single-threaded filter pipeline. The
+rows committed at the last flush. Appended rows wait in memory until a flush
+writes them with direct chunk writes. As soon as a chunk is full its
+compression (byte shuffle and deflate, the standard HDF5 filters every reader
+has) starts in a thread pool, so it runs on the other cores while appends go on,
+instead of inside HDF5's single-threaded filter pipeline at flush time. The
 chunk still being filled is written without filters (its filter mask says so,
 and HDF5 reads it as is) and is rewritten, compressed, once it is full or when
 the table is closed.
@@ -19,14 +20,19 @@ the middle of a flush.
 from __future__ import annotations
 
 import zlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 
 import h5py
 import numpy as np
 
-__all__ = ["AppendTable", "Column", "committed_rows"]
+__all__ = ["AppendTable", "Column", "committed_rows", "deflate"]
+
+try:  # ISA-L's deflate: the same zlib stream, about ten times faster than zlib's at level 1
+    from isal import isal_zlib as _fast_zlib
+except ImportError:  # pragma: no cover - isal is a dependency; stay correct without it
+    _fast_zlib = None
 
 ROWS = "rows"
 
@@ -69,13 +75,31 @@ def _chunk_rows(columns: Mapping[str, Column], rate_hint: float) -> int:
     return 1 << max(6, int(rows).bit_length() - 1)
 
 
+def deflate(data: bytes, level: int) -> bytes:
+    """A zlib stream of ``data``, as HDF5's deflate filter stores it.
+
+    Levels 1-3 use ISA-L (package ``isal``) when it is installed: its levels 1-3
+    compress about ten times faster than zlib's level 1, with output about 5 %
+    larger. Levels 4-9, and every level without ISA-L, use zlib.
+
+    Examples
+    --------
+    >>> zlib.decompress(deflate(b"torsion" * 100, 1)) == b"torsion" * 100
+    True
+    """
+    compress: Callable[[bytes, int], bytes] = zlib.compress
+    if _fast_zlib is not None and level <= 3:
+        compress = _fast_zlib.compress
+    return compress(data, level)
+
+
 def _shuffle_deflate(chunk: np.ndarray, level: int) -> bytes:
     """Byte-shuffle (as HDF5's shuffle filter does) then deflate one full chunk."""
     itemsize = chunk.dtype.itemsize
     raw = np.ascontiguousarray(chunk)
     if itemsize > 1:
         raw = np.ascontiguousarray(raw.reshape(-1).view(np.uint8).reshape(-1, itemsize).T)
-    return zlib.compress(raw.tobytes(), level)
+    return deflate(raw.tobytes(), level)
 
 
 class AppendTable:
@@ -91,6 +115,8 @@ class AppendTable:
         Expected rows per second; sizes the chunks.
     compression_level : int or None
         Deflate level 1-9, or ``None`` to store uncompressed.
+    pool : Executor, optional
+        Where full chunks are compressed; in the calling thread when ``None``.
     """
 
     def __init__(
@@ -100,11 +126,13 @@ class AppendTable:
         *,
         rate_hint: float,
         compression_level: int | None,
+        pool: Executor | None = None,
     ) -> None:
         self.group = group
         self.columns = dict(columns)
         self.chunk_rows = _chunk_rows(self.columns, rate_hint)
         self.level = compression_level
+        self._pool = pool
         self._datasets: dict[str, h5py.Dataset] = {}
         self._masks: dict[str, int] = {}
         for name, column in self.columns.items():
@@ -127,14 +155,18 @@ class AppendTable:
         self._rows_dataset.attrs["unit"] = "1"
         self._rows_dataset.attrs["columns"] = list(self.columns)
         self.rows_written = 0
-        self._tail = {n: np.empty((0, *c.row_shape), c.dtype) for n, c in self.columns.items()}
-        self._pending: dict[str, list[np.ndarray]] = {n: [] for n in self.columns}
-        self.pending_rows = 0
+        self.total_rows = 0
+        # The chunk being filled (number self._open_index): one buffer per column,
+        # self._fill rows used.
+        self._buffer = {n: self._empty_chunk(n) for n in self.columns}
+        self._fill = 0
+        self._open_index = 0
+        # Full chunks not yet written: (chunk index, column, compressed bytes or future).
+        self._full: list[_ChunkWrite] = []
 
-    @property
-    def total_rows(self) -> int:
-        """Rows written plus rows waiting for the next flush."""
-        return self.rows_written + self.pending_rows
+    def _empty_chunk(self, name: str) -> np.ndarray:
+        column = self.columns[name]
+        return np.zeros((self.chunk_rows, *column.row_shape), column.dtype)
 
     def append(self, arrays: Mapping[str, np.ndarray]) -> None:
         """Queue rows; ``arrays`` maps every column name to an array of equal length.
@@ -143,7 +175,6 @@ class AppendTable:
         """
         if set(arrays) != set(self.columns):
             raise ValueError(f"columns={sorted(arrays)!r} must be {sorted(self.columns)!r}")
-        lengths = set()
         converted = {}
         for name, column in self.columns.items():
             array = np.asarray(arrays[name])
@@ -155,80 +186,76 @@ class AppendTable:
                 raise ValueError(
                     f"{name} of dtype {array.dtype} cannot be stored as {column.dtype}"
                 )
-            converted[name] = np.array(array, dtype=column.dtype, copy=True)
-            lengths.add(array.shape[0])
+            converted[name] = array
+        lengths = sorted({a.shape[0] for a in converted.values()})
         if len(lengths) != 1:
-            raise ValueError(
-                f"columns of one append must have equal lengths, got {sorted(lengths)}"
-            )
-        n = lengths.pop()
-        if n == 0:
-            return
-        for name, array in converted.items():
-            self._pending[name].append(array)
-        self.pending_rows += n
+            raise ValueError(f"columns of one append must have equal lengths, got {lengths}")
+        n, done = lengths[0], 0
+        while done < n:
+            take = min(n - done, self.chunk_rows - self._fill)
+            for name, array in converted.items():
+                self._buffer[name][self._fill : self._fill + take] = array[done : done + take]
+            self._fill += take
+            done += take
+            if self._fill == self.chunk_rows:
+                self._seal_chunk()
+        self.total_rows += n
 
-    def plan_flush(self, pool: Executor | None, *, final: bool) -> _FlushPlan | None:
-        """Split pending rows into chunks and start compressing the full ones.
+    def _seal_chunk(self) -> None:
+        """The open chunk is full: start compressing it and open a new one."""
+        for name in self.columns:
+            chunk = self._chunk_write(name, self._open_index, self._buffer[name], compress=True)
+            self._full.append(chunk)
+            self._buffer[name] = self._empty_chunk(name)
+        self._fill = 0
+        self._open_index += 1
 
-        Returns ``None`` when there is nothing to write.
-        """
-        if self.pending_rows == 0 and not (final and self._tail_needs_compression()):
-            return None
-        first_chunk = self.rows_written // self.chunk_rows
-        new_total = self.total_rows
-        writes: list[_ChunkWrite] = []
-        tails = {}
-        for name, column in self.columns.items():
-            data = np.concatenate([self._tail[name], *self._pending[name]])
-            n_full = data.shape[0] // self.chunk_rows
-            for k in range(n_full):
-                chunk = data[k * self.chunk_rows : (k + 1) * self.chunk_rows]
-                writes.append(self._chunk_write(name, first_chunk + k, chunk, pool, compress=True))
-            rest = data[n_full * self.chunk_rows :]
-            tails[name] = rest
-            if rest.shape[0]:
-                padded = np.zeros((self.chunk_rows, *column.row_shape), column.dtype)
-                padded[: rest.shape[0]] = rest
-                writes.append(
-                    self._chunk_write(name, first_chunk + n_full, padded, pool, compress=final)
-                )
-        return _FlushPlan(self, new_total, writes, tails)
-
-    def _tail_needs_compression(self) -> bool:
-        return self.level is not None and any(t.shape[0] for t in self._tail.values())
+    @property
+    def pending_rows(self) -> int:
+        """Rows appended since the last flush."""
+        return self.total_rows - self.rows_written
 
     def _chunk_write(
-        self, name: str, index: int, chunk: np.ndarray, pool: Executor | None, *, compress: bool
+        self, name: str, index: int, chunk: np.ndarray, *, compress: bool
     ) -> _ChunkWrite:
         offset = (index * self.chunk_rows, *(0 for _ in self.columns[name].row_shape))
         if self.level is None:
-            return _ChunkWrite(name, offset, np.ascontiguousarray(chunk).tobytes(), 0)
+            return _ChunkWrite(name, offset, chunk.tobytes(), 0)
         if not compress:
-            return _ChunkWrite(
-                name, offset, np.ascontiguousarray(chunk).tobytes(), self._masks[name]
-            )
-        if pool is None:
+            return _ChunkWrite(name, offset, chunk.tobytes(), self._masks[name])
+        if self._pool is None:
             return _ChunkWrite(name, offset, _shuffle_deflate(chunk, self.level), 0)
-        return _ChunkWrite(name, offset, pool.submit(_shuffle_deflate, chunk, self.level), 0)
+        return _ChunkWrite(name, offset, self._pool.submit(_shuffle_deflate, chunk, self.level), 0)
 
-    def commit(self, plan: _FlushPlan) -> None:
-        """Write a planned flush: resize, write chunks, flush columns, then ``rows``."""
+    def flush(self, *, final: bool = False) -> None:
+        """Write every appended row: resize, write chunks, flush columns, then ``rows``.
+
+        With ``final`` the open chunk is written compressed (the table is complete).
+        Does nothing when no row was appended since the last flush, unless
+        ``final`` and the open chunk on disk is still uncompressed.
+        """
+        tail_raw = self.level is not None and self._fill > 0
+        if self.pending_rows == 0 and not (final and tail_raw):
+            return
+        writes = self._full
+        if self._fill:
+            writes += [
+                self._chunk_write(n, self._open_index, self._buffer[n], compress=final)
+                for n in self.columns
+            ]
         for dataset in self._datasets.values():
-            dataset.resize(plan.new_total, axis=0)
-        for write in plan.writes:
+            dataset.resize(self.total_rows, axis=0)
+        for write in writes:
             data = write.data.result() if isinstance(write.data, Future) else write.data
             self._datasets[write.column].id.write_direct_chunk(
                 write.offset, data, filter_mask=write.filter_mask
             )
         for dataset in self._datasets.values():
             dataset.flush()
-        self._rows_dataset[()] = plan.new_total
+        self._rows_dataset[()] = self.total_rows
         self._rows_dataset.flush()
-        self.rows_written = plan.new_total
-        self._tail = plan.tails
-        self._pending = {n: [] for n in self.columns}
-        self.pending_rows = 0
+        self.rows_written = self.total_rows
+        self._full = []
 
 
 @dataclass
@@ -237,11 +264,3 @@ class _ChunkWrite:
     offset: tuple[int, ...]
     data: bytes | Future[bytes]
     filter_mask: int
-
-
-@dataclass
-class _FlushPlan:
-    table: AppendTable
-    new_total: int
-    writes: list[_ChunkWrite]
-    tails: dict[str, np.ndarray]

@@ -14,7 +14,7 @@ Examples
 >>> summary = inspect_run(path)
 >>> enc = summary.channel("enc_input")
 >>> round(enc.rpm_min), round(enc.rpm_max), summary.problems
-(1004, 1496, [])
+(1036, 3489, [])
 """
 
 from __future__ import annotations

@@ -159,6 +159,11 @@ class RunWriter:
         self._edges: dict[str, AppendTable] = {}
         self._frames: dict[str, AppendTable] = {}
         self._signals: dict[tuple[str, str], AppendTable] = {}
+        self._pool = (
+            ThreadPoolExecutor(os.cpu_count() or 1, "run-writer-deflate")
+            if compression_level
+            else None
+        )
         self.partial_path.parent.mkdir(parents=True, exist_ok=True)
         self._file = h5py.File(self.partial_path, "w", libver="latest")
         try:
@@ -176,11 +181,10 @@ class RunWriter:
             self._file.swmr_mode = True
         except BaseException:
             self._file.close()
+            if self._pool is not None:
+                self._pool.shutdown()
             self.partial_path.unlink(missing_ok=True)
             raise
-        self._pool = (
-            ThreadPoolExecutor(max_workers=os.cpu_count() or 1) if compression_level else None
-        )
         self._last_flush = time.monotonic()
         self._stop = threading.Event()
         self._flusher: threading.Thread | None = None
@@ -220,13 +224,17 @@ class RunWriter:
     def _table(
         self, group: h5py.Group, columns: dict[str, Column], *, rate_hint: float
     ) -> AppendTable:
-        table = AppendTable(group, columns, rate_hint=rate_hint, compression_level=self._level)
+        table = AppendTable(
+            group, columns, rate_hint=rate_hint, compression_level=self._level, pool=self._pool
+        )
         self._tables.append(table)
         return table
 
     def _declare(self, spec: ChannelSpec) -> None:
         parent = fmt.CAN if isinstance(spec, CanBus) else fmt.CHANNELS
-        group = self._file.require_group(parent).create_group(spec.name)
+        if parent not in self._file:
+            self._file.create_group(parent, track_order=True)  # readers list in declaration order
+        group = self._file[parent].create_group(spec.name)
         group.attrs.update(fmt.spec_attributes(spec))
         names = fmt.COUNTER_NAMES[spec.kind]
         counters = group.create_dataset(fmt.COUNTERS, data=np.zeros(len(names), np.int64))
@@ -266,7 +274,7 @@ class RunWriter:
                 group.create_group(fmt.FRAMES), frames, rate_hint=2000.0
             )
             group[fmt.FRAMES]["flags"].attrs["bits"] = list(fmt.FRAME_FLAG_BITS)
-            signals = group.create_group(fmt.SIGNALS)
+            signals = group.create_group(fmt.SIGNALS, track_order=True)
             for signal in spec.signals:
                 columns = {
                     "t": Column(np.dtype("f8"), "s"),
@@ -307,6 +315,8 @@ class RunWriter:
         samples = np.asarray(samples)
         if samples.ndim != 1:
             raise ValueError(f"samples of {channel} must be 1-D, got shape {samples.shape}")
+        if samples.size == 0:
+            return
         with self._lock:
             self._check_open()
             state = self._sampled[channel]
@@ -422,9 +432,8 @@ class RunWriter:
             self._flush(final=False)
 
     def _flush(self, *, final: bool) -> None:
-        plans = [plan for t in self._tables if (plan := t.plan_flush(self._pool, final=final))]
-        for plan in plans:
-            plan.table.commit(plan)
+        for table in self._tables:
+            table.flush(final=final)
         if self._counters_dirty:
             for name, values in self._counters.items():
                 self._counter_datasets[name][...] = values
