@@ -29,10 +29,13 @@ import numpy as np
 
 __all__ = ["AppendTable", "Column", "committed_rows", "deflate"]
 
+_fast_compress: Callable[[bytes, int], bytes] | None
 try:  # ISA-L's deflate: the same zlib stream, about ten times faster than zlib's at level 1
-    from isal import isal_zlib as _fast_zlib
+    from isal import isal_zlib
+
+    _fast_compress = isal_zlib.compress
 except ImportError:  # pragma: no cover - isal is a dependency; stay correct without it
-    _fast_zlib = None
+    _fast_compress = None
 
 ROWS = "rows"
 
@@ -87,10 +90,9 @@ def deflate(data: bytes, level: int) -> bytes:
     >>> zlib.decompress(deflate(b"torsion" * 100, 1)) == b"torsion" * 100
     True
     """
-    compress: Callable[[bytes, int], bytes] = zlib.compress
-    if _fast_zlib is not None and level <= 3:
-        compress = _fast_zlib.compress
-    return compress(data, level)
+    if _fast_compress is not None and level <= 3:
+        return _fast_compress(data, level)
+    return zlib.compress(data, level)
 
 
 def _shuffle_deflate(chunk: np.ndarray, level: int) -> bytes:
