@@ -103,3 +103,29 @@ def test_background_flush_saves_data_while_no_block_arrives(tmp_path):
     finally:
         kill(child)
     assert assert_blocks_intact(partial_path(path), at_least=25) == 25
+
+
+def test_a_reader_follows_a_live_recording(tmp_path):
+    """Many readers: open the file while the writer runs, refresh, see more rows."""
+    path = tmp_path / "run.h5"
+    child = start_child(path, "explicit", interval=1.0)
+    try:
+        assert child.stdout is not None
+        for line in child.stdout:
+            if int(line.split()[1]) >= 3:
+                break
+        with open_run(partial_path(path)) as run:
+            assert run.recovered and not run.metadata.finalized
+            first = run.sampled["acc"].n_samples
+            assert first >= 3 * BLOCK
+            for line in child.stdout:
+                if int(line.split()[1]) >= first // BLOCK + 5:
+                    break
+            run.refresh()
+            later = run.sampled["acc"].n_samples
+            assert later >= first + 5 * BLOCK
+            samples = run.sampled["acc"].read().samples
+            np.testing.assert_array_equal(samples, np.arange(samples.size, dtype=np.float64))
+            assert run.can["can"].n_frames >= later // BLOCK
+    finally:
+        kill(child)
