@@ -95,13 +95,23 @@ def deflate(data: bytes, level: int) -> bytes:
     return zlib.compress(data, level)
 
 
-def _shuffle_deflate(chunk: np.ndarray, level: int) -> bytes:
-    """Byte-shuffle (as HDF5's shuffle filter does) then deflate one full chunk."""
+def _encode_chunk(chunk: np.ndarray, level: int, skip_mask: int) -> tuple[bytes, int]:
+    """Bytes and filter mask of one full chunk: byte-shuffled (as HDF5's shuffle
+    filter does) and deflated, or raw with every filter skipped when that is not
+    smaller.
+
+    Compressed chunks are always smaller than raw ones, so a chunk rewritten with
+    another mask always changes size too: HDF5 overwrites a same-size chunk in
+    place and would keep the old mask.
+    """
     itemsize = chunk.dtype.itemsize
     raw = np.ascontiguousarray(chunk)
     if itemsize > 1:
         raw = np.ascontiguousarray(raw.reshape(-1).view(np.uint8).reshape(-1, itemsize).T)
-    return deflate(raw.tobytes(), level)
+    compressed = deflate(raw.tobytes(), level)
+    if len(compressed) >= chunk.nbytes:
+        return chunk.tobytes(), skip_mask
+    return compressed, 0
 
 
 class AppendTable:
@@ -180,6 +190,8 @@ class AppendTable:
         converted = {}
         for name, column in self.columns.items():
             array = np.asarray(arrays[name])
+            if array.ndim == 0:
+                raise ValueError(f"{name} must be an array of rows, got a scalar")
             if array.shape[1:] != column.row_shape:
                 raise ValueError(
                     f"{name} rows have shape {array.shape[1:]}, expected {column.row_shape}"
@@ -222,12 +234,13 @@ class AppendTable:
     ) -> _ChunkWrite:
         offset = (index * self.chunk_rows, *(0 for _ in self.columns[name].row_shape))
         if self.level is None:
-            return _ChunkWrite(name, offset, chunk.tobytes(), 0)
+            return _ChunkWrite(name, offset, (chunk.tobytes(), 0))
         if not compress:
-            return _ChunkWrite(name, offset, chunk.tobytes(), self._masks[name])
+            return _ChunkWrite(name, offset, (chunk.tobytes(), self._masks[name]))
         if self._pool is None:
-            return _ChunkWrite(name, offset, _shuffle_deflate(chunk, self.level), 0)
-        return _ChunkWrite(name, offset, self._pool.submit(_shuffle_deflate, chunk, self.level), 0)
+            return _ChunkWrite(name, offset, _encode_chunk(chunk, self.level, self._masks[name]))
+        job = self._pool.submit(_encode_chunk, chunk, self.level, self._masks[name])
+        return _ChunkWrite(name, offset, job)
 
     def flush(self, *, final: bool = False) -> None:
         """Write every appended row: resize, write chunks, flush columns, then ``rows``.
@@ -248,10 +261,9 @@ class AppendTable:
         for dataset in self._datasets.values():
             dataset.resize(self.total_rows, axis=0)
         for write in writes:
-            data = write.data.result() if isinstance(write.data, Future) else write.data
-            self._datasets[write.column].id.write_direct_chunk(
-                write.offset, data, filter_mask=write.filter_mask
-            )
+            encoded = write.encoded
+            data, mask = encoded.result() if isinstance(encoded, Future) else encoded
+            self._datasets[write.column].id.write_direct_chunk(write.offset, data, filter_mask=mask)
         for dataset in self._datasets.values():
             dataset.flush()
         self._rows_dataset[()] = self.total_rows
@@ -264,5 +276,4 @@ class AppendTable:
 class _ChunkWrite:
     column: str
     offset: tuple[int, ...]
-    data: bytes | Future[bytes]
-    filter_mask: int
+    encoded: tuple[bytes, int] | Future[tuple[bytes, int]]  # chunk bytes and filter mask

@@ -19,6 +19,7 @@ Examples
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass, field
@@ -146,7 +147,8 @@ class _TimeChecks:
         self.t_last: float | None = None
         self.backwards = 0
         self.duplicates = 0
-        self.first_bad: float | None = None
+        self.first_backwards: float | None = None
+        self.first_duplicate: float | None = None
 
     def feed(self, t: np.ndarray) -> None:
         if t.size == 0:
@@ -156,38 +158,36 @@ class _TimeChecks:
         backwards, duplicates = np.flatnonzero(dt < 0), np.flatnonzero(dt == 0)
         self.backwards += backwards.size
         self.duplicates += duplicates.size
-        bad = np.concatenate([backwards, duplicates])
-        if bad.size and self.first_bad is None:
-            self.first_bad = float(series[bad.min() + 1])
+        if backwards.size and self.first_backwards is None:
+            self.first_backwards = float(series[backwards[0] + 1])
+        if duplicates.size and self.first_duplicate is None:
+            self.first_duplicate = float(series[duplicates[0] + 1])
         self.t_first = float(t[0]) if self.t_first is None else self.t_first
         self.t_last = float(t[-1])
 
     def problems(self, what: str) -> list[str]:
         found = []
-        if self.backwards:
-            found.append(
-                f"{self.backwards} {what} go back in time (first at {_at(self.first_bad or 0)})"
-            )
-        if self.duplicates:
-            found.append(
-                f"{self.duplicates} duplicated {what} (first at {_at(self.first_bad or 0)})"
-            )
+        if self.backwards and self.first_backwards is not None:
+            first = _at(self.first_backwards)
+            found.append(f"{self.backwards} {what} go back in time (first at {first})")
+        if self.duplicates and self.first_duplicate is not None:
+            first = _at(self.first_duplicate)
+            found.append(f"{self.duplicates} duplicated {what} (first at {first})")
         return found
 
 
 def _summarize_sampled(reader: SampledReader) -> ChannelSummary:
     spec = reader.spec
-    starts, t0s = reader.segment_table()
-    n = reader.n_samples
+    segments = reader.segment_bounds()
     problems = []
-    for k in range(1, starts.size):
-        expected = t0s[k - 1] + (starts[k] - starts[k - 1]) / spec.fs
-        jump = t0s[k] - expected
+    for (start, t0, end), (_, t0_next, _) in itertools.pairwise(segments):
+        expected = t0 + (end - start) / spec.fs
+        jump = t0_next - expected
         if jump > 0:
             problems.append(f"gap of {jump:.6g} s at {_at(expected)}")
         else:
             problems.append(
-                f"time goes back by {-jump:.6g} s at {_at(t0s[k])} (overlapping blocks)"
+                f"time goes back by {-jump:.6g} s at {_at(t0_next)} (overlapping blocks)"
             )
     non_finite = 0
     if np.issubdtype(np.dtype(spec.dtype), np.floating):
@@ -195,9 +195,7 @@ def _summarize_sampled(reader: SampledReader) -> ChannelSummary:
             non_finite += int(np.count_nonzero(~np.isfinite(block.samples)))
     if non_finite:
         problems.append(f"{non_finite} NaN or infinite samples")
-    t_end = None
-    if n:
-        t_end = float(t0s[-1] + (n - starts[-1]) / spec.fs)
+    first, last = (segments[0], segments[-1]) if segments else (None, None)
     return ChannelSummary(
         name=spec.name,
         kind="sampled",
@@ -205,10 +203,10 @@ def _summarize_sampled(reader: SampledReader) -> ChannelSummary:
         unit=spec.unit,
         detail=f"{spec.quantity}, {spec.dtype}"
         + (f", serial {spec.serial}" if spec.serial else ""),
-        count=n,
+        count=reader.n_samples,
         rate_hz=spec.fs,
-        t_start=float(t0s[0]) if n else None,
-        t_end=t_end,
+        t_start=first[1] if first else None,
+        t_end=last[1] + (last[2] - last[0]) / spec.fs if last else None,
         counters=reader.counters(),
         problems=problems,
     )
@@ -226,6 +224,7 @@ def _summarize_encoder(reader: EncoderReader) -> ChannelSummary:
         positive = dt[dt > 0]
         if positive.size:
             big = np.flatnonzero(dt > EDGE_GAP_FACTOR * np.median(positive))
+            big = big[big >= n_old - 1]  # intervals within the repeated tail were counted before
             gaps += big.size
             if big.size and dt[big].max() > longest:
                 longest = float(dt[big].max())

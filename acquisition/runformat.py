@@ -6,6 +6,7 @@ single definition in code, shared by the writer and the reader.
 Layout::
 
     /                                  root attributes (FORMAT_NAME, FORMAT_VERSION, run id, ...)
+    /finished_utc                      fixed-length string, written at a clean close
     /channels/<name>                   sampled channel or encoder (attribute ``kind``)
         samples  (sampled)             append table column, unit of the channel
         segments/{start, t0}           append table: one row per contiguous stretch
@@ -41,6 +42,10 @@ FRAMES = "frames"
 SIGNALS = "signals"
 SEGMENTS = "segments"
 COUNTERS = "counters"
+FINISHED_UTC = "finished_utc"
+
+#: Length of the fixed-length ``finished_utc`` timestamp (ISO 8601 with microseconds and Z).
+TIMESTAMP_BYTES = 27
 
 #: Longest event label in UTF-8 bytes (fixed-length strings: SWMR cannot append
 #: variable-length data).

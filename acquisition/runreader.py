@@ -116,9 +116,28 @@ class _ChannelReader:
         return dict(zip(names, (int(v) for v in dataset[()]), strict=True))
 
     def _refresh(self) -> None:
-        for item in self.group.values():
-            if isinstance(item, h5py.Dataset):
-                item.refresh()
+        _refresh_datasets(self.group)
+
+
+def _refresh_datasets(group: h5py.Group) -> None:
+    """Refresh every dataset below ``group`` (SWMR readers see newly flushed data)."""
+
+    def refresh(_: str, item: h5py.Dataset | h5py.Group) -> None:
+        if isinstance(item, h5py.Dataset):
+            item.refresh()
+
+    group.visititems(refresh)
+
+
+def _first_index_at(t: float, t0: float, fs: float) -> int:
+    """Smallest k with ``t0 + k / fs >= t``, tolerant to rounding of sample times.
+
+    A time computed as ``t0 + k / fs`` may land a few ulps below or above the
+    exact value; the tolerance scales with the magnitude of the operands.
+    """
+    x = (t - t0) * fs
+    tolerance = 4 * np.finfo(np.float64).eps * (abs(t) + abs(t0)) * fs + 1e-9
+    return int(np.ceil(x - tolerance))
 
 
 class SampledReader(_ChannelReader):
@@ -142,7 +161,11 @@ class SampledReader(_ChannelReader):
         return committed_rows(self.group)
 
     def segment_table(self) -> tuple[np.ndarray, np.ndarray]:
-        """Start index and start time (s) of every contiguous segment."""
+        """Start index and start time (s) of every contiguous segment, as stored.
+
+        May end with segments that start past :attr:`n_samples` in a file whose
+        writer was killed; :meth:`segments` and :meth:`iter_chunks` skip those.
+        """
         group = self.group[fmt.SEGMENTS]
         n = committed_rows(group)
         return group["start"][:n], group["t0"][:n]
@@ -151,20 +174,16 @@ class SampledReader(_ChannelReader):
         self, t_start: float | None = None, t_stop: float | None = None
     ) -> list[SampledBlock]:
         """Contiguous stretches of samples within ``[t_start, t_stop)`` s, one block each."""
-        starts, t0s = self.segment_table()
-        n = self.n_samples
-        ends = np.append(starts[1:], n)
         fs = self.spec.fs
         blocks = []
-        for start, end, t0 in zip(starts, ends, t0s, strict=True):
-            end = min(int(end), n)
-            lo, hi = int(start), end
+        for start, t0, end in self.segment_bounds():
+            lo, hi = start, end
             if t_start is not None:
-                lo = max(lo, int(start) + int(np.ceil((t_start - t0) * fs - 1e-9)))
+                lo = max(lo, start + _first_index_at(t_start, t0, fs))
             if t_stop is not None:
-                hi = min(hi, int(start) + int(np.ceil((t_stop - t0) * fs - 1e-9)))
+                hi = min(hi, start + _first_index_at(t_stop, t0, fs))
             if hi > lo:
-                t_first = float(t0) + (lo - int(start)) / fs
+                t_first = t0 + (lo - start) / fs
                 blocks.append(SampledBlock(self.spec.name, t_first, fs, self.samples[lo:hi]))
         return blocks
 
@@ -189,16 +208,23 @@ class SampledReader(_ChannelReader):
 
     def iter_chunks(self, chunk_samples: int = _DEFAULT_CHUNK_ROWS) -> Iterator[SampledBlock]:
         """Blocks of at most ``chunk_samples`` samples, in time order, never spanning a gap."""
-        for segment_start, segment_t0, segment_end in self._segment_bounds():
+        for segment_start, segment_t0, segment_end in self.segment_bounds():
             for lo, hi in _iter_ranges(segment_end - segment_start, chunk_samples):
                 t0 = segment_t0 + lo / self.spec.fs
                 samples = self.samples[segment_start + lo : segment_start + hi]
                 yield SampledBlock(self.spec.name, t0, self.spec.fs, samples)
 
-    def _segment_bounds(self) -> list[tuple[int, float, int]]:
+    def segment_bounds(self) -> list[tuple[int, float, int]]:
+        """(start index, start time, end index) of every segment holding committed samples.
+
+        Segments starting at or past the committed samples (a writer killed
+        between writing a segment and its samples) are left out.
+        """
         starts, t0s = self.segment_table()
         n = self.n_samples
-        ends = np.append(starts[1:], n)
+        keep = starts < n
+        starts, t0s = starts[keep], t0s[keep]
+        ends = np.append(starts[1:], n)[: starts.size]
         return [
             (int(s), float(t), min(int(e), n)) for s, t, e in zip(starts, t0s, ends, strict=True)
         ]
@@ -301,13 +327,6 @@ class CanBusReader(_ChannelReader):
         n = committed_rows(group)
         return group["t"][:n], group["value"][:n]
 
-    def _refresh(self) -> None:
-        for item in (self.group[fmt.COUNTERS], *self.group[fmt.FRAMES].values()):
-            item.refresh()
-        for signal in self.group[fmt.SIGNALS].values():
-            for item in signal.values():
-                item.refresh()
-
 
 class RunReader:
     """An open run file. Use :func:`open_run` to create one.
@@ -330,6 +349,7 @@ class RunReader:
         self.path = path
         self.recovered = recovered
         self.metadata = _read_metadata(file, path)
+        _check_structure(file, path)
         self.sampled: dict[str, SampledReader] = {}
         self.encoders: dict[str, EncoderReader] = {}
         self.can: dict[str, CanBusReader] = {}
@@ -369,7 +389,8 @@ class RunReader:
         """Times (s) and labels of the recorded events."""
         group = self._file[fmt.EVENTS]
         n = committed_rows(group)
-        return group["t"][:n], [label.decode() for label in group["label"][:n]]
+        labels = [label.decode(errors="replace") for label in group["label"][:n]]
+        return group["t"][:n], labels
 
     def counters(self) -> dict[str, dict[str, int]]:
         """Drop and rejection counters of every channel and bus."""
@@ -380,10 +401,8 @@ class RunReader:
         """See data a running writer flushed since the file was opened (SWMR readers)."""
         if not self._file.swmr_mode:
             return
-        for reader in (*self.sampled.values(), *self.encoders.values(), *self.can.values()):
-            reader._refresh()
-        for item in self._file[fmt.EVENTS].values():
-            item.refresh()
+        _refresh_datasets(self._file)
+        self.metadata = _read_metadata(self._file, self.path)
 
     def close(self) -> None:
         """Close the file."""
@@ -399,6 +418,42 @@ class RunReader:
         tb: TracebackType | None,
     ) -> None:
         self.close()
+
+
+#: Members every group of a kind must have (append tables list their columns).
+_REQUIRED: dict[str, tuple[str, ...]] = {
+    "sampled": ("counters", "samples", "rows", "segments/start", "segments/t0", "segments/rows"),
+    "encoder": ("counters", "edges", "rows"),
+    "can": (
+        "counters",
+        *(f"frames/{c}" for c in ("timestamp", "arbitration_id", "flags", "dlc", "data", "rows")),
+        "signals",
+    ),
+}
+
+
+def _check_structure(file: h5py.File, path: Path) -> None:
+    """Raise RunFileError("corrupt run file ...") if a required object is missing."""
+    required = [f"{fmt.EVENTS}/{c}" for c in ("t", "label", "rows")] + [fmt.FINISHED_UTC]
+    for parent in (fmt.CHANNELS, fmt.CAN):
+        for name, group in file.get(parent, {}).items():
+            kind = _text(group.attrs.get("kind", ""))
+            if kind not in _REQUIRED or (parent == fmt.CAN) != (kind == "can"):
+                raise RunFileError(
+                    f"corrupt run file: {parent}/{name} has kind {kind!r}", where=path
+                )
+            required += [f"{parent}/{name}/{m}" for m in _REQUIRED[kind]]
+            if kind == "can":
+                required += [
+                    f"{parent}/{name}/signals/{s}/{c}"
+                    for s in group["signals"]
+                    for c in ("t", "value", "rows")
+                ]
+    for member in required:
+        if member not in file:
+            raise RunFileError(f"corrupt run file: {member} is missing", where=path)
+        if member.endswith("rows") and "columns" not in file[member].attrs:
+            raise RunFileError(f"corrupt run file: {member} lacks its columns", where=path)
 
 
 def _read_metadata(file: h5py.File, path: Path) -> RunMetadata:
@@ -432,7 +487,7 @@ def _read_metadata(file: h5py.File, path: Path) -> RunMetadata:
         created_utc=get("created_utc"),
         software_version=get("software_version"),
         flush_interval_s=float(attrs.get("flush_interval_s", np.nan)),
-        finished_utc=get("finished_utc"),
+        finished_utc=_finished_utc(file),
         info=RunInfo(
             operator=get("operator"),
             notes=get("notes"),
@@ -440,6 +495,14 @@ def _read_metadata(file: h5py.File, path: Path) -> RunMetadata:
             time_origin_utc=get("time_origin_utc"),
         ),
     )
+
+
+def _finished_utc(file: h5py.File) -> str:
+    """When the writer closed the file, or "" (still open, crashed or killed)."""
+    dataset = file.get(fmt.FINISHED_UTC)
+    if not isinstance(dataset, h5py.Dataset):
+        return ""
+    return _text(dataset[()]).strip()
 
 
 def _has_hdf5_signature(path: Path) -> bool:

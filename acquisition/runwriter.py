@@ -151,6 +151,7 @@ class RunWriter:
         self._level = compression_level
         self._lock = threading.RLock()
         self._closed = False
+        self._flush_error: Exception | None = None
         self._counters: dict[str, np.ndarray] = {}
         self._counter_datasets: dict[str, h5py.Dataset] = {}
         self._counters_dirty = False
@@ -178,6 +179,12 @@ class RunWriter:
                 },
                 rate_hint=1.0,
             )
+            # Written at close; a dataset, since attributes cannot change in SWMR mode
+            # and reopening the file to set one fails while readers hold it open.
+            self._finished = self._file.create_dataset(
+                fmt.FINISHED_UTC, data=np.bytes_(b" " * fmt.TIMESTAMP_BYTES)
+            )
+            self._finished.attrs["unit"] = ""
             self._file.swmr_mode = True
         except BaseException:
             self._file.close()
@@ -243,13 +250,15 @@ class RunWriter:
         self._counters[spec.name] = np.zeros(len(names), np.int64)
         self._counter_datasets[spec.name] = counters
         if isinstance(spec, SampledChannel):
-            samples = self._table(
-                group, {"samples": Column(np.dtype(spec.dtype), spec.unit)}, rate_hint=spec.fs
-            )
+            # Segments first: tables flush in creation order, so a segment is on disk
+            # before its samples (a reader ignores segments that start past the samples).
             segments = self._table(
                 group.create_group(fmt.SEGMENTS),
                 {"start": Column(np.dtype("i8"), "1"), "t0": Column(np.dtype("f8"), "s")},
                 rate_hint=1.0,
+            )
+            samples = self._table(
+                group, {"samples": Column(np.dtype(spec.dtype), spec.unit)}, rate_hint=spec.fs
             )
             self._sampled[spec.name] = _SampledState(spec, samples, segments)
         elif isinstance(spec, EncoderChannel):
@@ -296,6 +305,13 @@ class RunWriter:
                 )
             self.append_samples(block.channel, block.t0, block.samples)
         elif isinstance(block, EdgeBlock):
+            encoder = self._spec(block.channel, EncoderChannel)
+            clock = (block.timebase_hz, block.tick_offset)
+            if clock != (encoder.timebase_hz, encoder.tick_offset):
+                raise ValueError(
+                    f"block (timebase_hz, tick_offset)={clock} differs from encoder "
+                    f"{block.channel} ({encoder.timebase_hz}, {encoder.tick_offset})"
+                )
             self.append_edges(block.channel, block.edges)
         elif isinstance(block, FrameBlock):
             self.append_frames(block.bus, block.frames)
@@ -321,10 +337,13 @@ class RunWriter:
             self._check_open()
             state = self._sampled[channel]
             n = state.samples.total_rows
-            if n == 0 or abs(t0 - state.expected_t()) > _SEGMENT_TOLERANCE / state.spec.fs:
+            new_segment = (
+                n == 0 or abs(t0 - state.expected_t()) > _SEGMENT_TOLERANCE / state.spec.fs
+            )
+            state.samples.append({"samples": samples})  # validates before the segment is noted
+            if new_segment:
                 state.segments.append({"start": np.array([n]), "t0": np.array([t0])})
                 state.segment_t0, state.segment_start = t0, n
-            state.samples.append({"samples": samples})
             self._maybe_flush()
 
     def append_edges(self, channel: str, edges: np.ndarray) -> None:
@@ -412,6 +431,10 @@ class RunWriter:
     def _check_open(self) -> None:
         if self._closed:
             raise RunFileError("the run writer is closed", where=self.path)
+        if self._flush_error is not None:
+            raise RunFileError(
+                f"writing to disk failed: {self._flush_error}", where=self.partial_path
+            ) from self._flush_error
 
     # -- flushing ---------------------------------------------------------------------------
 
@@ -422,8 +445,13 @@ class RunWriter:
     def _flush_loop(self) -> None:
         while not self._stop.wait(self.flush_interval / 4):
             with self._lock:
-                if not self._closed:
+                if self._closed or self._flush_error is not None:
+                    return
+                try:
                     self._maybe_flush()
+                except Exception as exc:  # reported to the writer's user at the next call
+                    self._flush_error = exc
+                    return
 
     def flush(self) -> None:
         """Write everything appended so far and make it visible to readers."""
@@ -454,17 +482,23 @@ class RunWriter:
                 return
             self._closed = True
             try:
-                self._flush(final=True)
+                if self._flush_error is None:
+                    self._flush(final=True)
+                    if publish:
+                        self._finished[()] = np.bytes_(utc_now().encode())
+                        self._finished.flush()
             finally:
                 self._file.close()
-        self._stop.set()
+                self._stop.set()
+                if self._pool is not None:
+                    self._pool.shutdown()
         if self._flusher is not None:
             self._flusher.join()
-        if self._pool is not None:
-            self._pool.shutdown()
+        if self._flush_error is not None:
+            raise RunFileError(
+                f"writing to disk failed: {self._flush_error}", where=self.partial_path
+            ) from self._flush_error
         if publish:
-            with h5py.File(self.partial_path, "r+") as f:
-                f.attrs["finished_utc"] = utc_now()
             os.replace(self.partial_path, self.path)
 
     def __enter__(self) -> RunWriter:

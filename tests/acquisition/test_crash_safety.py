@@ -126,6 +126,6 @@ def test_a_reader_follows_a_live_recording(tmp_path):
             assert later >= first + 5 * BLOCK
             samples = run.sampled["acc"].read().samples
             np.testing.assert_array_equal(samples, np.arange(samples.size, dtype=np.float64))
-            assert run.can["can"].n_frames >= later // BLOCK
+            assert run.can["can"].n_frames >= first // BLOCK + 5  # refreshed a moment apart
     finally:
         kill(child)

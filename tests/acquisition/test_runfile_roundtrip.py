@@ -52,7 +52,7 @@ def write_every_kind(path, specs, info, *, level=1, n_blocks=12):
             writer.append_samples("mic_f64", t0, mic)
             writer.append_samples("tacho_i16", t0, tacho)
             ticks = (np.arange(600) + 600 * b) * 13_333 + 2**40
-            writer.write(EdgeBlock("enc_ticks", ticks, timebase_hz=80e6))
+            writer.write(EdgeBlock("enc_ticks", ticks, timebase_hz=80e6, tick_offset=-123))
             seconds = t0 + np.sort(np.random.default_rng(b).uniform(0, 0.1, 700))
             writer.append_edges("enc_seconds", seconds)
             block_frames = fd_frames(t0, 50)
