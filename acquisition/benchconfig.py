@@ -1,0 +1,504 @@
+"""Bench configuration: one TOML file that declares a run's metadata, shaft layout and sensors.
+
+The same file drives live acquisition (each sensor names the live source it
+comes from) and import (each sensor names the channel or column it has in the
+replay files), so a bench keeps one file. The format is documented in
+``docs/bench-config.md``; examples are in ``examples/``.
+
+Everything is validated when the file is loaded: unknown keys, wrong types,
+missing values, unknown sensor kinds, stations absent from the shaft layout,
+sources that are not declared, and a database file that does not exist each
+raise :class:`~torsionlab.errors.ConfigError` naming the file and the field.
+
+Examples
+--------
+>>> import pathlib, tempfile
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "bench.toml"
+>>> _ = path.write_text('''
+... [run]
+... operator = "A. Tester"
+... [[gear]]
+... input = "input"
+... output = "transmission_output"
+... ratio = 1.35
+... [[sensor]]
+... name = "enc_out"
+... kind = "encoder"
+... station = "transmission_output"
+... ppr = 60
+... ''')
+>>> config = load_bench_config(path)
+>>> spec = config.channel_specs()[0]
+>>> spec.name, round(spec.speed_ratio, 4)
+('enc_out', 0.7407)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from torsionlab.acquisition.channels import (
+    QUANTITIES,
+    SAMPLE_DTYPES,
+    CanBus,
+    ChannelSpec,
+    EncoderChannel,
+    RunInfo,
+    SampledChannel,
+)
+from torsionlab.errors import ConfigError
+
+__all__ = [
+    "SENSOR_KINDS",
+    "BenchConfig",
+    "Binding",
+    "SensorConfig",
+    "SourceConfig",
+    "load_bench_config",
+    "parse_bench_config",
+]
+
+#: The kinds of sensor a bench configuration may declare.
+SENSOR_KINDS: tuple[str, ...] = ("encoder", "tacho", "accelerometer", "analog", "can")
+
+INPUT_STATION = "input"
+
+_RUN_KEYS = {"operator", "notes", "title"}
+_GEAR_KEYS = {"input", "output", "ratio"}
+_SOURCE_KEYS = {"name", "type"}  # plus options of the source type
+_BINDING_KEYS = {"source", "channel", "file"}
+_COMMON_KEYS = {"name", "kind", "station", "speed_ratio", "live", "replay"}
+_SENSOR_KEYS: dict[str, set[str]] = {
+    "encoder": _COMMON_KEYS | {"ppr", "missing_teeth", "timebase_hz", "edge"},
+    "tacho": _COMMON_KEYS
+    | {"ppr", "missing_teeth", "edge", "fs", "unit", "threshold_low", "threshold_high", "serial"},
+    "accelerometer": _COMMON_KEYS
+    | {"fs", "unit", "sensitivity", "sensitivity_unit", "serial", "dtype"},
+    "analog": _COMMON_KEYS
+    | {"fs", "unit", "quantity", "sensitivity", "sensitivity_unit", "serial", "dtype"},
+    "can": {"name", "kind", "live", "replay", "database", "fd", "bitrate", "data_bitrate"},
+}
+
+
+@dataclass(frozen=True)
+class Binding:
+    """Where a sensor's data come from.
+
+    ``source`` names a live source (``[[source]]``); ``channel`` is the channel in
+    that source or in the replay file (MDF4 channel, TDMS ``group/channel``, CSV
+    column, UFF record name, CAN log: unused); ``file`` a glob that picks the
+    replay file among the import sources.
+    """
+
+    source: str = ""
+    channel: str = ""
+    file: str = ""
+
+
+@dataclass(frozen=True)
+class SourceConfig:
+    """A live source: a registered source type and its options (``[[source]]``)."""
+
+    name: str
+    type: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """One ``[[sensor]]`` entry after validation.
+
+    ``spec`` is what the run file records for it; a tacho is recorded as an
+    encoder (its edges detected from the sampled pulse train), with the pulse
+    train's sample rate and hysteresis levels kept here.
+    """
+
+    name: str
+    kind: str
+    spec: ChannelSpec
+    live: Binding | None = None
+    replay: Binding | None = None
+    fs: float | None = None
+    threshold_low: float | None = None
+    threshold_high: float | None = None
+    database_path: Path | None = None
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """A validated bench configuration.
+
+    Attributes
+    ----------
+    path : Path or None
+        The file it came from.
+    text : str
+        Its text (stored in every run file it produces).
+    info : RunInfo
+        Operator and notes for the run file.
+    title : str
+        Name of the bench or run.
+    station_ratios : dict of str to float
+        Speed of each station's shaft divided by the input shaft's speed.
+    sensors : tuple of SensorConfig
+    sources : dict of str to SourceConfig
+    """
+
+    path: Path | None
+    text: str
+    info: RunInfo
+    title: str
+    station_ratios: dict[str, float]
+    sensors: tuple[SensorConfig, ...]
+    sources: dict[str, SourceConfig]
+
+    def channel_specs(self) -> list[ChannelSpec]:
+        """The channel declarations for a run file, in configuration order."""
+        return [s.spec for s in self.sensors]
+
+    def sensor(self, name: str) -> SensorConfig:
+        """The sensor called ``name``."""
+        for sensor in self.sensors:
+            if sensor.name == name:
+                return sensor
+        raise KeyError(name)
+
+
+class _Checker:
+    """Type checks that raise ConfigError naming the file and the field."""
+
+    def __init__(self, where: str) -> None:
+        self.where = where
+
+    def fail(self, field_name: str, message: str) -> ConfigError:
+        return ConfigError(message, where=f"{self.where}: {field_name}")
+
+    def table(self, value: object, field_name: str) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            raise self.fail(field_name, f"must be a table, got {type(value).__name__}")
+        return value
+
+    def keys(self, table: Mapping[str, Any], allowed: set[str], field_name: str) -> None:
+        unknown = sorted(set(table) - allowed)
+        if unknown:
+            raise self.fail(
+                field_name, f"unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})"
+            )
+
+    def string(
+        self, table: Mapping[str, Any], key: str, field_name: str, default: str | None = None
+    ) -> str:
+        if key not in table:
+            if default is None:
+                raise self.fail(f"{field_name}.{key}", "is required")
+            return default
+        value = table[key]
+        if not isinstance(value, str):
+            raise self.fail(f"{field_name}.{key}", f"must be a string, got {value!r}")
+        return value
+
+    def number(
+        self, table: Mapping[str, Any], key: str, field_name: str, *, positive: bool = True
+    ) -> float | None:
+        if key not in table:
+            return None
+        value = table[key]
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            raise self.fail(f"{field_name}.{key}", f"must be a number, got {value!r}")
+        if positive and value <= 0:
+            raise self.fail(f"{field_name}.{key}", f"must be positive, got {value!r}")
+        return float(value)
+
+    def integer(self, table: Mapping[str, Any], key: str, field_name: str) -> int | None:
+        if key not in table:
+            return None
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            raise self.fail(f"{field_name}.{key}", f"must be a positive integer, got {value!r}")
+        return value
+
+
+def _missing_teeth(value: object, ppr: int, check: _Checker, field_name: str) -> tuple[int, ...]:
+    """``missing_teeth``: a count of consecutive missing teeth at the end of the
+    wheel (``2`` for 60-2) or a list of positions."""
+    if isinstance(value, bool):
+        raise check.fail(field_name, f"must be a count or a list of positions, got {value!r}")
+    if isinstance(value, int):
+        if not 0 <= value < ppr:
+            raise check.fail(field_name, f"must be 0 ... {ppr - 1}, got {value}")
+        return tuple(range(ppr - value, ppr))
+    if isinstance(value, list) and all(
+        isinstance(v, int) and not isinstance(v, bool) for v in value
+    ):
+        return tuple(value)
+    raise check.fail(field_name, f"must be a count or a list of positions, got {value!r}")
+
+
+def _station_ratios(gears: object, check: _Checker) -> dict[str, float]:
+    """Speed ratio of every station to the input, from the ``[[gear]]`` stages."""
+    if not isinstance(gears, list):
+        raise check.fail("gear", "must be an array of tables ([[gear]])")
+    ratios = {INPUT_STATION: 1.0}
+    stages = []
+    for i, gear in enumerate(gears):
+        where = f"gear[{i}]"
+        table = check.table(gear, where)
+        check.keys(table, _GEAR_KEYS, where)
+        ratio = check.number(table, "ratio", where)
+        if ratio is None:
+            raise check.fail(f"{where}.ratio", "is required")
+        stages.append(
+            (check.string(table, "input", where), check.string(table, "output", where), ratio)
+        )
+    pending = list(stages)
+    while pending:
+        progressed = False
+        for stage in list(pending):
+            upstream, downstream, ratio = stage
+            if upstream in ratios:
+                if downstream in ratios:
+                    raise check.fail("gear", f"station {downstream!r} is reached twice")
+                ratios[downstream] = ratios[upstream] / ratio
+                pending.remove(stage)
+                progressed = True
+        if not progressed:
+            names = ", ".join(repr(s[0]) for s in pending)
+            raise check.fail("gear", f"stations {names} are not connected to {INPUT_STATION!r}")
+    return ratios
+
+
+def _binding(value: object, check: _Checker, field_name: str) -> Binding:
+    table = check.table(value, field_name)
+    check.keys(table, _BINDING_KEYS, field_name)
+    return Binding(
+        source=check.string(table, "source", field_name, ""),
+        channel=check.string(table, "channel", field_name, ""),
+        file=check.string(table, "file", field_name, ""),
+    )
+
+
+def _sensor(
+    table: dict[str, Any],
+    index: int,
+    check: _Checker,
+    ratios: dict[str, float],
+    base: Path,
+) -> SensorConfig:
+    where = f"sensor[{index}]"
+    name = check.string(table, "name", where)
+    where = f"sensor {name!r}"
+    kind = check.string(table, "kind", where)
+    if kind not in SENSOR_KINDS:
+        raise check.fail(
+            f"{where}.kind", f"unknown sensor kind {kind!r} (known: {', '.join(SENSOR_KINDS)})"
+        )
+    check.keys(table, _SENSOR_KEYS[kind], where)
+    live = _binding(table["live"], check, f"{where}.live") if "live" in table else None
+    replay = _binding(table["replay"], check, f"{where}.replay") if "replay" in table else None
+    try:
+        return _build_sensor(table, name, kind, where, check, ratios, base, live, replay)
+    except ValueError as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise check.fail(where, str(exc)) from None
+
+
+def _build_sensor(
+    table: dict[str, Any],
+    name: str,
+    kind: str,
+    where: str,
+    check: _Checker,
+    ratios: dict[str, float],
+    base: Path,
+    live: Binding | None,
+    replay: Binding | None,
+) -> SensorConfig:
+    if kind == "can":
+        database_path, text = None, ""
+        if "database" in table:
+            database_path = (base / check.string(table, "database", where)).resolve()
+            try:
+                raw = database_path.read_bytes()
+            except OSError as exc:
+                raise check.fail(
+                    f"{where}.database", f"cannot read {database_path}: {exc.strerror}"
+                ) from None
+            text = raw.decode("utf-8", errors="replace")
+        fd = table.get("fd", False)
+        if not isinstance(fd, bool):
+            raise check.fail(f"{where}.fd", f"must be true or false, got {fd!r}")
+        bitrate = check.integer(table, "bitrate", where)
+        spec: ChannelSpec = CanBus(
+            name=name,
+            fd=fd,
+            bitrate=bitrate,
+            data_bitrate=check.integer(table, "data_bitrate", where),
+            database_name=database_path.name if database_path else "",
+            database_text=text,
+            database_sha256=hashlib.sha256(raw).hexdigest() if database_path else "",
+        )
+        return SensorConfig(name, kind, spec, live, replay, database_path=database_path)
+
+    station = check.string(table, "station", where, "")
+    ratio = check.number(table, "speed_ratio", where)
+    if ratio is None:
+        if station and station not in ratios and kind in ("encoder", "tacho"):
+            known = ", ".join(sorted(ratios))
+            raise check.fail(
+                f"{where}.station", f"{station!r} is not in the shaft layout (stations: {known})"
+            )
+        ratio = ratios.get(station, 1.0)
+    if kind in ("encoder", "tacho"):
+        ppr = check.integer(table, "ppr", where)
+        if ppr is None:
+            raise check.fail(f"{where}.ppr", "is required")
+        missing = _missing_teeth(
+            table.get("missing_teeth", 0), ppr, check, f"{where}.missing_teeth"
+        )
+        timebase = check.number(table, "timebase_hz", where)
+        spec = EncoderChannel(
+            name=name,
+            ppr=ppr,
+            station=station,
+            speed_ratio=ratio,
+            missing_teeth=missing,
+            timebase_hz=timebase,
+            edge=check.string(table, "edge", where, "rising"),
+        )
+        if kind == "encoder":
+            return SensorConfig(name, kind, spec, live, replay)
+        fs = check.number(table, "fs", where)
+        low = check.number(table, "threshold_low", where, positive=False)
+        high = check.number(table, "threshold_high", where, positive=False)
+        if low is not None and high is not None and not low < high:
+            raise check.fail(
+                f"{where}.threshold_low", f"must be below threshold_high ({low} >= {high})"
+            )
+        return SensorConfig(
+            name, kind, spec, live, replay, fs=fs, threshold_low=low, threshold_high=high
+        )
+
+    fs = check.number(table, "fs", where)
+    if fs is None:
+        raise check.fail(f"{where}.fs", "is required")
+    if kind == "accelerometer":
+        quantity, default_unit = "acceleration", "m/s^2"
+    else:
+        quantity = check.string(table, "quantity", where, "voltage")
+        if quantity not in QUANTITIES:
+            raise check.fail(
+                f"{where}.quantity",
+                f"unknown quantity {quantity!r} (known: {', '.join(QUANTITIES)})",
+            )
+        default_unit = "V"
+    dtype = check.string(table, "dtype", where, "float32")
+    if dtype not in SAMPLE_DTYPES:
+        raise check.fail(
+            f"{where}.dtype", f"must be one of {', '.join(SAMPLE_DTYPES)}, got {dtype!r}"
+        )
+    spec = SampledChannel(
+        name=name,
+        fs=fs,
+        unit=check.string(table, "unit", where, default_unit),
+        quantity=quantity,
+        station=station,
+        sensitivity=check.number(table, "sensitivity", where),
+        sensitivity_unit=check.string(table, "sensitivity_unit", where, ""),
+        serial=check.string(table, "serial", where, ""),
+        dtype=dtype,
+    )
+    return SensorConfig(name, kind, spec, live, replay, fs=fs)
+
+
+def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None) -> BenchConfig:
+    """Validate the text of a bench configuration.
+
+    Parameters
+    ----------
+    text : str
+        TOML text.
+    path : str or os.PathLike, optional
+        The file it came from: named in errors, and the base of relative paths.
+
+    Raises
+    ------
+    ConfigError
+        On any invalid content, naming the file and the field.
+    """
+    file = Path(path) if path is not None else None
+    check = _Checker(str(file) if file else "<bench config>")
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"invalid TOML: {exc}", where=check.where) from None
+    check.keys(document, {"run", "gear", "source", "sensor"}, "top level")
+    run = check.table(document.get("run", {}), "run")
+    check.keys(run, _RUN_KEYS, "run")
+    info = RunInfo(
+        operator=check.string(run, "operator", "run", ""),
+        notes=check.string(run, "notes", "run", ""),
+        bench_config=text,
+    )
+    ratios = _station_ratios(document.get("gear", []), check)
+
+    sources: dict[str, SourceConfig] = {}
+    raw_sources = document.get("source", [])
+    if not isinstance(raw_sources, list):
+        raise check.fail("source", "must be an array of tables ([[source]])")
+    for i, raw in enumerate(raw_sources):
+        table = check.table(raw, f"source[{i}]")
+        name = check.string(table, "name", f"source[{i}]")
+        if name in sources:
+            raise check.fail(f"source {name!r}", "is declared twice")
+        options = {k: v for k, v in table.items() if k not in _SOURCE_KEYS}
+        sources[name] = SourceConfig(name, check.string(table, "type", f"source {name!r}"), options)
+
+    raw_sensors = document.get("sensor", [])
+    if not isinstance(raw_sensors, list):
+        raise check.fail("sensor", "must be an array of tables ([[sensor]])")
+    base = file.parent if file else Path.cwd()
+    sensors: list[SensorConfig] = []
+    for i, raw in enumerate(raw_sensors):
+        sensor = _sensor(check.table(raw, f"sensor[{i}]"), i, check, ratios, base)
+        if any(s.name == sensor.name for s in sensors):
+            raise check.fail(f"sensor {sensor.name!r}", "is declared twice")
+        if sensor.live and sensor.live.source and sensor.live.source not in sources:
+            declared = ", ".join(sources) or "none"
+            raise check.fail(
+                f"sensor {sensor.name!r}.live.source",
+                f"{sensor.live.source!r} is not a declared [[source]] (declared: {declared})",
+            )
+        sensors.append(sensor)
+    return BenchConfig(
+        path=file,
+        text=text,
+        info=info,
+        title=check.string(run, "title", "run", ""),
+        station_ratios=ratios,
+        sensors=tuple(sensors),
+        sources=sources,
+    )
+
+
+def load_bench_config(path: str | os.PathLike[str]) -> BenchConfig:
+    """Read and validate a bench configuration file (see :func:`parse_bench_config`)."""
+    file = Path(path)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError("bench configuration not found", where=file) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read the bench configuration: {exc}", where=file) from None
+    return parse_bench_config(text, path=file)
