@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from torsionlab.acquisition.candecode import CanDecoder
 from torsionlab.acquisition.channels import (
     QUANTITIES,
     SAMPLE_DTYPES,
@@ -340,9 +341,11 @@ def _build_sensor(
         if not isinstance(fd, bool):
             raise check.fail(f"{where}.fd", f"must be true or false, got {fd!r}")
         bitrate = check.integer(table, "bitrate", where)
+        signals = CanDecoder(text, database_path.name).signals if database_path else ()
         spec: ChannelSpec = CanBus(
             name=name,
             fd=fd,
+            signals=signals,
             bitrate=bitrate,
             data_bitrate=check.integer(table, "data_bitrate", where),
             database_name=database_path.name if database_path else "",

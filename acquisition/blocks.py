@@ -24,6 +24,7 @@ __all__ = [
     "FRAME_DTYPE",
     "FRAME_FLAGS",
     "Block",
+    "CountBlock",
     "EdgeBlock",
     "FrameBlock",
     "SampledBlock",
@@ -132,7 +133,16 @@ class SignalBlock:
     values: np.ndarray
 
 
-Block = SampledBlock | EdgeBlock | FrameBlock | SignalBlock
+@dataclass(frozen=True)
+class CountBlock:
+    """``n`` more of a drop or rejection counter of a channel (see ``runformat.COUNTER_NAMES``)."""
+
+    channel: str
+    counter: str
+    n: int = 1
+
+
+Block = SampledBlock | EdgeBlock | FrameBlock | SignalBlock | CountBlock
 
 
 def make_frames(

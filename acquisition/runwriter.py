@@ -50,6 +50,7 @@ from torsionlab.acquisition.appendtable import AppendTable, Column
 from torsionlab.acquisition.blocks import (
     FRAME_DTYPE,
     Block,
+    CountBlock,
     EdgeBlock,
     FrameBlock,
     SampledBlock,
@@ -317,6 +318,8 @@ class RunWriter:
             self.append_frames(block.bus, block.frames)
         elif isinstance(block, SignalBlock):
             self.append_signal(block.bus, block.signal, block.t, block.values)
+        elif isinstance(block, CountBlock):
+            self.count(block.channel, block.counter, block.n)
         else:
             raise TypeError(f"cannot write a block of type {type(block).__name__}")
 

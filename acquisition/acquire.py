@@ -1,0 +1,98 @@
+"""Live acquisition: a bench configuration's sources recorded into one run file.
+
+:func:`acquire` opens every ``[[source]]`` the sensors use, records through a
+:class:`~torsionlab.acquisition.recorder.Recorder` into a crash-safe
+:class:`~torsionlab.acquisition.runwriter.RunWriter` and finalizes the file when
+the duration ends, every source is finished, or the recording is stopped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from torsionlab.acquisition.benchconfig import BenchConfig
+from torsionlab.acquisition.recorder import Recorder, RecordingStats, Sink
+from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.sources import Source, open_source
+from torsionlab.errors import ConfigError
+
+__all__ = ["acquire", "live_sources"]
+
+
+def live_sources(config: BenchConfig) -> list[Source]:
+    """The sources the configuration's sensors record from, each with its sensors.
+
+    Raises
+    ------
+    ConfigError
+        If a sensor names no live source.
+    """
+    for sensor in config.sensors:
+        if sensor.live is None or not sensor.live.source:
+            raise ConfigError(
+                'has no live source (add live = { source = "..." })',
+                where=f"{config.path or 'bench config'}: sensor {sensor.name!r}",
+            )
+    sources = []
+    for name, source_config in config.sources.items():
+        fed = [s for s in config.sensors if s.live is not None and s.live.source == name]
+        if fed:
+            sources.append(open_source(source_config, fed))
+    return sources
+
+
+def acquire(
+    config: BenchConfig,
+    out: str | os.PathLike[str],
+    *,
+    duration: float | None = None,
+    force: bool = False,
+    flush_interval: float = 1.0,
+    extra_sinks: list[Sink] | None = None,
+    on_progress: Callable[[RecordingStats], None] | None = None,
+    on_start: Callable[[Recorder], None] | None = None,
+) -> tuple[Path, RecordingStats]:
+    """Record a run from the configuration's live sources.
+
+    Parameters
+    ----------
+    config : BenchConfig
+        Sensors and sources.
+    out : str or os.PathLike
+        Run file to write (never overwritten without ``force``).
+    duration : float, optional
+        Seconds of wall time to record; until every source is finished or the
+        recorder is stopped when omitted.
+    force : bool
+        Overwrite an existing run file.
+    flush_interval : float
+        Seconds between flushes of the run file (what a crash can lose at most).
+    extra_sinks : list, optional
+        More sinks (live views) beside the run writer.
+    on_progress : callable, optional
+        Called with the running statistics about twice a second.
+    on_start : callable, optional
+        Called with the recorder once it exists (to stop it from a signal handler).
+
+    Returns
+    -------
+    (Path, RecordingStats)
+        The finished run file and the recording's totals.
+    """
+    sources = live_sources(config)
+    origin = time.time()
+    origin_utc = dt.datetime.fromtimestamp(origin, dt.UTC).isoformat(timespec="microseconds")
+    info = dataclasses.replace(config.info, time_origin_utc=origin_utc.replace("+00:00", "Z"))
+    with RunWriter(
+        out, config.channel_specs(), info=info, force=force, flush_interval=flush_interval
+    ) as writer:
+        recorder = Recorder(config, sources, [writer, *(extra_sinks or [])], origin_epoch=origin)
+        if on_start is not None:
+            on_start(recorder)
+        stats = recorder.run(duration=duration, on_progress=on_progress)
+    return Path(out), stats

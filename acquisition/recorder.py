@@ -1,0 +1,244 @@
+"""Live recording: sources in reader threads, blocks fanned out to sinks.
+
+One reader thread per source puts blocks into a bounded queue (python-can's
+Notifier is the model); the recording thread takes them out, passes them
+through the :class:`~torsionlab.acquisition.pipeline.SensorPipeline` and hands
+the results to every sink (the run writer, a live view, progress). A full queue
+drops the block and counts the drop in the run file, so a slow sink shows as
+counted drops, never as silent loss or unbounded memory.
+
+The recording ends when its duration has passed, every source is finished,
+or :meth:`Recorder.stop` is called (Ctrl-C in ``torsionlab acquire``).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from torsionlab.acquisition.benchconfig import BenchConfig
+from torsionlab.acquisition.blocks import (
+    Block,
+    CountBlock,
+    EdgeBlock,
+    FrameBlock,
+    SampledBlock,
+)
+from torsionlab.acquisition.channels import EncoderChannel
+from torsionlab.acquisition.pipeline import SensorPipeline
+from torsionlab.acquisition.sources import Source
+from torsionlab.errors import SourceError
+
+__all__ = ["Recorder", "RecordingStats", "Sink"]
+
+_DROP_COUNTERS = {
+    SampledBlock: "dropped_samples",
+    EdgeBlock: "dropped_edges",
+    FrameBlock: "dropped_frames",
+}
+
+
+class Sink(Protocol):
+    """What the recorder hands blocks to (the run writer is one)."""
+
+    def write(self, block: Block) -> None:
+        """Take one block."""
+        ...
+
+
+@dataclass
+class RecordingStats:
+    """Running totals of a recording, for progress displays and the closing summary."""
+
+    started: float = field(default_factory=time.monotonic)
+    samples: int = 0
+    edges: int = 0
+    frames: int = 0
+    dropped: int = 0
+    input_rpm: float | None = None
+    per_channel: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def elapsed(self) -> float:
+        """Wall time since the start, s."""
+        return time.monotonic() - self.started
+
+    def add(self, block: Block, specs: dict[str, EncoderChannel]) -> None:
+        """Account for one block written to the sinks."""
+        if isinstance(block, SampledBlock):
+            n = block.samples.size
+            self.samples += n
+        elif isinstance(block, EdgeBlock):
+            n = block.edges.size
+            self.edges += n
+            spec = specs.get(block.channel)
+            if spec is not None and n > spec.pulses_per_rev:
+                t = block.timestamps()
+                revolutions = (n - 1) / spec.pulses_per_rev
+                if t[-1] > t[0]:
+                    self.input_rpm = 60.0 * revolutions / (t[-1] - t[0]) / spec.speed_ratio
+        elif isinstance(block, FrameBlock):
+            n = block.frames.size
+            self.frames += n
+        else:
+            return
+        name = block.bus if isinstance(block, FrameBlock) else block.channel
+        self.per_channel[name] = self.per_channel.get(name, 0) + n
+
+
+def _length(block: Block) -> int:
+    if isinstance(block, SampledBlock):
+        return int(block.samples.size)
+    if isinstance(block, EdgeBlock):
+        return int(block.edges.size)
+    if isinstance(block, FrameBlock):
+        return int(block.frames.size)
+    return 1
+
+
+class Recorder:
+    """Record from live sources into sinks.
+
+    Parameters
+    ----------
+    config : BenchConfig
+        The bench configuration the sources were made from.
+    sources : sequence of Source
+        Started by :meth:`run`, stopped when it ends.
+    sinks : sequence of Sink
+        Every processed block goes to each sink, in order.
+    origin_epoch : float, optional
+        Run time 0 as POSIX time (s); now when omitted.
+    queue_blocks : int
+        Capacity of the queue between reader threads and the recording thread.
+    """
+
+    def __init__(
+        self,
+        config: BenchConfig,
+        sources: Sequence[Source],
+        sinks: Sequence[Sink],
+        *,
+        origin_epoch: float | None = None,
+        queue_blocks: int = 4096,
+    ) -> None:
+        self.config = config
+        self.origin_epoch = time.time() if origin_epoch is None else origin_epoch
+        self.sources = list(sources)
+        self.sinks = list(sinks)
+        self.pipeline = SensorPipeline(config)
+        self.stats = RecordingStats()
+        self._queue: queue.Queue[Block] = queue.Queue(maxsize=queue_blocks)
+        self._stop = threading.Event()
+        self._errors: list[BaseException] = []
+        self._drops: dict[tuple[str, str], int] = {}
+        self._drops_lock = threading.Lock()
+        self._encoders = {
+            s.name: s.spec for s in config.sensors if isinstance(s.spec, EncoderChannel)
+        }
+
+    def stop(self) -> None:
+        """Ask the recording to end (from any thread or a signal handler)."""
+        self._stop.set()
+
+    def _read(self, source: Source) -> None:
+        try:
+            while not self._stop.is_set() and not source.finished:
+                for block in source.read(timeout=0.1):
+                    try:
+                        self._queue.put_nowait(block)
+                    except queue.Full:
+                        self._count_drop(block)
+        except BaseException as exc:  # reported by run() once the others have stopped
+            self._errors.append(exc)
+            self._stop.set()
+
+    def _count_drop(self, block: Block) -> None:
+        counter = _DROP_COUNTERS.get(type(block))
+        if counter is None:
+            return
+        channel = block.bus if isinstance(block, FrameBlock) else getattr(block, "channel", "")
+        with self._drops_lock:
+            key = (channel, counter)
+            self._drops[key] = self._drops.get(key, 0) + _length(block)
+
+    def _dispatch(self, block: Block) -> None:
+        for out in self.pipeline.process(block):
+            for sink in self.sinks:
+                sink.write(out)
+            self.stats.add(out, self._encoders)
+
+    def _flush_drops(self) -> None:
+        with self._drops_lock:
+            drops, self._drops = self._drops, {}
+        for (channel, counter), n in drops.items():
+            self.stats.dropped += n
+            for sink in self.sinks:
+                sink.write(CountBlock(channel, counter, n))
+
+    def run(
+        self,
+        *,
+        duration: float | None = None,
+        on_progress: Callable[[RecordingStats], None] | None = None,
+        progress_interval: float = 0.5,
+    ) -> RecordingStats:
+        """Record until ``duration`` s have passed, every source is finished, or :meth:`stop`.
+
+        Raises
+        ------
+        SourceError
+            If a source failed; everything received until then has reached the sinks.
+        """
+        self.stats = RecordingStats()
+        threads = []
+        try:
+            for source in self.sources:
+                source.start(self.origin_epoch)
+            for source in self.sources:
+                thread = threading.Thread(
+                    target=self._read, args=(source,), name=f"source-{source.name}", daemon=True
+                )
+                thread.start()
+                threads.append(thread)
+            last_progress = 0.0
+            while True:
+                if duration is not None and self.stats.elapsed >= duration:
+                    self._stop.set()
+                done = self._stop.is_set() or not any(t.is_alive() for t in threads)
+                try:
+                    block = self._queue.get(timeout=0.05)
+                except queue.Empty:
+                    if done:
+                        break
+                else:
+                    self._dispatch(block)
+                    if done and self._queue.empty() and not any(t.is_alive() for t in threads):
+                        break
+                self._flush_drops()
+                if (
+                    on_progress is not None
+                    and self.stats.elapsed - last_progress >= progress_interval
+                ):
+                    on_progress(self.stats)
+                    last_progress = self.stats.elapsed
+        finally:
+            self._stop.set()
+            for thread in threads:
+                thread.join(timeout=5.0)
+            for source in self.sources:
+                source.stop()
+            while not self._queue.empty():  # what the readers delivered before they stopped
+                self._dispatch(self._queue.get_nowait())
+            self._flush_drops()
+        self.pipeline.finish()
+        if self._errors:
+            error = self._errors[0]
+            if isinstance(error, SourceError):
+                raise error
+            raise SourceError(f"source failed: {type(error).__name__}: {error}") from error
+        return self.stats

@@ -1,0 +1,116 @@
+"""CAN buses live, through any python-can interface (socketcan, pcan, vector, kvaser, virtual, ...).
+
+Options of a ``[[source]]`` with ``type = "can"``: ``interface`` and ``channel``
+(required), ``bitrate``, ``fd``, ``data_bitrate`` and any other keyword python-can's
+``Bus`` accepts for that interface. The CAN sensor that names the source in its
+``live`` binding receives every frame; error frames are kept and counted, and
+bus errors the interface reports (the bus state turning passive or bus-off) are
+counted too.
+
+python-can's timestamps are POSIX times; they become run times by subtracting
+the recording's origin.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import can
+import numpy as np
+
+from torsionlab.acquisition.benchconfig import SensorConfig, SourceConfig
+from torsionlab.acquisition.blocks import FRAME_DTYPE, Block, CountBlock, FrameBlock
+from torsionlab.acquisition.sources import Source
+from torsionlab.errors import ConfigError, SourceError
+
+__all__ = ["CanSource", "frames_from_messages"]
+
+_BATCH = 4096
+
+
+def frames_from_messages(messages: Sequence[can.Message], origin_epoch: float = 0.0) -> np.ndarray:
+    """python-can messages as a :data:`~torsionlab.acquisition.blocks.FRAME_DTYPE` array.
+
+    Examples
+    --------
+    >>> import can
+    >>> message = can.Message(timestamp=10.5, arbitration_id=0x17C, data=b"\\x01\\x02")
+    >>> frames = frames_from_messages([message], origin_epoch=10.0)
+    >>> float(frames["timestamp"][0]), int(frames["dlc"][0]), bool(frames["is_extended"][0])
+    (0.5, 2, True)
+    """
+    frames = np.zeros(len(messages), FRAME_DTYPE)
+    for i, m in enumerate(messages):
+        frame = frames[i]
+        frame["timestamp"] = m.timestamp - origin_epoch
+        frame["arbitration_id"] = m.arbitration_id
+        frame["is_extended"] = m.is_extended_id
+        frame["is_remote"] = m.is_remote_frame
+        frame["is_error"] = m.is_error_frame
+        frame["is_fd"] = m.is_fd
+        frame["bitrate_switch"] = m.bitrate_switch
+        frame["error_state_indicator"] = m.error_state_indicator
+        frame["is_rx"] = m.is_rx
+        data = bytes(m.data or b"")
+        frame["dlc"] = len(data)
+        frame["data"][: len(data)] = np.frombuffer(data, np.uint8)
+    return frames
+
+
+class CanSource(Source):
+    """A live CAN bus."""
+
+    type_name = "can"
+
+    def __init__(self, config: SourceConfig, sensors: Sequence[SensorConfig]) -> None:
+        super().__init__(config, sensors)
+        buses = [s for s in self.sensors if s.kind == "can"]
+        if len(buses) != 1:
+            raise ConfigError(
+                f"a CAN source feeds exactly one sensor of kind 'can', {len(buses)} name it",
+                where=f"source {self.name!r}",
+            )
+        self.bus_name = buses[0].name
+        for key in ("interface", "channel"):
+            if key not in config.options:
+                raise ConfigError("is required", where=f"source {self.name!r}.{key}")
+        self._options: dict[str, Any] = dict(config.options)
+        self._bus: can.BusABC | None = None
+        self._state: Any = None
+
+    def _start(self) -> None:
+        try:
+            self._bus = can.Bus(**self._options)
+        except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
+            raise SourceError(
+                f"cannot open the CAN bus: {exc}", where=f"source {self.name!r}"
+            ) from None
+
+    def _stop(self) -> None:
+        if self._bus is not None:
+            self._bus.shutdown()
+
+    def _read_blocks(self, timeout: float) -> list[Block]:
+        assert self._bus is not None
+        try:
+            first = self._bus.recv(timeout)
+            if first is None:
+                return []
+            messages = [first]
+            while len(messages) < _BATCH:
+                message = self._bus.recv(0.0)
+                if message is None:
+                    break
+                messages.append(message)
+        except can.CanError as exc:
+            raise SourceError(f"CAN bus failed: {exc}", where=f"source {self.name!r}") from None
+        blocks: list[Block] = [
+            FrameBlock(self.bus_name, frames_from_messages(messages, self.origin_epoch))
+        ]
+        state = getattr(self._bus, "state", None)
+        if state is not None and state != self._state:
+            if state in (can.BusState.ERROR, can.BusState.PASSIVE):
+                blocks.append(CountBlock(self.bus_name, "bus_errors", 1))
+            self._state = state
+        return blocks

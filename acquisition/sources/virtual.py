@@ -1,0 +1,392 @@
+"""The virtual bench: a simulated test bench that stands in for hardware.
+
+It emits what the real bench's sensors would deliver for a run-up or a steady
+speed: encoder edges (counter-quantized, with tooth or tape spacing errors, a
+tape butt joint, missing and extra pulses), sampled tacho pulse trains,
+accelerometer and analog samples, and CAN frames carrying speed and torque, in
+real time or as fast as possible. The demo, the tests and operator training
+use it in place of hardware.
+
+Its response comes from a pluggable response model (:class:`ResponseModel`).
+The built-in :class:`ModalStandIn` superposes single-degree-of-freedom modes
+excited by one order of the input speed; by default the modes sit at the
+torsional resonances the reference paper measured on its bench (35, 55.7 and
+88.3 Hz, Xu, Zhu, Xia 2020, section 4), so the virtual bench looks like that
+bench. The powertrain model of the model stage can replace it.
+
+Options of a ``[[source]]`` with ``type = "virtual"`` (SI units, speeds in rpm):
+
+==================== ============ ===================================================
+option               default      meaning
+==================== ============ ===================================================
+profile              "runup"      "runup" (linear ramp) or "steady"
+rpm_start, rpm_stop  1000, 3500   ramp of the input speed, rpm
+rpm                  1500         speed of a steady run, rpm
+duration             60.0         length of the run in s (a steady run without it
+                                  runs until stopped)
+realtime             true         pace blocks by the wall clock
+block_s              0.1          length of each block, s
+order                2.0          excitation order of the input shaft
+modes                see above    [{frequency_hz, damping_ratio, shape = {station = factor}}]
+static_amplitude_rad 2e-4         angular amplitude of each mode far below resonance
+torque_mean          150.0        mean input torque, N m
+torque_amplitude     100.0        amplitude of the 2nd-order torque fluctuation, N m
+lever_m              0.05         radius at which accelerometers see the torsion, m
+noise_rms            0.02         noise of sampled channels, in their unit
+tooth_error_deg      0.0          standard deviation of tooth / stripe spacing errors
+butt_joint_deg       0.0          extra spacing error of tooth 0 (a tape's butt joint)
+missing_pulse_rate   0.0          probability that an edge is lost
+extra_pulse_rate     0.0          probability that an edge is doubled (2 us later)
+can_period_s         0.01         period of the speed/torque frame, s
+filler_frames_per_s  0            extra frames of other ids, for load tests
+send_to              none         {interface, channel}: send frames on a python-can bus
+seed                 0            random seed
+==================== ============ ===================================================
+
+The speed/torque frame (id 0x100, 8 bytes) is described by ``examples/virtual-bench.dbc``:
+``InputSpeed`` bytes 0-1 (uint16 little-endian, 0.25 rpm/bit) and ``InputTorque`` bytes 2-3
+(int16 little-endian, 0.1 N m/bit).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from torsionlab.acquisition.benchconfig import SensorConfig, SourceConfig
+from torsionlab.acquisition.blocks import Block, EdgeBlock, FrameBlock, SampledBlock, make_frames
+from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
+from torsionlab.acquisition.sources import Source
+from torsionlab.errors import ConfigError
+
+__all__ = ["SPEED_FRAME_ID", "ModalStandIn", "ResponseModel", "VirtualBench", "encode_speed_frame"]
+
+SPEED_FRAME_ID = 0x100
+SPEED_SCALE = 0.25  # rpm per bit
+TORQUE_SCALE = 0.1  # N m per bit
+_FINE_DT = 1e-5  # s, grid on which angles are inverted into edge times
+_DOUBLE_TRIGGER_S = 2e-6
+
+
+def encode_speed_frame(rpm: np.ndarray, torque: np.ndarray) -> list[bytes]:
+    """Payloads of the virtual bench's speed/torque frame (see ``examples/virtual-bench.dbc``)."""
+    speed = np.clip(np.round(np.asarray(rpm) / SPEED_SCALE), 0, 65535).astype("<u2")
+    torque_raw = np.clip(np.round(np.asarray(torque) / TORQUE_SCALE), -32768, 32767).astype("<i2")
+    return [s.tobytes() + q.tobytes() + bytes(4) for s, q in zip(speed, torque_raw, strict=True)]
+
+
+class ResponseModel(Protocol):
+    """What the virtual bench asks of a response model (angles in rad, times in s)."""
+
+    def vibration(self, station: str, theta_input: np.ndarray, rpm: np.ndarray) -> np.ndarray:
+        """Torsional angle of ``station`` about its mean rotation, rad."""
+        ...
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One mode of the stand-in: frequency, damping ratio, participation per station."""
+
+    frequency_hz: float
+    damping_ratio: float
+    shape: Mapping[str, float] = field(default_factory=dict)
+
+
+PAPER_BENCH_MODES = (Mode(35.0, 0.05), Mode(55.7, 0.04), Mode(88.3, 0.04))
+
+
+@dataclass(frozen=True)
+class ModalStandIn:
+    """Superposed SDOF modes excited by one order of the input speed.
+
+    Each mode responds with ``static_amplitude * shape[station] / |1 - r^2 + 2j zeta r|``
+    and the matching phase lag, where ``r = order * rpm / 60 / frequency``; stations
+    absent from a mode's shape take part with factor 1.
+    """
+
+    modes: tuple[Mode, ...] = PAPER_BENCH_MODES
+    order: float = 2.0
+    static_amplitude: float = 2e-4
+
+    def vibration(self, station: str, theta_input: np.ndarray, rpm: np.ndarray) -> np.ndarray:
+        """Torsional angle of ``station`` about its mean rotation, rad."""
+        total = np.zeros_like(theta_input)
+        for mode in self.modes:
+            r = self.order * rpm / 60.0 / mode.frequency_hz
+            response = 1.0 / (1.0 - r**2 + 2j * mode.damping_ratio * r)
+            factor = mode.shape.get(station, 1.0) * self.static_amplitude
+            total += (
+                factor * np.abs(response) * np.sin(self.order * theta_input + np.angle(response))
+            )
+        return total
+
+
+def _option(
+    options: Mapping[str, Any], key: str, default: Any, kind: type | tuple[type, ...]
+) -> Any:
+    value = options.get(key, default)
+    if value is None:
+        return None
+    if (isinstance(value, bool) and kind is not bool) or not isinstance(value, kind):
+        names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+        raise ConfigError(f"must be {names}, got {value!r}", where=key)
+    return value
+
+
+class VirtualBench(Source):
+    """A simulated bench (see the module documentation for its options)."""
+
+    type_name = "virtual"
+
+    def __init__(
+        self,
+        config: SourceConfig,
+        sensors: Sequence[SensorConfig],
+        *,
+        model: ResponseModel | None = None,
+    ) -> None:
+        super().__init__(config, sensors)
+        o = config.options
+        number = (int, float)
+        try:
+            self.profile = _option(o, "profile", "runup", str)
+            if self.profile not in ("runup", "steady"):
+                raise ConfigError(
+                    f"must be 'runup' or 'steady', got {self.profile!r}", where="profile"
+                )
+            self.rpm_start = float(_option(o, "rpm_start", 1000.0, number))
+            self.rpm_stop = float(_option(o, "rpm_stop", 3500.0, number))
+            self.rpm_steady = float(_option(o, "rpm", 1500.0, number))
+            default_duration = 60.0 if self.profile == "runup" else None
+            duration = _option(o, "duration", default_duration, number)
+            self.duration = None if duration is None else float(duration)
+            self.realtime = bool(_option(o, "realtime", True, bool))
+            self.block_s = float(_option(o, "block_s", 0.1, number))
+            self.torque_mean = float(_option(o, "torque_mean", 150.0, number))
+            self.torque_amplitude = float(_option(o, "torque_amplitude", 100.0, number))
+            self.lever = float(_option(o, "lever_m", 0.05, number))
+            self.noise = float(_option(o, "noise_rms", 0.02, number))
+            self.tooth_error = np.deg2rad(float(_option(o, "tooth_error_deg", 0.0, number)))
+            self.butt_joint = np.deg2rad(float(_option(o, "butt_joint_deg", 0.0, number)))
+            self.missing_rate = float(_option(o, "missing_pulse_rate", 0.0, number))
+            self.extra_rate = float(_option(o, "extra_pulse_rate", 0.0, number))
+            self.can_period = float(_option(o, "can_period_s", 0.01, number))
+            self.filler_rate = float(_option(o, "filler_frames_per_s", 0, number))
+            self.send_to = _option(o, "send_to", None, dict)
+            seed = int(_option(o, "seed", 0, int))
+            order = float(_option(o, "order", 2.0, number))
+            static = float(_option(o, "static_amplitude_rad", 2e-4, number))
+            modes = tuple(_mode(m) for m in _option(o, "modes", [], list)) or PAPER_BENCH_MODES
+        except ConfigError as exc:
+            raise ConfigError(exc.message, where=f"source {self.name!r}.{exc.where}") from None
+        if self.profile == "runup" and self.duration is None:
+            raise ConfigError("a run-up needs a duration", where=f"source {self.name!r}.duration")
+        if not self.block_s > 0 or (self.duration is not None and not self.duration > 0):
+            raise ConfigError(
+                "block_s and duration must be positive", where=f"source {self.name!r}"
+            )
+        self.model: ResponseModel = model or ModalStandIn(modes, order, static)
+        self.rng = np.random.default_rng(seed)
+        self._tooth_errors = {
+            s.name: self._wheel_errors(s.spec)
+            for s in self.sensors
+            if isinstance(s.spec, EncoderChannel)
+        }
+        self._block = 0
+        self._wall_start = 0.0
+        self._can_count = 0
+        self._bus: Any = None
+
+    # -- kinematics ----------------------------------------------------------------------
+
+    def input_rpm(self, t: np.ndarray) -> np.ndarray:
+        """Input speed in rpm at run times ``t`` (s)."""
+        if self.profile == "steady":
+            return np.full_like(t, self.rpm_steady)
+        assert self.duration is not None
+        fraction = np.clip(t / self.duration, 0.0, 1.0)
+        return self.rpm_start + (self.rpm_stop - self.rpm_start) * fraction
+
+    def input_angle(self, t: np.ndarray) -> np.ndarray:
+        """Mean rotation of the input shaft in rad (integral of :meth:`input_rpm`)."""
+        to_rad = 2 * np.pi / 60.0
+        if self.profile == "steady":
+            return to_rad * self.rpm_steady * t
+        assert self.duration is not None
+        rate = (self.rpm_stop - self.rpm_start) / self.duration
+        ramp = np.minimum(t, self.duration)
+        angle = self.rpm_start * ramp + 0.5 * rate * ramp**2
+        return to_rad * (angle + self.rpm_stop * np.maximum(t - self.duration, 0.0))
+
+    def station_angle(self, station: str, ratio: float, t: np.ndarray) -> np.ndarray:
+        """Angle of a station's shaft (rad): mean rotation plus the model's vibration."""
+        theta = self.input_angle(t)
+        return ratio * theta + self.model.vibration(station, theta, self.input_rpm(t))
+
+    def input_torque(self, t: np.ndarray) -> np.ndarray:
+        """Input torque T_m + T_d2 cos(2 theta), N m."""
+        return self.torque_mean + self.torque_amplitude * np.cos(2 * self.input_angle(t))
+
+    # -- blocks --------------------------------------------------------------------------
+
+    def _wheel_errors(self, spec: EncoderChannel) -> np.ndarray:
+        errors = (
+            self.rng.normal(0.0, self.tooth_error, spec.ppr)
+            if self.tooth_error
+            else np.zeros(spec.ppr)
+        )
+        errors[0] += self.butt_joint
+        return errors - errors.mean()
+
+    @property
+    def finished(self) -> bool:
+        return self.duration is not None and self._block * self.block_s >= self.duration - 1e-12
+
+    def _start(self) -> None:
+        self._wall_start = time.monotonic()
+        if self.send_to is not None:
+            import can
+
+            self._bus = can.Bus(**self.send_to)
+
+    def _stop(self) -> None:
+        if self._bus is not None:
+            self._bus.shutdown()
+
+    def _read_blocks(self, timeout: float) -> list[Block]:
+        if self.finished:
+            time.sleep(min(timeout, 0.05))
+            return []
+        t0 = self._block * self.block_s
+        t1 = t0 + self.block_s if self.duration is None else min(t0 + self.block_s, self.duration)
+        if self.realtime:
+            wait = self._wall_start + t1 - time.monotonic()
+            if wait > timeout:
+                time.sleep(timeout)
+                return []
+            if wait > 0:
+                time.sleep(wait)
+        self._block += 1
+        blocks: list[Block] = []
+        for sensor in self.sensors:
+            blocks.extend(self._sensor_blocks(sensor, t0, t1))
+        frames = self._frames(t0, t1)
+        if self._bus is not None:
+            self._send(frames)
+        else:
+            blocks.extend(FrameBlock(s.name, frames) for s in self.sensors if s.kind == "can")
+        return blocks
+
+    def _sensor_blocks(self, sensor: SensorConfig, t0: float, t1: float) -> list[Block]:
+        spec = sensor.spec
+        if isinstance(spec, EncoderChannel) and sensor.kind == "encoder":
+            return [self._edges(sensor.name, spec, t0, t1)]
+        if sensor.kind == "tacho":
+            assert isinstance(spec, EncoderChannel) and sensor.fs is not None
+            return [self._pulse_train(sensor.name, spec, sensor.fs, t0, t1)]
+        if isinstance(spec, SampledChannel):
+            return [self._samples(spec, t0, t1)]
+        return []
+
+    def _sample_times(self, fs: float, t0: float, t1: float) -> np.ndarray:
+        first, last = int(np.ceil(t0 * fs - 1e-9)), int(np.ceil(t1 * fs - 1e-9))
+        return np.arange(first, last) / fs
+
+    def _edges(self, name: str, spec: EncoderChannel, t0: float, t1: float) -> EdgeBlock:
+        pitch = 2 * np.pi / spec.ppr
+        t = np.arange(t0, t1 + _FINE_DT, _FINE_DT)
+        angle = self.station_angle(spec.station, spec.speed_ratio, t)
+        first, last = (
+            np.ceil(angle[0] / pitch),
+            np.ceil(self.station_angle(spec.station, spec.speed_ratio, np.array([t1]))[0] / pitch),
+        )
+        k = np.arange(first, last).astype(np.int64)
+        tooth = k % spec.ppr
+        keep = ~np.isin(tooth, spec.missing_teeth)
+        if self.missing_rate:
+            keep &= self.rng.random(k.size) >= self.missing_rate
+        k, tooth = k[keep], tooth[keep]
+        times = np.interp(k * pitch + self._tooth_errors[name][tooth], angle, t)
+        if self.extra_rate:
+            doubled = times[self.rng.random(times.size) < self.extra_rate] + _DOUBLE_TRIGGER_S
+            times = np.sort(np.concatenate([times, doubled]))
+        times = times[(times >= t0) & (times < t1)]
+        if spec.timebase_hz is None:
+            return EdgeBlock(name, times)
+        ticks = np.floor(times * spec.timebase_hz).astype(np.int64) + spec.tick_offset
+        return EdgeBlock(name, ticks, timebase_hz=spec.timebase_hz, tick_offset=spec.tick_offset)
+
+    def _pulse_train(
+        self, name: str, spec: EncoderChannel, fs: float, t0: float, t1: float
+    ) -> SampledBlock:
+        t = self._sample_times(fs, t0, t1)
+        phase = spec.ppr * self.station_angle(spec.station, spec.speed_ratio, t)
+        volts = 2.5 + 2.5 * np.tanh(4.0 * np.sin(phase)) + self.rng.normal(0.0, self.noise, t.size)
+        return SampledBlock(name, float(t[0]) if t.size else t0, fs, volts)
+
+    def _samples(self, spec: SampledChannel, t0: float, t1: float) -> SampledBlock:
+        t = self._sample_times(spec.fs, t0, t1)
+        theta = self.input_angle(t)
+        rpm = self.input_rpm(t)
+        if spec.quantity == "acceleration":
+            omega = getattr(self.model, "order", 2.0) * 2 * np.pi * rpm / 60.0
+            values = -self.lever * omega**2 * self.model.vibration(spec.station, theta, rpm)
+        elif spec.quantity == "torque":
+            values = self.input_torque(t)
+        elif spec.quantity == "angular_velocity":
+            values = 2 * np.pi * rpm / 60.0
+        else:
+            values = np.zeros_like(t)
+        values = values + self.rng.normal(0.0, self.noise, t.size)
+        return SampledBlock(spec.name, float(t[0]) if t.size else t0, spec.fs, values)
+
+    def _frames(self, t0: float, t1: float) -> np.ndarray:
+        first, last = (
+            int(np.ceil(t0 / self.can_period - 1e-9)),
+            int(np.ceil(t1 / self.can_period - 1e-9)),
+        )
+        t = np.arange(first, last) * self.can_period
+        speed = make_frames(
+            t,
+            np.full(t.size, SPEED_FRAME_ID),
+            encode_speed_frame(self.input_rpm(t), self.input_torque(t)),
+        )
+        if not self.filler_rate:
+            return speed
+        n = round((t1 - t0) * self.filler_rate)
+        t_fill = np.sort(self.rng.uniform(t0, t1, n))
+        ids = 0x200 + self.rng.integers(0, 32, n)
+        payloads = [bytes(p) for p in self.rng.integers(0, 256, (n, 8), dtype=np.uint8)]
+        filler = make_frames(t_fill, ids, payloads)
+        frames = np.concatenate([speed, filler])
+        return frames[np.argsort(frames["timestamp"], kind="stable")]
+
+    def _send(self, frames: np.ndarray) -> None:
+        import can
+
+        for frame in frames:
+            message = can.Message(
+                timestamp=float(frame["timestamp"]),
+                arbitration_id=int(frame["arbitration_id"]),
+                is_extended_id=bool(frame["is_extended"]),
+                data=frame["data"][: frame["dlc"]].tobytes(),
+            )
+            self._bus.send(message)
+
+
+def _mode(value: object) -> Mode:
+    if not isinstance(value, dict) or "frequency_hz" not in value:
+        raise ConfigError(f"each mode needs frequency_hz, got {value!r}", where="modes")
+    unknown = set(value) - {"frequency_hz", "damping_ratio", "shape"}
+    if unknown:
+        raise ConfigError(f"unknown key {sorted(unknown)[0]!r} in a mode", where="modes")
+    shape = value.get("shape", {})
+    if not isinstance(shape, dict):
+        raise ConfigError(
+            f"shape must be a table of station = factor, got {shape!r}", where="modes"
+        )
+    return Mode(float(value["frequency_hz"]), float(value.get("damping_ratio", 0.05)), dict(shape))
