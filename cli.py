@@ -31,7 +31,6 @@ app = typer.Typer(
 
 #: Commands of later stages: name -> (what it will do, the issue that builds it).
 RESERVED_COMMANDS: dict[str, tuple[str, int]] = {
-    "acquire": ("Record a run from a bench configuration.", 3),
     "import": ("Replay vendor files (MDF4, TDMS, UFF58, CSV, CAN logs) into a run file.", 3),
     "process": ("Speed, torsional vibration, orders, RMS per rpm and resonances of a run.", 4),
     "simulate": ("Simulated sweep of a driveline model, written as a run file.", 5),
@@ -154,6 +153,68 @@ def demo(
     summary = inspect_run(run_path)
     _print_summary(summary, _console())
     print(f"run file: {run_path}")
+
+
+@app.command()
+def acquire(
+    config: Annotated[Path, typer.Option("--config", help="Bench configuration (TOML).")],
+    out: Annotated[Path, typer.Option("--out", help="Run file to write (.h5).")],
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Seconds to record (default: until Ctrl-C).")
+    ] = None,
+    flush_interval: Annotated[
+        float, typer.Option("--flush-interval", help="Seconds between flushes to disk.")
+    ] = 1.0,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing run file.")] = False,
+) -> None:
+    """Record a run from the bench configuration's live sources; Ctrl-C finalizes cleanly."""
+    import signal
+
+    from torsionlab.acquisition.acquire import acquire as record
+    from torsionlab.acquisition.benchconfig import load_bench_config
+    from torsionlab.acquisition.recorder import Recorder, RecordingStats
+
+    if duration is not None and not duration > 0:
+        raise TorsionlabError(f"must be positive, got {duration}", where="--duration")
+    if not flush_interval > 0:
+        raise TorsionlabError(f"must be positive, got {flush_interval}", where="--flush-interval")
+    bench = load_bench_config(config)
+    console = Console(stderr=True)
+    previous: dict[int, object] = {}
+
+    def stop_on_signals(recorder: Recorder) -> None:
+        def handler(signum: int, _frame: object) -> None:
+            recorder.stop()  # finalize cleanly; a second Ctrl-C interrupts for good
+            signal.signal(signum, signal.default_int_handler)
+
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, handler)
+
+    def progress(stats: RecordingStats) -> None:
+        rpm = "-" if stats.input_rpm is None else f"{stats.input_rpm:7.1f}"
+        elapsed = max(stats.elapsed, 1e-9)
+        console.print(
+            f"{stats.elapsed:8.1f} s  input {rpm} rpm  {stats.frames / elapsed:9.0f} frames/s  "
+            f"{stats.samples / elapsed:11.0f} samples/s  {stats.edges / elapsed:8.0f} edges/s  "
+            f"drops {stats.dropped}",
+            highlight=False,
+        )
+
+    try:
+        path, stats = record(
+            bench,
+            out,
+            duration=duration,
+            force=force,
+            flush_interval=flush_interval,
+            on_progress=progress,
+            on_start=stop_on_signals,
+        )
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)  # type: ignore[arg-type]
+    per_channel = ", ".join(f"{k} {v}" for k, v in stats.per_channel.items())
+    print(f"recorded {stats.elapsed:.1f} s to {path}: {per_channel}; drops {stats.dropped}")
 
 
 def _reserved(name: str, summary: str, issue: int) -> None:

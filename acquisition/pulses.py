@@ -3,9 +3,12 @@
 A two-level (Schmitt trigger) comparator turns the sampled signal into pulses:
 the state goes high when the signal reaches ``high`` and low when it falls to
 ``low``, so noise smaller than the hysteresis ``high - low`` cannot add edges.
-The time of each edge is interpolated linearly between the two samples that
-straddle the trigger level, so edge times are resolved well below one sample
-period. Blocks are processed as a stream: state and the last sample carry over.
+The time of each edge is where the signal last crossed the middle level
+``(low + high) / 2`` before the trigger, interpolated linearly between the two
+samples that straddle it: the middle of a flank is where it is straightest, so
+edge times are resolved to a small fraction of a sample period. Blocks are
+processed as a stream: state, the last sample and the last middle crossings
+carry over.
 
 A pulse train is only usable if the sample rate resolves it: a pulse period of
 fewer than ``min_samples_per_period`` samples (default 4) is refused with a
@@ -16,11 +19,11 @@ Examples
 >>> import numpy as np
 >>> fs = 10_000.0
 >>> t = np.arange(2000) / fs
->>> x = 2.5 + 2.5 * np.sin(2 * np.pi * 50 * t)  # a 50 Hz pickup signal, 0 ... 5 V
+>>> x = 2.5 - 2.5 * np.cos(2 * np.pi * 50 * t)  # a 50 Hz pickup signal, 0 ... 5 V
 >>> detector = PulseEdgeDetector(fs, low=1.0, high=4.0)
 >>> edges = np.concatenate([detector.process(0.0, x[:777]), detector.process(0.0777, x[777:])])
->>> np.round(np.diff(edges), 9).tolist()
-[0.02, 0.02, 0.02, 0.02, 0.02, 0.02, 0.02, 0.02, 0.02]
+>>> edges.size, np.round(np.diff(edges), 9).tolist()
+(10, [0.02, 0.02, 0.02, 0.02, 0.02, 0.02, 0.02, 0.02, 0.02])
 """
 
 from __future__ import annotations
@@ -73,6 +76,7 @@ class PulseEdgeDetector:
         self._state: bool | None = None
         self._last_value = 0.0
         self._last_rising: float | None = None
+        self._last_mid = {"rising": np.nan, "falling": np.nan}  # carried middle crossings
 
     def process(self, t0: float, samples: np.ndarray) -> np.ndarray:
         """Edge times (s) found in the block of ``samples`` whose first sample is at ``t0`` s.
@@ -108,22 +112,39 @@ class PulseEdgeDetector:
         before = np.concatenate([[self._last_value], x[:-1]])
         times = []
         if self.edge in ("rising", "both"):
-            times.append(self._crossings(t0, x, before, rising, high))
+            times.append(self._edge_times(t0, x, before, rising, "rising"))
         if self.edge in ("falling", "both"):
-            times.append(self._crossings(t0, x, before, falling, low))
+            times.append(self._edge_times(t0, x, before, falling, "falling"))
         self._state = bool(state[-1])
         self._last_value = float(x[-1])
         edges = np.sort(np.concatenate(times)) if times else np.empty(0)
         self._check_resolution(t0, edges)
         return edges
 
-    def _crossings(
-        self, t0: float, x: np.ndarray, before: np.ndarray, index: np.ndarray, level: float
+    def _edge_times(
+        self, t0: float, x: np.ndarray, before: np.ndarray, triggers: np.ndarray, direction: str
     ) -> np.ndarray:
-        """Times at which the signal crosses ``level`` between samples index-1 and index."""
-        step = x[index] - before[index]
-        fraction = np.divide(level - before[index], step, out=np.ones(index.size), where=step != 0)
-        return t0 + (index - 1 + np.clip(fraction, 0.0, 1.0)) / self.fs
+        """Times of the last middle-level crossing (in ``direction``) at or before each trigger."""
+        assert self.low is not None and self.high is not None
+        mid = 0.5 * (self.low + self.high)
+        if direction == "rising":
+            crossing = np.flatnonzero((before < mid) & (x >= mid))
+        else:
+            crossing = np.flatnonzero((before > mid) & (x <= mid))
+        step = x[crossing] - before[crossing]
+        fraction = np.divide(
+            mid - before[crossing], step, out=np.ones(crossing.size), where=step != 0
+        )
+        crossing_t = t0 + (crossing - 1 + np.clip(fraction, 0.0, 1.0)) / self.fs
+        which = np.searchsorted(crossing, triggers, side="right") - 1
+        carried = self._last_mid[direction]
+        if crossing_t.size:
+            edges = np.where(which >= 0, crossing_t[np.maximum(which, 0)], carried)
+        else:
+            edges = np.full(triggers.size, carried)
+        if crossing_t.size:
+            self._last_mid[direction] = float(crossing_t[-1])
+        return edges[np.isfinite(edges)]
 
     def _check_resolution(self, t0: float, edges: np.ndarray) -> None:
         if edges.size == 0:

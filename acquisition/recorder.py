@@ -7,8 +7,10 @@ the results to every sink (the run writer, a live view, progress). A full queue
 drops the block and counts the drop in the run file, so a slow sink shows as
 counted drops, never as silent loss or unbounded memory.
 
-The recording ends when its duration has passed, every source is finished,
-or :meth:`Recorder.stop` is called (Ctrl-C in ``torsionlab acquire``).
+The recording ends when its duration has passed, when every finite source
+(a timed virtual run, a replay) is finished (live buses then get a short grace
+period to deliver what is in flight), or when :meth:`Recorder.stop` is called
+(Ctrl-C in ``torsionlab acquire``).
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ from torsionlab.acquisition.sources import Source
 from torsionlab.errors import SourceError
 
 __all__ = ["Recorder", "RecordingStats", "Sink"]
+
+#: Seconds live sources may still deliver after the finite sources finished.
+GRACE_S = 0.5
 
 _DROP_COUNTERS = {
     SampledBlock: "dropped_samples",
@@ -206,8 +211,14 @@ class Recorder:
                 thread.start()
                 threads.append(thread)
             last_progress = 0.0
+            finite = [s for s in self.sources if s.finite]
+            finished_at: float | None = None
             while True:
                 if duration is not None and self.stats.elapsed >= duration:
+                    self._stop.set()
+                if finite and finished_at is None and all(s.finished for s in finite):
+                    finished_at = self.stats.elapsed
+                if finished_at is not None and self.stats.elapsed - finished_at >= GRACE_S:
                     self._stop.set()
                 done = self._stop.is_set() or not any(t.is_alive() for t in threads)
                 try:

@@ -69,8 +69,13 @@ class Source(ABC):
         return self._read_blocks(timeout)
 
     @property
+    def finite(self) -> bool:
+        """True for a source that ends by itself (a replay, a timed virtual run)."""
+        return False
+
+    @property
     def finished(self) -> bool:
-        """True when a finite source (a replay, a timed virtual run) has nothing more."""
+        """True when a finite source has delivered everything."""
         return False
 
     def stop(self) -> None:

@@ -197,6 +197,7 @@ class VirtualBench(Source):
             if isinstance(s.spec, EncoderChannel)
         }
         self._block = 0
+        self._next_tooth = dict.fromkeys(self._tooth_errors, 0)  # next tooth count per encoder
         self._wall_start = 0.0
         self._can_count = 0
         self._bus: Any = None
@@ -243,6 +244,10 @@ class VirtualBench(Source):
         return errors - errors.mean()
 
     @property
+    def finite(self) -> bool:
+        return self.duration is not None
+
+    @property
     def finished(self) -> bool:
         return self.duration is not None and self._block * self.block_s >= self.duration - 1e-12
 
@@ -262,7 +267,9 @@ class VirtualBench(Source):
             time.sleep(min(timeout, 0.05))
             return []
         t0 = self._block * self.block_s
-        t1 = t0 + self.block_s if self.duration is None else min(t0 + self.block_s, self.duration)
+        t1 = (self._block + 1) * self.block_s  # the same float as the next block's t0
+        if self.duration is not None:
+            t1 = min(t1, self.duration)
         if self.realtime:
             wait = self._wall_start + t1 - time.monotonic()
             if wait > timeout:
@@ -297,24 +304,25 @@ class VirtualBench(Source):
         return np.arange(first, last) / fs
 
     def _edges(self, name: str, spec: EncoderChannel, t0: float, t1: float) -> EdgeBlock:
+        """Edges of the teeth passing in [t0, t1): each tooth count is used exactly once."""
         pitch = 2 * np.pi / spec.ppr
-        t = np.arange(t0, t1 + _FINE_DT, _FINE_DT)
+        t = np.arange(t0, t1 + 2 * _FINE_DT, _FINE_DT)
         angle = self.station_angle(spec.station, spec.speed_ratio, t)
-        first, last = (
-            np.ceil(angle[0] / pitch),
-            np.ceil(self.station_angle(spec.station, spec.speed_ratio, np.array([t1]))[0] / pitch),
-        )
-        k = np.arange(first, last).astype(np.int64)
+        first = self._next_tooth[name]
+        k = np.arange(first, max(first, int(np.ceil(angle[-1] / pitch)) + 2), dtype=np.int64)
         tooth = k % spec.ppr
+        times = np.interp(k * pitch + self._tooth_errors[name][tooth], angle, t)
+        passed = times < t1
+        k, tooth, times = k[passed], tooth[passed], times[passed]
+        if k.size:
+            self._next_tooth[name] = int(k[-1]) + 1
         keep = ~np.isin(tooth, spec.missing_teeth)
         if self.missing_rate:
             keep &= self.rng.random(k.size) >= self.missing_rate
-        k, tooth = k[keep], tooth[keep]
-        times = np.interp(k * pitch + self._tooth_errors[name][tooth], angle, t)
+        times = times[keep]
         if self.extra_rate:
             doubled = times[self.rng.random(times.size) < self.extra_rate] + _DOUBLE_TRIGGER_S
             times = np.sort(np.concatenate([times, doubled]))
-        times = times[(times >= t0) & (times < t1)]
         if spec.timebase_hz is None:
             return EdgeBlock(name, times)
         ticks = np.floor(times * spec.timebase_hz).astype(np.int64) + spec.tick_offset
