@@ -1,0 +1,163 @@
+"""Live recording with `torsionlab acquire`: the virtual bench on python-can's virtual bus."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from torsionlab.acquisition.acquire import acquire
+from torsionlab.acquisition.benchconfig import parse_bench_config
+from torsionlab.acquisition.inspection import inspect_run
+from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runwriter import partial_path
+from torsionlab.cli import main
+from torsionlab.errors import ConfigError
+
+DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"
+
+
+def live_config(tmp_path: Path, *, duration: float, channel: str, realtime: bool = True) -> Path:
+    """The virtual bench sends its frames on a virtual CAN bus that a CAN source records."""
+    text = f"""
+[run]
+operator = "test"
+[[gear]]
+input = "input"
+output = "out"
+ratio = 1.35
+[[source]]
+name = "bench"
+type = "virtual"
+duration = {duration}
+realtime = {"true" if realtime else "false"}
+send_to = {{ interface = "virtual", channel = "{channel}" }}
+[[source]]
+name = "bus"
+type = "can"
+interface = "virtual"
+channel = "{channel}"
+[[sensor]]
+name = "enc"
+kind = "encoder"
+station = "out"
+ppr = 60
+timebase_hz = 80e6
+live = {{ source = "bench" }}
+[[sensor]]
+name = "acc"
+kind = "accelerometer"
+station = "out"
+fs = 51200.0
+live = {{ source = "bench" }}
+[[sensor]]
+name = "mic"
+kind = "analog"
+quantity = "sound_pressure"
+unit = "Pa"
+fs = 25600.0
+live = {{ source = "bench" }}
+[[sensor]]
+name = "can0"
+kind = "can"
+database = "{DBC}"
+live = {{ source = "bus" }}
+"""
+    path = tmp_path / "bench.toml"
+    path.write_text(text)
+    return path
+
+
+def test_live_recording_on_a_virtual_bus_loses_nothing(tmp_path, capsys):
+    """20 s recorded through `torsionlab acquire`: every frame and sample arrives, no drops."""
+    config = live_config(tmp_path, duration=20.0, channel="tl-live-20s")
+    out = tmp_path / "run.h5"
+    code = main(["acquire", "--config", str(config), "--out", str(out)])
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    with open_run(out) as run:
+        assert run.sampled["acc"].n_samples == 20 * 51200
+        assert run.sampled["mic"].n_samples == 20 * 25600
+        assert run.can["can0"].n_frames == 2000  # one frame every 10 ms
+        t, rpm = run.can["can0"].signal("BENCH_SPEED.InputSpeed")
+        assert t.size == 2000
+        # python-can stamps frames on arrival: run time within 50 ms of the bench's own clock
+        np.testing.assert_allclose(rpm, 1000 + 2500 * np.arange(2000) * 0.01 / 20, atol=0.3 + 6.3)
+        assert run.encoders["enc"].n_edges > 20 * 1000 / 1.35  # at least the starting speed
+        assert all(v == 0 for counters in run.counters().values() for v in counters.values())
+    summary = inspect_run(out)
+    assert summary.all_problems == []
+
+
+def test_fast_recording_matches_the_virtual_bench(tmp_path):
+    config = parse_bench_config(
+        live_config(tmp_path, duration=3.0, channel="unused", realtime=False)
+        .read_text()
+        .replace('send_to = { interface = "virtual", channel = "unused" }', "")
+        .replace('live = { source = "bus" }', 'live = { source = "bench" }'),
+        path=tmp_path / "bench.toml",
+    )
+    path, stats = acquire(config, tmp_path / "fast.h5")
+    assert stats.dropped == 0 and stats.frames == 300
+    with open_run(path) as run:
+        assert run.sampled["acc"].n_samples == 3 * 51200
+        t, torque = run.can["can0"].signal("BENCH_SPEED.InputTorque")
+        np.testing.assert_allclose(t, np.arange(300) * 0.01)
+        assert torque.min() == pytest.approx(50.0, abs=1) and torque.max() == pytest.approx(
+            250.0, abs=1
+        )
+
+
+def test_every_sensor_needs_a_live_source(tmp_path):
+    text = '[[sensor]]\nname = "acc"\nkind = "accelerometer"\nfs = 100.0\n'
+    with pytest.raises(ConfigError, match="has no live source") as info:
+        acquire(parse_bench_config(text, path=tmp_path / "b.toml"), tmp_path / "r.h5")
+    assert "sensor 'acc'" in str(info.value)
+    assert not (tmp_path / "r.h5").exists() and not partial_path(tmp_path / "r.h5").exists()
+
+
+def test_a_bus_that_cannot_open_is_one_clear_line(tmp_path, capsys):
+    text = (
+        '[[source]]\nname = "bus"\ntype = "can"\ninterface = "no-such-interface"\nchannel = "x"\n'
+        '[[sensor]]\nname = "can0"\nkind = "can"\nlive = { source = "bus" }\n'
+    )
+    config = tmp_path / "b.toml"
+    config.write_text(text)
+    code = main(["acquire", "--config", str(config), "--out", str(tmp_path / "r.h5")])
+    _, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1 and "cannot open the CAN bus" in err
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs POSIX SIGKILL")
+def test_acquire_killed_after_5_s_keeps_at_least_4_s(tmp_path):
+    """SIGKILL 5 s into the recording (timed from its first progress line, so a slow
+    interpreter start-up does not count) leaves >= 4 s of data with the default 1 s flush."""
+    config = live_config(tmp_path, duration=60.0, channel="tl-crash")
+    out = tmp_path / "run.h5"
+    exe = shutil.which("torsionlab", path=str(Path(sys.executable).parent))
+    assert exe is not None
+    child = subprocess.Popen(
+        [exe, "acquire", "--config", str(config), "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    assert child.stderr is not None
+    child.stderr.readline()  # the first progress line: recording is under way
+    time.sleep(5.0 - 0.5)  # progress lines come every 0.5 s
+    child.send_signal(signal.SIGKILL)
+    child.wait(timeout=30)
+    assert not out.exists()
+    summary = inspect_run(partial_path(out))
+    assert not summary.metadata.finalized
+    acc = summary.channel("acc")
+    assert acc.duration is not None and acc.duration >= 4.0
+    assert summary.channel("can0").count >= 400
+    assert summary.channel("enc").t_end >= 3.95
