@@ -31,7 +31,6 @@ app = typer.Typer(
 
 #: Commands of later stages: name -> (what it will do, the issue that builds it).
 RESERVED_COMMANDS: dict[str, tuple[str, int]] = {
-    "import": ("Replay vendor files (MDF4, TDMS, UFF58, CSV, CAN logs) into a run file.", 3),
     "process": ("Speed, torsional vibration, orders, RMS per rpm and resonances of a run.", 4),
     "simulate": ("Simulated sweep of a driveline model, written as a run file.", 5),
     "modal": ("Natural frequencies and mode shapes of a driveline model.", 5),
@@ -215,6 +214,27 @@ def acquire(
             signal.signal(signum, handler)  # type: ignore[arg-type]
     per_channel = ", ".join(f"{k} {v}" for k, v in stats.per_channel.items())
     print(f"recorded {stats.elapsed:.1f} s to {path}: {per_channel}; drops {stats.dropped}")
+
+
+@app.command("import")
+def import_(
+    sources: Annotated[
+        list[Path], typer.Argument(help="Replay files: CAN logs, MDF4, TDMS, UFF58, CSV.")
+    ],
+    config: Annotated[Path, typer.Option("--config", help="Bench configuration (TOML).")],
+    out: Annotated[Path, typer.Option("--out", help="Run file to write (.h5).")],
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing run file.")] = False,
+) -> None:
+    """Bring replay files into one run file on one time axis (see docs/bench-config.md)."""
+    from torsionlab.acquisition.benchconfig import load_bench_config
+    from torsionlab.acquisition.importer import import_files
+
+    summary = import_files(sources, load_bench_config(config), out, force=force)
+    for sensor, files in summary.sources.items():
+        names = ", ".join(Path(f).name for f in files)
+        print(f"{sensor}: {summary.counts[sensor]} from {names}")
+    origin = f" (time 0 = {summary.time_origin_utc})" if summary.time_origin_utc else ""
+    print(f"run file: {summary.path}{origin}")
 
 
 def _reserved(name: str, summary: str, issue: int) -> None:

@@ -479,6 +479,14 @@ class RunWriter:
         self._shutdown(publish=True)
         return self.path
 
+    def discard(self) -> None:
+        """Close and delete the unfinished file (for outputs that can be made again, such as
+        imports; a recording is never discarded)."""
+        try:
+            self._shutdown(publish=False)
+        finally:
+            self.partial_path.unlink(missing_ok=True)
+
     def _shutdown(self, *, publish: bool) -> None:
         with self._lock:
             if self._closed:

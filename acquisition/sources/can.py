@@ -28,6 +28,17 @@ __all__ = ["CanSource", "frames_from_messages"]
 
 _BATCH = 4096
 
+#: FRAME_DTYPE flags and the python-can Message attributes they come from.
+_FLAG_ATTRIBUTES = (
+    ("is_extended", "is_extended_id"),
+    ("is_remote", "is_remote_frame"),
+    ("is_error", "is_error_frame"),
+    ("is_fd", "is_fd"),
+    ("bitrate_switch", "bitrate_switch"),
+    ("error_state_indicator", "error_state_indicator"),
+    ("is_rx", "is_rx"),
+)
+
 
 def frames_from_messages(messages: Sequence[can.Message], origin_epoch: float = 0.0) -> np.ndarray:
     """python-can messages as a :data:`~torsionlab.acquisition.blocks.FRAME_DTYPE` array.
@@ -40,21 +51,21 @@ def frames_from_messages(messages: Sequence[can.Message], origin_epoch: float = 
     >>> float(frames["timestamp"][0]), int(frames["dlc"][0]), bool(frames["is_extended"][0])
     (0.5, 2, True)
     """
-    frames = np.zeros(len(messages), FRAME_DTYPE)
-    for i, m in enumerate(messages):
-        frame = frames[i]
-        frame["timestamp"] = m.timestamp - origin_epoch
-        frame["arbitration_id"] = m.arbitration_id
-        frame["is_extended"] = m.is_extended_id
-        frame["is_remote"] = m.is_remote_frame
-        frame["is_error"] = m.is_error_frame
-        frame["is_fd"] = m.is_fd
-        frame["bitrate_switch"] = m.bitrate_switch
-        frame["error_state_indicator"] = m.error_state_indicator
-        frame["is_rx"] = m.is_rx
-        data = bytes(m.data or b"")
-        frame["dlc"] = len(data)
-        frame["data"][: len(data)] = np.frombuffer(data, np.uint8)
+    n = len(messages)
+    frames = np.zeros(n, FRAME_DTYPE)
+    if n == 0:
+        return frames
+    frames["timestamp"] = np.fromiter((m.timestamp for m in messages), np.float64, n) - origin_epoch
+    frames["arbitration_id"] = np.fromiter((m.arbitration_id for m in messages), np.uint32, n)
+    for field, attribute in _FLAG_ATTRIBUTES:
+        frames[field] = np.fromiter((getattr(m, attribute) for m in messages), np.bool_, n)
+    payloads = [bytes(m.data or b"") for m in messages]
+    lengths = np.fromiter((len(p) for p in payloads), np.int64, n)
+    frames["dlc"] = lengths
+    width = int(lengths.max())
+    if width:
+        padded = b"".join(p.ljust(width, b"\0") for p in payloads)
+        frames["data"][:, :width] = np.frombuffer(padded, np.uint8).reshape(n, width)
     return frames
 
 

@@ -1,0 +1,208 @@
+"""Import: replay files brought into one run file, on one time axis.
+
+Each sensor of the bench configuration is matched to its data in the given
+files: CAN sensors take the frames of the CAN logs (and MDF bus logging) among
+them, other sensors the channel or column their ``replay`` binding names
+(``replay.file`` picks among several files by a glob on the file name).
+Files that record an absolute clock are aligned by it: run time 0 is the
+earliest start among them; files without one start at run time 0.
+
+Sampled channels must have the sample rate the configuration declares; tacho
+pulse trains become edges, CAN frames are decoded with the bus's database, all
+through the same pipeline as live recording. Any error removes the unfinished
+output: an import can always be repeated, and no half-written run file is left.
+
+Encoder sensors read from a data channel take its values as edge times in s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import fnmatch
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from torsionlab.acquisition.benchconfig import BenchConfig, SensorConfig
+from torsionlab.acquisition.blocks import Block, EdgeBlock, FrameBlock, SampledBlock
+from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
+from torsionlab.acquisition.pipeline import SensorPipeline
+from torsionlab.acquisition.replay import ReplayFile, open_replay
+from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.errors import ConfigError, SourceError
+
+__all__ = ["ImportSummary", "import_files"]
+
+
+@dataclass
+class ImportSummary:
+    """What an import did: the run file, and for every sensor its file(s) and count."""
+
+    path: Path
+    sources: dict[str, list[str]] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    time_origin_utc: str = ""
+
+
+def _candidates(sensor: SensorConfig, files: list[ReplayFile], *, frames: bool) -> list[ReplayFile]:
+    pattern = sensor.replay.file if sensor.replay else ""
+    chosen = [f for f in files if (f.has_frames if frames else f.has_channels)]
+    if pattern:
+        chosen = [f for f in chosen if fnmatch.fnmatch(f.path.name, pattern)]
+    return chosen
+
+
+def _assign(config: BenchConfig, files: list[ReplayFile]) -> dict[str, list[ReplayFile]]:
+    """The file(s) each sensor's data come from."""
+    where = str(config.path or "bench config")
+    assignment: dict[str, list[ReplayFile]] = {}
+    for sensor in config.sensors:
+        if sensor.kind == "can":
+            logs = _candidates(sensor, files, frames=True)
+            if not logs:
+                raise SourceError(
+                    f"no CAN log among the sources for sensor {sensor.name!r}", where=where
+                )
+            assignment[sensor.name] = logs
+            continue
+        if sensor.replay is None or not sensor.replay.channel:
+            raise ConfigError(
+                'has no replay channel (add replay = { channel = "..." })',
+                where=f"{where}: sensor {sensor.name!r}",
+            )
+        channel = sensor.replay.channel
+        data_files = _candidates(sensor, files, frames=False)
+        holding = [f for f in data_files if channel in f.channels()]
+        if len(holding) > 1:
+            names = ", ".join(f.path.name for f in holding)
+            raise ConfigError(
+                f"channel {channel!r} is in several sources ({names}); pick one with replay.file",
+                where=f"{where}: sensor {sensor.name!r}",
+            )
+        if not holding:
+            if len(data_files) == 1:
+                raise data_files[0].missing(channel, sensor.name)
+            names = ", ".join(f.path.name for f in data_files) or "none"
+            raise SourceError(
+                f"channel {channel!r} of sensor {sensor.name!r} is in none of the sources "
+                f"({names})",
+                where=where,
+            )
+        assignment[sensor.name] = holding
+    return assignment
+
+
+def _sensor_blocks(sensor: SensorConfig, file: ReplayFile, offset: float) -> Iterator[Block]:
+    """Blocks of one sensor's data in one file, times shifted by ``offset`` s."""
+    spec = sensor.spec
+    if sensor.kind == "can":
+        for frames in file.frames():
+            frames["timestamp"] += offset
+            yield FrameBlock(sensor.name, frames)
+        return
+    assert sensor.replay is not None
+    channel = sensor.replay.channel
+    finite = 0
+    for piece in file.read_channel(channel, sensor=sensor.name):
+        finite += int(np.count_nonzero(np.isfinite(piece.samples)))
+        if isinstance(spec, EncoderChannel) and sensor.kind == "encoder":
+            edges = piece.samples + offset
+            if spec.timebase_hz is not None:
+                ticks = np.round(edges * spec.timebase_hz).astype(np.int64) + spec.tick_offset
+                yield EdgeBlock(
+                    sensor.name, ticks, timebase_hz=spec.timebase_hz, tick_offset=spec.tick_offset
+                )
+            else:
+                yield EdgeBlock(sensor.name, edges)
+            continue
+        if isinstance(spec, SampledChannel) and not np.isclose(piece.fs, spec.fs, rtol=1e-6):
+            raise SourceError(
+                f"channel {channel!r} is sampled at {piece.fs:.9g} Hz, sensor {sensor.name!r} "
+                f"declares fs={spec.fs:.9g} Hz",
+                where=file.path,
+            )
+        yield SampledBlock(sensor.name, piece.t0 + offset, piece.fs, piece.samples)
+    if finite == 0:
+        raise SourceError(
+            f"channel {channel!r} of sensor {sensor.name!r} holds no finite value", where=file.path
+        )
+
+
+def import_files(
+    sources: Sequence[str | os.PathLike[str]],
+    config: BenchConfig,
+    out: str | os.PathLike[str],
+    *,
+    force: bool = False,
+) -> ImportSummary:
+    """Import replay files into one run file.
+
+    Parameters
+    ----------
+    sources : sequence of path
+        Replay files (see :mod:`torsionlab.acquisition.replay` for the formats).
+    config : BenchConfig
+        Sensors and their replay bindings.
+    out : path
+        Run file to write (never overwritten without ``force``).
+
+    Raises
+    ------
+    SourceError, ConfigError, RunFileError
+        With the file and sensor named; no output file is left behind.
+    """
+    if not sources:
+        raise ConfigError("no source files given")
+    files: list[ReplayFile] = []
+    try:
+        for source in sources:
+            files.append(open_replay(source))
+        assignment = _assign(config, files)
+        starts = [f.start_epoch for f in files if f.start_epoch is not None]
+        origin = min(starts) if starts else None
+        summary = ImportSummary(Path(out))
+        info = config.info
+        if origin is not None:
+            utc = dt.datetime.fromtimestamp(origin, dt.UTC).isoformat(timespec="microseconds")
+            summary.time_origin_utc = utc.replace("+00:00", "Z")
+            info = dataclasses.replace(info, time_origin_utc=summary.time_origin_utc)
+        writer = RunWriter(out, config.channel_specs(), info=info, force=force)
+        try:
+            pipeline = SensorPipeline(config)
+            for sensor in config.sensors:
+                summary.sources[sensor.name] = [str(f.path) for f in assignment[sensor.name]]
+                count = 0
+                for file in assignment[sensor.name]:
+                    offset = (
+                        0.0
+                        if origin is None or file.start_epoch is None
+                        else file.start_epoch - origin
+                    )
+                    for block in _sensor_blocks(sensor, file, offset):
+                        for processed in pipeline.process(block):
+                            writer.write(processed)
+                            count += _count(processed)
+                summary.counts[sensor.name] = count
+            pipeline.finish()
+        except BaseException:
+            writer.discard()
+            raise
+        writer.close()
+        return summary
+    finally:
+        for file in files:
+            file.close()
+
+
+def _count(block: Block) -> int:
+    if isinstance(block, SampledBlock):
+        return int(block.samples.size)
+    if isinstance(block, EdgeBlock):
+        return int(block.edges.size)
+    if isinstance(block, FrameBlock):
+        return int(block.frames.size)
+    return 0

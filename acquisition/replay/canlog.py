@@ -1,0 +1,64 @@
+"""CAN logs through python-can's readers: Vector ASC and BLF, PCAN TRC, candump logs.
+
+Frames are read in pieces as structured arrays; times become relative to the
+first frame's absolute time (python-can gives POSIX times for formats that
+record them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import can
+import numpy as np
+
+from torsionlab.acquisition.replay import CHUNK_SAMPLES, ReplayFile
+from torsionlab.acquisition.sources.can import frames_from_messages
+from torsionlab.errors import SourceError
+
+__all__ = ["CanLogFile"]
+
+_PIECE = CHUNK_SAMPLES // 16
+_EPOCH_1973 = 1e8  # s; smaller timestamps are relative
+
+
+class CanLogFile(ReplayFile):
+    """A CAN log file."""
+
+    has_frames = True
+
+    def __init__(self, path: Path) -> None:
+        super().__init__(path)
+        first = next(iter(self._messages()), None)
+        if first is None:
+            raise SourceError("CAN log holds no frames", where=path)
+        # Formats without a date (ASC without one, relative logs) start near 0: no absolute clock.
+        self._first = float(first.timestamp)
+        self.start_epoch = self._first if self._first > _EPOCH_1973 else None
+
+    def _messages(self) -> Iterator[can.Message]:
+        try:
+            yield from can.LogReader(self.path)
+        except (ValueError, IndexError, KeyError, EOFError, OSError, can.CanError) as exc:
+            raise SourceError(
+                f"corrupt or truncated CAN log: {type(exc).__name__}: {exc}", where=self.path
+            ) from None
+        except Exception as exc:  # readers raise struct.error, zlib.error, ...
+            raise SourceError(
+                f"corrupt or truncated CAN log: {type(exc).__name__}: {exc}", where=self.path
+            ) from None
+
+    def frames(self) -> Iterator[np.ndarray]:
+        origin = self._first
+        batch: list[can.Message] = []
+        for message in self._messages():
+            batch.append(message)
+            if len(batch) == _PIECE:
+                yield frames_from_messages(batch, origin)
+                batch = []
+        if batch:
+            yield frames_from_messages(batch, origin)
+
+    def describe(self) -> str:
+        return f"CAN log ({self.path.suffix.lower()[1:]})"

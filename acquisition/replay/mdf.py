@@ -1,0 +1,127 @@
+"""ASAM MDF 4 (and MDF 3) files through asammdf: channels with their own time bases, and CAN
+bus logging (``CAN_DataFrame`` groups, as CANedge and Vector loggers write them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from torsionlab.acquisition.blocks import FRAME_DTYPE
+from torsionlab.acquisition.replay import CHUNK_SAMPLES, ReplayFile, SampledPiece, uniform_rate
+from torsionlab.errors import SourceError
+
+__all__ = ["MdfFile"]
+
+_FRAME_CHANNELS = ("ID", "IDE", "DLC", "DataLength", "DataBytes", "Dir", "EDL", "BRS", "ESI")
+
+
+class MdfFile(ReplayFile):
+    """An MDF file."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__(path)
+        from asammdf import MDF
+
+        try:
+            self._mdf = MDF(path)
+        except Exception as exc:  # asammdf raises many kinds on damaged files
+            raise SourceError(
+                f"corrupt or truncated MDF file: {type(exc).__name__}: {exc}", where=path
+            ) from None
+        start = getattr(self._mdf, "start_time", None)
+        self.start_epoch = start.timestamp() if start is not None else None
+        names = [n for n in self._mdf.channels_db if n not in ("t", "time", "Timestamp")]
+        self._frame_groups = [
+            i
+            for i, g in enumerate(self._mdf.groups)
+            if any(c.name == "CAN_DataFrame" for c in g.channels)
+        ]
+        self.has_frames = bool(self._frame_groups)
+        self._channels = [n for n in names if not n.startswith(("CAN_", "LIN_"))]
+        self.has_channels = bool(self._channels)
+
+    def channels(self) -> list[str]:
+        return list(self._channels)
+
+    def read_channel(self, name: str, *, sensor: str) -> Iterator[SampledPiece]:
+        if name not in self._mdf.channels_db:
+            raise self.missing(name, sensor)
+        previous_end: float | None = None
+        fs: float | None = None
+        try:
+            pieces = self._mdf.iter_get(name)
+            for signal in pieces:
+                t = np.asarray(signal.timestamps, dtype=np.float64)
+                samples = np.asarray(signal.samples)
+                if t.size == 0:
+                    continue
+                if fs is None:
+                    fs = uniform_rate(t[:CHUNK_SAMPLES], where=self.path, sensor=sensor)
+                if previous_end is not None and t[0] <= previous_end:
+                    raise SourceError(
+                        f"time of sensor {sensor!r} does not increase", where=self.path
+                    )
+                if t.size > 1:
+                    uniform_rate(t, where=self.path, sensor=sensor)
+                previous_end = float(t[-1])
+                yield SampledPiece(float(t[0]), fs, samples.astype(np.float64))
+        except SourceError:
+            raise
+        except Exception as exc:
+            raise SourceError(
+                f"cannot read channel {name!r}: {type(exc).__name__}: {exc}", where=self.path
+            ) from None
+
+    def frames(self) -> Iterator[np.ndarray]:
+        if not self._frame_groups:
+            raise SourceError("holds no CAN bus logging frames", where=self.path)
+        for group in self._frame_groups:
+            yield self._group_frames(group)
+
+    def _group_frames(self, group: int) -> np.ndarray:
+        try:
+            columns: dict[str, Any] = {}
+            signal = None
+            for name in _FRAME_CHANNELS:
+                full = f"CAN_DataFrame.{name}"
+                if full in self._mdf.channels_db:
+                    signal = self._mdf.get(full, group=group)
+                    columns[name] = np.asarray(signal.samples)
+            assert signal is not None
+            t = np.asarray(signal.timestamps, dtype=np.float64)
+        except Exception as exc:
+            raise SourceError(
+                f"cannot read CAN bus logging: {type(exc).__name__}: {exc}", where=self.path
+            ) from None
+        frames = np.zeros(t.size, FRAME_DTYPE)
+        frames["timestamp"] = t
+        raw_id = columns["ID"].astype(np.uint64)
+        extended = columns.get("IDE", (raw_id >> 31) & 1).astype(bool)
+        frames["arbitration_id"] = (raw_id & 0x1FFFFFFF).astype(np.uint32)
+        frames["is_extended"] = extended
+        length = columns.get("DataLength", columns.get("DLC"))
+        frames["dlc"] = np.minimum(np.asarray(length), 64)
+        data = np.asarray(columns["DataBytes"])
+        if data.dtype.kind in "SV" or data.dtype == object:
+            data = np.array([np.frombuffer(bytes(d), np.uint8)[:64] for d in data], dtype=object)
+            for i, d in enumerate(data):
+                frames["data"][i, : d.size] = d
+        else:
+            width = min(64, data.shape[1])
+            frames["data"][:, :width] = data[:, :width]
+        frames["is_fd"] = columns.get("EDL", np.zeros(t.size)).astype(bool)
+        frames["bitrate_switch"] = columns.get("BRS", np.zeros(t.size)).astype(bool)
+        frames["error_state_indicator"] = columns.get("ESI", np.zeros(t.size)).astype(bool)
+        frames["is_rx"] = ~columns.get("Dir", np.zeros(t.size)).astype(bool)
+        return frames[np.argsort(frames["timestamp"], kind="stable")]
+
+    def close(self) -> None:
+        self._mdf.close()
+
+    def describe(self) -> str:
+        frames = "with" if self.has_frames else "without"
+        return f"MDF {self._mdf.version} ({len(self._channels)} channels, {frames} CAN frames)"

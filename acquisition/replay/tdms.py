@@ -1,0 +1,78 @@
+"""NI TDMS files through npTDMS: waveform channels named ``group/channel``.
+
+The sample rate comes from the ``wf_increment`` property, the absolute start
+from ``wf_start_time`` where present. Channels are read in pieces (the file is
+opened lazily, not loaded).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from torsionlab.acquisition.replay import CHUNK_SAMPLES, ReplayFile, SampledPiece, snap_rate
+from torsionlab.errors import SourceError
+
+__all__ = ["TdmsReplay"]
+
+
+class TdmsReplay(ReplayFile):
+    """A TDMS file."""
+
+    has_channels = True
+
+    def __init__(self, path: Path) -> None:
+        super().__init__(path)
+        from nptdms import TdmsFile
+
+        try:
+            self._file = TdmsFile.open(path)
+            self._channels = {
+                f"{g.name}/{c.name}": c for g in self._file.groups() for c in g.channels()
+            }
+        except Exception as exc:
+            raise SourceError(
+                f"corrupt or truncated TDMS file: {type(exc).__name__}: {exc}", where=path
+            ) from None
+        starts = [c.properties.get("wf_start_time") for c in self._channels.values()]
+        starts = [s for s in starts if s is not None]
+        if starts:
+            self.start_epoch = min(
+                float(np.datetime64(s, "us").astype(np.int64)) / 1e6 for s in starts
+            )
+
+    def channels(self) -> list[str]:
+        return list(self._channels)
+
+    def read_channel(self, name: str, *, sensor: str) -> Iterator[SampledPiece]:
+        channel = self._channels.get(name)
+        if channel is None:
+            raise self.missing(name, sensor)
+        increment = channel.properties.get("wf_increment")
+        if not increment or increment <= 0:
+            raise SourceError(
+                f"channel {name!r} of sensor {sensor!r} has no wf_increment (sample interval)",
+                where=self.path,
+            )
+        fs = snap_rate(1.0 / float(increment))
+        start = channel.properties.get("wf_start_time")
+        t0 = float(channel.properties.get("wf_start_offset", 0.0))
+        if start is not None and self.start_epoch is not None:
+            t0 += float(np.datetime64(start, "us").astype(np.int64)) / 1e6 - self.start_epoch
+        n = len(channel)
+        try:
+            for offset in range(0, n, CHUNK_SAMPLES):
+                samples = channel.read_data(offset, min(CHUNK_SAMPLES, n - offset))
+                yield SampledPiece(t0 + offset / fs, fs, np.asarray(samples, dtype=np.float64))
+        except Exception as exc:
+            raise SourceError(
+                f"cannot read channel {name!r}: {type(exc).__name__}: {exc}", where=self.path
+            ) from None
+
+    def close(self) -> None:
+        self._file.close()
+
+    def describe(self) -> str:
+        return f"TDMS ({len(self._channels)} channels)"
