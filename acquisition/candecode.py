@@ -79,9 +79,12 @@ class CanDecoder:
         self.name = name
         database_format = _FORMATS.get(PurePath(name).suffix.lower(), "dbc")
         try:
-            self.database = cantools.database.load_string(text, database_format=database_format)
+            database = cantools.database.load_string(text, database_format=database_format)
         except Exception as exc:  # cantools raises many kinds of parse errors
             raise ConfigError(f"cannot read the signal database: {exc}", where=name) from None
+        if not isinstance(database, cantools.database.can.Database):
+            raise ConfigError("is a diagnostics database, not a CAN signal database", where=name)
+        self.database = database
         self._by_id: dict[tuple[int, bool], Any] = {}
         self._by_pgn: dict[int, Any] = {}
         signals = []

@@ -107,25 +107,27 @@ def _sensor_blocks(sensor: SensorConfig, file: ReplayFile, offset: float) -> Ite
     assert sensor.replay is not None
     channel = sensor.replay.channel
     finite = 0
-    for piece in file.read_channel(channel, sensor=sensor.name):
-        finite += int(np.count_nonzero(np.isfinite(piece.samples)))
-        if isinstance(spec, EncoderChannel) and sensor.kind == "encoder":
-            edges = piece.samples + offset
-            if spec.timebase_hz is not None:
+    if isinstance(spec, EncoderChannel) and sensor.kind == "encoder":
+        for values in file.read_values(channel, sensor=sensor.name):
+            finite += int(np.count_nonzero(np.isfinite(values)))
+            edges = values + offset
+            if spec.timebase_hz is None:
+                yield EdgeBlock(sensor.name, edges)
+            else:
                 ticks = np.round(edges * spec.timebase_hz).astype(np.int64) + spec.tick_offset
                 yield EdgeBlock(
                     sensor.name, ticks, timebase_hz=spec.timebase_hz, tick_offset=spec.tick_offset
                 )
-            else:
-                yield EdgeBlock(sensor.name, edges)
-            continue
-        if isinstance(spec, SampledChannel) and not np.isclose(piece.fs, spec.fs, rtol=1e-6):
-            raise SourceError(
-                f"channel {channel!r} is sampled at {piece.fs:.9g} Hz, sensor {sensor.name!r} "
-                f"declares fs={spec.fs:.9g} Hz",
-                where=file.path,
-            )
-        yield SampledBlock(sensor.name, piece.t0 + offset, piece.fs, piece.samples)
+    else:
+        for piece in file.read_channel(channel, sensor=sensor.name):
+            finite += int(np.count_nonzero(np.isfinite(piece.samples)))
+            if isinstance(spec, SampledChannel) and not np.isclose(piece.fs, spec.fs, rtol=1e-6):
+                raise SourceError(
+                    f"channel {channel!r} is sampled at {piece.fs:.9g} Hz, sensor {sensor.name!r} "
+                    f"declares fs={spec.fs:.9g} Hz",
+                    where=file.path,
+                )
+            yield SampledBlock(sensor.name, piece.t0 + offset, piece.fs, piece.samples)
     if finite == 0:
         raise SourceError(
             f"channel {channel!r} of sensor {sensor.name!r} holds no finite value", where=file.path

@@ -76,6 +76,11 @@ class ReplayFile(ABC):
         """
         raise SourceError(f"holds no data channels (sensor {sensor!r})", where=self.path)
 
+    def read_values(self, name: str, *, sensor: str) -> Iterator[np.ndarray]:
+        """The values of a channel, in pieces, whatever its time base (encoder edge times)."""
+        for piece in self.read_channel(name, sensor=sensor):
+            yield piece.samples
+
     def frames(self) -> Iterator[np.ndarray]:
         """Raw CAN frames (times relative to ``start_epoch``), in pieces."""
         raise SourceError("holds no CAN frames", where=self.path)

@@ -30,12 +30,40 @@ class CanLogFile(ReplayFile):
 
     def __init__(self, path: Path) -> None:
         super().__init__(path)
+        self._check_complete()
         first = next(iter(self._messages()), None)
         if first is None:
             raise SourceError("CAN log holds no frames", where=path)
         # Formats without a date (ASC without one, relative logs) start near 0: no absolute clock.
         self._first = float(first.timestamp)
         self.start_epoch = self._first if self._first > _EPOCH_1973 else None
+
+    def _check_complete(self) -> None:
+        """Refuse logs cut short, where the format lets that be seen (python-can's
+        readers stop quietly at the cut)."""
+        suffix = self.path.suffix.lower()
+        size = self.path.stat().st_size
+        if suffix == ".blf":
+            try:
+                reader = can.BLFReader(self.path)
+                expected = int(reader.file_size)
+                reader.stop()
+            except Exception as exc:
+                raise SourceError(
+                    f"corrupt BLF header: {type(exc).__name__}: {exc}", where=self.path
+                ) from None
+            if size < expected:
+                raise SourceError(
+                    f"truncated BLF: {size} of {expected} bytes present", where=self.path
+                )
+        elif suffix == ".asc":
+            with self.path.open("rb") as f:
+                f.seek(max(0, size - 4096))
+                tail = f.read()
+            if b"End TriggerBlock" not in tail:
+                raise SourceError(
+                    "truncated ASC: no 'End TriggerBlock' at its end", where=self.path
+                )
 
     def _messages(self) -> Iterator[can.Message]:
         try:

@@ -35,10 +35,9 @@ class MdfFile(ReplayFile):
         start = getattr(self._mdf, "start_time", None)
         self.start_epoch = start.timestamp() if start is not None else None
         names = [n for n in self._mdf.channels_db if n not in ("t", "time", "Timestamp")]
+        groups: list[Any] = list(self._mdf.groups)
         self._frame_groups = [
-            i
-            for i, g in enumerate(self._mdf.groups)
-            if any(c.name == "CAN_DataFrame" for c in g.channels)
+            i for i, g in enumerate(groups) if any(c.name == "CAN_DataFrame" for c in g.channels)
         ]
         self.has_frames = bool(self._frame_groups)
         self._channels = [n for n in names if not n.startswith(("CAN_", "LIN_"))]
@@ -75,6 +74,16 @@ class MdfFile(ReplayFile):
             raise SourceError(
                 f"cannot read channel {name!r}: {type(exc).__name__}: {exc}", where=self.path
             ) from None
+
+    def read_values(self, name: str, *, sensor: str) -> Iterator[np.ndarray]:
+        if name not in self._mdf.channels_db:
+            raise self.missing(name, sensor)
+        try:
+            for signal in self._mdf.iter_get(name):
+                yield np.asarray(signal.samples, dtype=np.float64)
+        except Exception as exc:
+            message = f"cannot read channel {name!r}: {type(exc).__name__}: {exc}"
+            raise SourceError(message, where=self.path) from None
 
     def frames(self) -> Iterator[np.ndarray]:
         if not self._frame_groups:

@@ -19,7 +19,9 @@ def can_config(tmp_path, database=None):
 
 def test_civic_candump_log_with_its_dbc(tmp_path, shared_data):
     config = can_config(tmp_path, shared_data / "can" / "civic8th-powertrain.dbc")
-    summary = import_files([shared_data / "can" / "civic8th-2revlog.log"], config, tmp_path / "run.h5")
+    summary = import_files(
+        [shared_data / "can" / "civic8th-2revlog.log"], config, tmp_path / "run.h5"
+    )
     assert summary.counts["can0"] == 7197
     with open_run(summary.path) as run:
         bus = run.can["can0"]
@@ -36,7 +38,9 @@ def test_civic_candump_log_with_its_dbc(tmp_path, shared_data):
 
 
 def test_yaris_trc(tmp_path, shared_data):
-    summary = import_files([shared_data / "can" / "yaris09-revstockecu.trc"], can_config(tmp_path), tmp_path / "run.h5")
+    summary = import_files(
+        [shared_data / "can" / "yaris09-revstockecu.trc"], can_config(tmp_path), tmp_path / "run.h5"
+    )
     with open_run(summary.path) as run:
         frames = run.can["can0"].frames()
     assert frames.size == 1437 and np.unique(frames["arbitration_id"]).size == 27
@@ -45,7 +49,9 @@ def test_yaris_trc(tmp_path, shared_data):
 
 def test_canedge_mf4_with_the_j1939_dbc(tmp_path, shared_data):
     config = can_config(tmp_path, shared_data / "mf4" / "CSS-Electronics-SAE-J1939-DEMO.dbc")
-    summary = import_files([shared_data / "mf4" / "canedge-j1939-idle.MF4"], config, tmp_path / "run.h5")
+    summary = import_files(
+        [shared_data / "mf4" / "canedge-j1939-idle.MF4"], config, tmp_path / "run.h5"
+    )
     with open_run(summary.path) as run:
         t, rpm = run.can["can0"].signal("EEC1.EngineSpeed")
     assert t.size == 12719 and t[-1] - t[0] == pytest.approx(127, abs=1)
@@ -58,7 +64,9 @@ def test_uff58_microphone(tmp_path, shared_data):
         'fs = 65536.0\nreplay = { channel = "Mic 01.0Scalar" }\n'
     )
     config = parse_bench_config(text, path=tmp_path / "bench.toml")
-    summary = import_files([shared_data / "uff" / "Sample_UFF58_ascii.uff"], config, tmp_path / "run.h5")
+    summary = import_files(
+        [shared_data / "uff" / "Sample_UFF58_ascii.uff"], config, tmp_path / "run.h5"
+    )
     with open_run(summary.path) as run:
         mic = run.sampled["mic"]
         assert mic.n_samples == 79292 and mic.spec.fs == 65536.0

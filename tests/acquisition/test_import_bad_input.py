@@ -1,0 +1,249 @@
+"""Bad input to `torsionlab import`: one line naming file and sensor, exit 2, no output left;
+recoverable defects are imported, counted and reported by inspect."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from torsionlab.acquisition.acquire import acquire
+from torsionlab.acquisition.benchconfig import parse_bench_config
+from torsionlab.acquisition.export import export_can_log, export_mdf
+from torsionlab.acquisition.inspection import inspect_run
+from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runwriter import partial_path
+from torsionlab.cli import main
+
+DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def can_config(tmp_path: Path, database: Path | None = DBC) -> Path:
+    line = f'database = "{database}"\n' if database else ""
+    return write(tmp_path / "bench.toml", f'[[sensor]]\nname = "can0"\nkind = "can"\n{line}')
+
+
+def csv_config(tmp_path: Path, **kinds: str) -> Path:
+    text = ""
+    for name, extra in kinds.items():
+        text += f'[[sensor]]\nname = "{name}"\n{extra}\nreplay = {{ channel = "{name}" }}\n'
+    return write(tmp_path / "bench.toml", text)
+
+
+@pytest.fixture(scope="module")
+def bus_log(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("log")
+    text = (
+        '[[source]]\nname = "bench"\ntype = "virtual"\nduration = 5.0\nrealtime = false\nfiller_frames_per_s = 400\n'
+        f'[[sensor]]\nname = "can0"\nkind = "can"\ndatabase = "{DBC}"\nlive = {{ source = "bench" }}\n'
+    )
+    path, _ = acquire(parse_bench_config(text, path=tmp / "b.toml"), tmp / "bus.h5")
+    with open_run(path) as run:
+        return export_can_log(run, "can0", tmp / "bus.blf")
+
+
+def run_import(capsys, *args: str) -> tuple[int, str, str]:
+    code = main(["import", *args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_refused(code: int, err: str, out_file: Path, *fragments: str) -> None:
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.startswith("error: ") and "Traceback" not in err
+    for fragment in fragments:
+        assert fragment in err
+    assert not out_file.exists() and not partial_path(out_file).exists()
+
+
+@pytest.mark.parametrize("fraction", [0.5, 0.97])
+def test_truncated_blf(capsys, tmp_path, bus_log, fraction):
+    cut = tmp_path / "cut.blf"
+    data = bus_log.read_bytes()
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(
+        capsys, str(cut), "--config", str(can_config(tmp_path)), "--out", str(out)
+    )
+    assert_refused(code, err, out, "cut.blf", "truncated BLF")
+
+
+def test_truncated_asc(capsys, tmp_path, bus_log):
+    text = asc_copy(bus_log, tmp_path).read_text()
+    cut = write(tmp_path / "cut.asc", text[: len(text) // 2] + "\n   1.23 1 1")
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(
+        capsys, str(cut), "--config", str(can_config(tmp_path)), "--out", str(out)
+    )
+    assert_refused(code, err, out, "cut.asc", "truncated ASC")
+
+
+def asc_copy(blf: Path, tmp_path: Path) -> Path:
+    """An ASC copy of a BLF log."""
+    import can
+
+    path = tmp_path / "bus.asc"
+    with can.Logger(path) as logger:
+        for message in can.LogReader(blf):
+            logger.on_message_received(message)
+    return path
+
+
+def test_corrupt_and_truncated_mdf(capsys, tmp_path, bus_log):
+    garbage = tmp_path / "garbage.mf4"
+    garbage.write_bytes(b"MDF     4.10" + bytes(range(256)) * 20)
+    config = csv_config(tmp_path, acc='kind = "accelerometer"\nfs = 1000.0')
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(capsys, str(garbage), "--config", str(config), "--out", str(out))
+    assert_refused(code, err, out, "garbage.mf4", "MDF")
+
+
+def test_a_database_that_does_not_match_the_frames(capsys, tmp_path, bus_log):
+    wrong = write(
+        tmp_path / "wrong.dbc",
+        DBC.read_text().replace("BENCH_SPEED: 8", "BENCH_SPEED: 12").replace("0|16@1+", "80|16@1+"),
+    )
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(
+        capsys, str(bus_log), "--config", str(can_config(tmp_path, wrong)), "--out", str(out)
+    )
+    assert_refused(code, err, out, "wrong.dbc", "BENCH_SPEED", "failed to decode")
+
+
+def test_unknown_ids_are_kept_and_counted(capsys, tmp_path, bus_log):
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(
+        capsys, str(bus_log), "--config", str(can_config(tmp_path)), "--out", str(out)
+    )
+    assert code == 0, err
+    summary = inspect_run(out)
+    bus = summary.channel("can0")
+    assert bus.count == 500 + 2000 and bus.counters["unknown_frames"] == 2000
+    assert any("unknown_frames=2000" in p for p in summary.all_problems)
+
+
+def test_frames_out_of_order_are_imported_and_reported(capsys, tmp_path):
+    log = write(
+        tmp_path / "bus.log",
+        "(1700000000.000000) can0 100#A00F000000000000\n"
+        "(1700000000.020000) can0 100#A00F000000000000\n"
+        "(1700000000.010000) can0 100#A00F000000000000\n"
+        "(1700000000.010000) can0 7FF#01\n",
+    )
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(
+        capsys, str(log), "--config", str(can_config(tmp_path)), "--out", str(out)
+    )
+    assert code == 0, err
+    problems = inspect_run(out).all_problems
+    assert any("go back in time" in p for p in problems) and any(
+        "duplicated" in p for p in problems
+    )
+
+
+def test_csv_time_that_goes_back(capsys, tmp_path):
+    data = write(tmp_path / "data.csv", "time,acc\n0.0,1\n0.001,2\n0.0005,3\n0.002,4\n")
+    config = csv_config(tmp_path, acc='kind = "accelerometer"\nfs = 1000.0')
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
+    assert_refused(code, err, out, "data.csv", "sensor 'acc'", "does not increase")
+
+
+def test_nan_samples_are_imported_and_reported(capsys, tmp_path):
+    rows = "\n".join(f"{i / 1000},{'nan' if i in (3, 7) else i}" for i in range(100))
+    data = write(tmp_path / "data.csv", "time,acc\n" + rows + "\n")
+    config = csv_config(tmp_path, acc='kind = "accelerometer"\nfs = 1000.0')
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
+    assert code == 0, err
+    assert "acc: 2 NaN or infinite samples" in inspect_run(out).all_problems
+
+
+def test_a_channel_the_file_lacks(capsys, tmp_path):
+    data = write(tmp_path / "data.csv", "time,acc\n0,1\n0.001,2\n")
+    config = csv_config(tmp_path, gyro='kind = "analog"\nfs = 1000.0')
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
+    assert_refused(
+        code, err, out, "data.csv", "channel 'gyro' of sensor 'gyro' is not in the file", "acc"
+    )
+
+
+def test_a_sample_rate_that_differs_from_the_configuration(capsys, tmp_path):
+    data = write(tmp_path / "data.csv", "time,acc\n0,1\n0.002,2\n0.004,3\n")
+    config = csv_config(tmp_path, acc='kind = "accelerometer"\nfs = 1000.0')
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
+    assert_refused(code, err, out, "sampled at 500 Hz", "fs=1000 Hz")
+
+
+def test_a_tacho_the_sample_rate_cannot_resolve(capsys, tmp_path):
+    t = np.arange(2000) / 10000.0
+    volts = 2.5 + 2.5 * np.sign(np.sin(2 * np.pi * 3000 * t + 0.1))
+    data = write(
+        tmp_path / "data.csv",
+        "time,tacho\n" + "\n".join(f"{a:.6f},{b}" for a, b in zip(t, volts, strict=True)) + "\n",
+    )
+    config = csv_config(
+        tmp_path, tacho='kind = "tacho"\nppr = 60\nthreshold_low = 1\nthreshold_high = 4'
+    )
+    out = tmp_path / "run.h5"
+    code, _, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
+    assert_refused(code, err, out, "tacho", "not resolved by fs=10000 Hz")
+
+
+def test_unknown_sensor_kind_and_missing_files(capsys, tmp_path):
+    out = tmp_path / "run.h5"
+    data = write(tmp_path / "data.csv", "time,acc\n0,1\n0.001,2\n")
+    bad = write(tmp_path / "bad.toml", '[[sensor]]\nname = "x"\nkind = "strain"\n')
+    code, _, err = run_import(capsys, str(data), "--config", str(bad), "--out", str(out))
+    assert_refused(code, err, out, "bad.toml", "sensor 'x'.kind", "unknown sensor kind 'strain'")
+    config = csv_config(tmp_path, acc='kind = "accelerometer"\nfs = 1000.0')
+    code, _, err = run_import(
+        capsys, str(tmp_path / "absent.csv"), "--config", str(config), "--out", str(out)
+    )
+    assert_refused(code, err, out, "absent.csv", "replay file not found")
+    code, _, err = run_import(
+        capsys, str(data), "--config", str(tmp_path / "absent.toml"), "--out", str(out)
+    )
+    assert_refused(code, err, out, "absent.toml", "not found")
+    code, _, err = run_import(
+        capsys, str(tmp_path / "bench.toml"), "--config", str(config), "--out", str(out)
+    )
+    assert_refused(code, err, out, "unknown replay format '.toml'")
+
+
+def test_existing_output_is_not_overwritten(capsys, tmp_path):
+    data = write(tmp_path / "data.csv", "time,acc\n0,1\n0.001,2\n")
+    config = csv_config(tmp_path, acc='kind = "accelerometer"\nfs = 1000.0')
+    out = tmp_path / "run.h5"
+    out.write_bytes(b"precious")
+    code, _, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
+    assert code == 2 and "output exists" in err and out.read_bytes() == b"precious"
+    code, _, err = run_import(
+        capsys, str(data), "--config", str(config), "--out", str(out), "--force"
+    )
+    assert code == 0, err
+
+
+def test_export_of_an_mdf_roundtrip_keeps_encoder_edges(tmp_path):
+    text = (
+        '[[source]]\nname = "bench"\ntype = "virtual"\nduration = 1.0\nrealtime = false\n'
+        '[[sensor]]\nname = "enc"\nkind = "encoder"\nppr = 60\nlive = { source = "bench" }\nreplay = { channel = "enc" }\n'
+    )
+    config = parse_bench_config(text, path=tmp_path / "b.toml")
+    path, _ = acquire(config, tmp_path / "a.h5")
+    with open_run(path) as run:
+        edges = run.encoders["enc"].read()
+        mf4 = export_mdf(run, tmp_path / "a.mf4")
+    from torsionlab.acquisition.importer import import_files
+
+    summary = import_files([mf4], config, tmp_path / "b.h5")
+    with open_run(summary.path) as back:
+        np.testing.assert_allclose(back.encoders["enc"].read(), edges, atol=1e-9)

@@ -1,0 +1,106 @@
+"""Round trips: a virtual-bench run exported to BLF, ASC, MDF4, TDMS and CSV imports back the same."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from torsionlab.acquisition.acquire import acquire
+from torsionlab.acquisition.benchconfig import parse_bench_config
+from torsionlab.acquisition.export import export_can_log, export_csv, export_mdf, export_tdms
+from torsionlab.acquisition.importer import import_files
+from torsionlab.acquisition.runreader import open_run
+
+DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"
+
+SENSORS = f"""
+[[gear]]
+input = "input"
+output = "out"
+ratio = 1.35
+[[sensor]]
+name = "acc"
+kind = "accelerometer"
+station = "out"
+fs = 5120.0
+live = {{ source = "bench" }}
+replay = {{ channel = "acc" }}
+[[sensor]]
+name = "torque"
+kind = "analog"
+quantity = "torque"
+unit = "N m"
+fs = 5120.0
+live = {{ source = "bench" }}
+replay = {{ channel = "torque" }}
+[[sensor]]
+name = "can0"
+kind = "can"
+database = "{DBC}"
+live = {{ source = "bench" }}
+"""
+
+
+@pytest.fixture(scope="module")
+def bench_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("bench")
+    text = (
+        '[[source]]\nname = "bench"\ntype = "virtual"\nduration = 3.0\nrealtime = false\n' + SENSORS
+    )
+    config = parse_bench_config(text, path=tmp / "bench.toml")
+    path, _ = acquire(config, tmp / "bench.h5")
+    return path, config  # one configuration drives both recording and import
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc"])
+def test_can_logs(tmp_path, bench_run, suffix):
+    original, _ = bench_run
+    with open_run(original) as run:
+        log = export_can_log(run, "can0", tmp_path / f"bus{suffix}")
+        frames = run.can["can0"].frames()
+        speed = run.can["can0"].signal("BENCH_SPEED.InputSpeed")
+    only_can = parse_bench_config(
+        f'[[sensor]]\nname = "can0"\nkind = "can"\ndatabase = "{DBC}"\n', path=tmp_path / "c.toml"
+    )
+    summary = import_files([log], only_can, tmp_path / "back.h5")
+    with open_run(summary.path) as back:
+        again = back.can["can0"].frames()
+        np.testing.assert_array_equal(again["arbitration_id"], frames["arbitration_id"])
+        np.testing.assert_array_equal(again["data"], frames["data"])
+        np.testing.assert_array_equal(again["dlc"], frames["dlc"])
+        # times come back relative to the first frame (ASC keeps 1 us)
+        np.testing.assert_allclose(
+            again["timestamp"], frames["timestamp"] - frames["timestamp"][0], atol=2e-6
+        )
+        np.testing.assert_allclose(back.can["can0"].signal("BENCH_SPEED.InputSpeed")[1], speed[1])
+
+
+@pytest.mark.parametrize("kind", ["mdf", "tdms", "csv"])
+def test_channel_exports(tmp_path, bench_run, kind):
+    original, config = bench_run
+    with open_run(original) as run:
+        if kind == "mdf":
+            exported = [export_mdf(run, tmp_path / "run.mf4")]
+        elif kind == "tdms":
+            exported = [export_tdms(run, tmp_path / "run.tdms")]
+        else:
+            exported = [export_csv(run, ["acc", "torque"], tmp_path / "run.csv")]
+        acc = run.sampled["acc"].read().samples
+        torque = run.sampled["torque"].read().samples
+        log = export_can_log(run, "can0", tmp_path / "bus.blf")
+    if kind == "tdms":
+        replay = config.text.replace('channel = "acc"', 'channel = "torsionlab/acc"').replace(
+            'channel = "torque"', 'channel = "torsionlab/torque"'
+        )
+        config = parse_bench_config(replay, path=tmp_path / "replay.toml")
+    summary = import_files([*exported, log], config, tmp_path / "back.h5")
+    with open_run(summary.path) as back:
+        np.testing.assert_array_equal(back.sampled["acc"].read().samples, acc)
+        np.testing.assert_array_equal(back.sampled["torque"].read().samples, torque)
+        assert back.sampled["acc"].read().t0 == pytest.approx(back.sampled["torque"].read().t0)
+        assert back.can["can0"].n_frames == 300
+        if kind != "csv":  # files with clocks line up with the CAN log
+            frame_t0 = back.can["can0"].frames(0, 1)["timestamp"][0]
+            assert back.sampled["acc"].read().t0 == pytest.approx(frame_t0, abs=1e-3)
