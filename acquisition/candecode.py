@@ -38,10 +38,52 @@ import numpy as np
 from torsionlab.acquisition.channels import CanSignal
 from torsionlab.errors import ConfigError
 
-__all__ = ["CanDecoder", "DecodeResult"]
+__all__ = ["CanDecoder", "DecodeResult", "decode_columns"]
 
 _FORMATS = {".dbc": "dbc", ".kcd": "kcd", ".sym": "sym", ".arxml": "arxml", ".xml": "arxml"}
 _MIN_FRAMES_FOR_MISMATCH = 10
+
+
+def _vectorizable(message: Any) -> bool:
+    """Messages whose signals numpy can decode for all frames at once: up to 8 bytes,
+    not multiplexed, integer signals with a linear scaling."""
+    return (
+        message.length <= 8
+        and not message.is_multiplexed()
+        and all(not s.is_float and s.length <= 64 for s in message.signals)
+    )
+
+
+def decode_columns(message: Any, data: np.ndarray) -> dict[str, np.ndarray]:
+    """Physical values of every signal of ``message`` for frames ``data`` (n, >= length) uint8.
+
+    Equivalent to ``message.decode`` frame by frame (scale and offset applied, choices
+    not), for messages :func:`_vectorizable` accepts.
+    """
+    n = data.shape[0]
+    raw = np.zeros((n, 8), np.uint8)
+    raw[:, : message.length] = data[:, : message.length]
+    little = raw.view("<u8")[:, 0]
+    big = raw.view(">u8")[:, 0]
+    out = {}
+    for signal in message.signals:
+        mask = np.uint64((1 << signal.length) - 1) if signal.length < 64 else np.uint64(2**64 - 1)
+        if signal.byte_order == "little_endian":
+            value = (little >> np.uint64(signal.start)) & mask
+        else:
+            msb = 8 * (signal.start // 8) + (7 - signal.start % 8)
+            lsb = msb + signal.length - 1
+            value = (big >> np.uint64(63 - lsb)) & mask
+        if signal.is_signed:
+            as_signed = value.astype(np.int64)
+            if signal.length < 64:
+                sign = np.int64(1 << (signal.length - 1))
+                as_signed = (as_signed ^ sign) - sign
+            numbers = as_signed.astype(np.float64)
+        else:
+            numbers = value.astype(np.float64)
+        out[signal.name] = numbers * float(signal.scale) + float(signal.offset)
+    return out
 
 
 def _pgn(frame_id: int) -> int:
@@ -111,6 +153,7 @@ class CanDecoder:
         """Decode a :data:`~torsionlab.acquisition.blocks.FRAME_DTYPE` array."""
         result = DecodeResult()
         values: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
+        pieces: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
         data_frames = frames[~(frames["is_error"] | frames["is_remote"])]
         keys = data_frames["arbitration_id"].astype(np.int64) * 2 + data_frames["is_extended"]
         for key in np.unique(keys):
@@ -121,6 +164,16 @@ class CanDecoder:
                 result.unknown += selected.size
                 continue
             self._frames[message.name] += selected.size
+            if _vectorizable(message):
+                whole = selected["dlc"] >= message.length
+                if not whole.all():
+                    result.errors += int(np.count_nonzero(~whole))
+                    self._failures[message.name] += int(np.count_nonzero(~whole))
+                    self._lengths[message.name].update(np.unique(selected["dlc"][~whole]).tolist())
+                    selected = selected[whole]
+                for signal, column in decode_columns(message, selected["data"]).items():
+                    pieces[f"{message.name}.{signal}"].append((selected["timestamp"], column))
+                continue
             for frame in selected:
                 payload = frame["data"][: frame["dlc"]].tobytes()
                 try:
@@ -134,7 +187,12 @@ class CanDecoder:
                     t_list, v_list = values[f"{message.name}.{signal}"]
                     t_list.append(float(frame["timestamp"]))
                     v_list.append(float(value))
-        result.series = {k: (np.array(t), np.array(v)) for k, (t, v) in values.items()}
+        for name, (t_list, v_list) in values.items():
+            pieces[name].append((np.array(t_list), np.array(v_list)))
+        for name, parts in pieces.items():
+            t = np.concatenate([p[0] for p in parts])
+            order = np.argsort(t, kind="stable")  # ids matched by J1939 PGN interleave in time
+            result.series[name] = (t[order], np.concatenate([p[1] for p in parts])[order])
         return result
 
     def check(self) -> None:

@@ -91,3 +91,40 @@ def test_a_few_short_frames_are_counted_a_wrong_database_is_an_error():
 def test_unreadable_database():
     with pytest.raises(ConfigError, match="cannot read the signal database"):
         CanDecoder("BO_ this is not a dbc", "broken.dbc")
+
+
+def test_vectorized_decoding_equals_cantools_frame_by_frame():
+    """Every signal layout (both byte orders, signed, odd lengths and starts) against cantools."""
+    import cantools
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from torsionlab.acquisition.candecode import decode_columns
+
+    @settings(max_examples=60, deadline=None)
+    @given(
+        start=st.integers(0, 63),
+        length=st.integers(1, 32),
+        big_endian=st.booleans(),
+        signed=st.booleans(),
+        payloads=st.lists(st.binary(min_size=8, max_size=8), min_size=1, max_size=20),
+    )
+    def check(start, length, big_endian, signed, payloads):
+        if big_endian:
+            msb = 8 * (start // 8) + (7 - start % 8)
+            if msb + length > 64:
+                return
+            order = 0
+        else:
+            if start + length > 64:
+                return
+            order = 1
+        sign = "-" if signed else "+"
+        dbc = f'VERSION ""\nBO_ 1 M: 8 X\n SG_ S : {start}|{length}@{order}{sign} (0.5,-3) [0|0] "" X\n'
+        message = cantools.database.load_string(dbc).get_message_by_name("M")
+        data = np.frombuffer(b"".join(payloads), np.uint8).reshape(-1, 8)
+        got = decode_columns(message, data)["S"]
+        want = [message.decode(p, decode_choices=False)["S"] for p in payloads]
+        np.testing.assert_allclose(got, want)
+
+    check()
