@@ -165,6 +165,14 @@ def acquire(
         float, typer.Option("--flush-interval", help="Seconds between flushes to disk.")
     ] = 1.0,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing run file.")] = False,
+    live: Annotated[bool, typer.Option("--live", help="Stream to a spawned Rerun viewer.")] = False,
+    viewer_url: Annotated[
+        str | None,
+        typer.Option("--viewer-url", help="Stream to a running Rerun viewer at this URL instead."),
+    ] = None,
+    rrd: Annotated[
+        Path | None, typer.Option("--rrd", help="Save the Rerun stream to this file.")
+    ] = None,
 ) -> None:
     """Record a run from the bench configuration's live sources; Ctrl-C finalizes cleanly."""
     import signal
@@ -178,7 +186,16 @@ def acquire(
     if not flush_interval > 0:
         raise TorsionlabError(f"must be positive, got {flush_interval}", where="--flush-interval")
     bench = load_bench_config(config)
+    if rrd is not None and rrd.exists() and not force:
+        raise TorsionlabError("output exists; use --force to overwrite it", where=rrd)
     console = Console(stderr=True)
+    sinks = []
+    if live or viewer_url or rrd:
+        from torsionlab.acquisition.channels import EncoderChannel
+        from torsionlab.acquisition.rerun_sink import RerunSink
+
+        encoders = {s.name: s.spec for s in bench.sensors if isinstance(s.spec, EncoderChannel)}
+        sinks.append(RerunSink(encoders, spawn=live, url=viewer_url, rrd=rrd))
     previous: dict[int, object] = {}
 
     def stop_on_signals(recorder: Recorder) -> None:
@@ -208,10 +225,13 @@ def acquire(
             flush_interval=flush_interval,
             on_progress=progress,
             on_start=stop_on_signals,
+            extra_sinks=sinks,
         )
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)  # type: ignore[arg-type]
+        for sink in sinks:
+            sink.close()
     per_channel = ", ".join(f"{k} {v}" for k, v in stats.per_channel.items())
     print(f"recorded {stats.elapsed:.1f} s to {path}: {per_channel}; drops {stats.dropped}")
 

@@ -178,7 +178,7 @@ class AppendTable:
 
     def _empty_chunk(self, name: str) -> np.ndarray:
         column = self.columns[name]
-        return np.zeros((self.chunk_rows, *column.row_shape), column.dtype)
+        return np.empty((self.chunk_rows, *column.row_shape), column.dtype)
 
     def append(self, arrays: Mapping[str, np.ndarray]) -> None:
         """Queue rows; ``arrays`` maps every column name to an array of equal length.
@@ -254,6 +254,8 @@ class AppendTable:
             return
         writes = self._full
         if self._fill:
+            for buffer in self._buffer.values():
+                buffer[self._fill :] = 0  # rows past the extent: zeros, not leftover memory
             writes += [
                 self._chunk_write(n, self._open_index, self._buffer[n], compress=final)
                 for n in self.columns

@@ -27,6 +27,7 @@ Examples
 
 from __future__ import annotations
 
+import itertools
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import PurePath
@@ -152,48 +153,61 @@ class CanDecoder:
     def decode(self, frames: np.ndarray) -> DecodeResult:
         """Decode a :data:`~torsionlab.acquisition.blocks.FRAME_DTYPE` array."""
         result = DecodeResult()
-        values: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
         pieces: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
-        data_frames = frames[~(frames["is_error"] | frames["is_remote"])]
-        keys = data_frames["arbitration_id"].astype(np.int64) * 2 + data_frames["is_extended"]
-        for key in np.unique(keys):
-            frame_id, extended = int(key) >> 1, bool(key & 1)
-            selected = data_frames[keys == key]
-            message = self._message(frame_id, extended)
+        # Group the data frames by (id, extended) without copying whole records.
+        index = np.flatnonzero(~(frames["is_error"] | frames["is_remote"]))
+        keys = frames["arbitration_id"][index].astype(np.int64) * 2 + frames["is_extended"][index]
+        order = np.argsort(keys, kind="stable")
+        index, keys = index[order], keys[order]
+        bounds = np.concatenate([[0], np.flatnonzero(np.diff(keys)) + 1, [keys.size]])
+        for start, stop in itertools.pairwise(bounds.tolist()):
+            key = int(keys[start])
+            message = self._message(key >> 1, bool(key & 1))
             if message is None:
-                result.unknown += selected.size
+                result.unknown += stop - start
                 continue
-            self._frames[message.name] += selected.size
+            rows = index[start:stop]
+            self._frames[message.name] += rows.size
+            t, dlc, data = frames["timestamp"][rows], frames["dlc"][rows], frames["data"][rows]
+            short = dlc < message.length
+            if short.any():
+                self._failed(message.name, result, np.unique(dlc[short]).tolist(), int(short.sum()))
             if _vectorizable(message):
-                whole = selected["dlc"] >= message.length
-                if not whole.all():
-                    result.errors += int(np.count_nonzero(~whole))
-                    self._failures[message.name] += int(np.count_nonzero(~whole))
-                    self._lengths[message.name].update(np.unique(selected["dlc"][~whole]).tolist())
-                    selected = selected[whole]
-                for signal, column in decode_columns(message, selected["data"]).items():
-                    pieces[f"{message.name}.{signal}"].append((selected["timestamp"], column))
+                whole = ~short
+                for signal, column in decode_columns(message, data[whole]).items():
+                    pieces[f"{message.name}.{signal}"].append((t[whole], column))
                 continue
-            for frame in selected:
-                payload = frame["data"][: frame["dlc"]].tobytes()
-                try:
-                    decoded = message.decode(payload, decode_choices=False)
-                except Exception:  # too short, bad multiplexer value, ...
-                    result.errors += 1
-                    self._failures[message.name] += 1
-                    self._lengths[message.name].add(len(payload))
-                    continue
-                for signal, value in decoded.items():
-                    t_list, v_list = values[f"{message.name}.{signal}"]
-                    t_list.append(float(frame["timestamp"]))
-                    v_list.append(float(value))
-        for name, (t_list, v_list) in values.items():
-            pieces[name].append((np.array(t_list), np.array(v_list)))
+            for name, (times, column) in self._decode_each(message, t, dlc, data, result).items():
+                pieces[name].append((times, column))
         for name, parts in pieces.items():
             t = np.concatenate([p[0] for p in parts])
             order = np.argsort(t, kind="stable")  # ids matched by J1939 PGN interleave in time
             result.series[name] = (t[order], np.concatenate([p[1] for p in parts])[order])
         return result
+
+    def _failed(self, message: str, result: DecodeResult, lengths: list[int], n: int) -> None:
+        result.errors += n
+        self._failures[message] += n
+        self._lengths[message].update(lengths)
+
+    def _decode_each(
+        self, message: Any, t: np.ndarray, dlc: np.ndarray, data: np.ndarray, result: DecodeResult
+    ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Frame by frame through cantools (multiplexed, float or long messages)."""
+        values: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
+        for time, length, payload in zip(t.tolist(), dlc.tolist(), data, strict=True):
+            if length < message.length:
+                continue  # counted as short already
+            try:
+                decoded = message.decode(payload[:length].tobytes(), decode_choices=False)
+            except Exception:  # bad multiplexer value, ...
+                self._failed(message.name, result, [length], 1)
+                continue
+            for signal, value in decoded.items():
+                t_list, v_list = values[f"{message.name}.{signal}"]
+                t_list.append(time)
+                v_list.append(float(value))
+        return {k: (np.array(a), np.array(b)) for k, (a, b) in values.items()}
 
     def check(self) -> None:
         """Raise ConfigError if a message never decoded from the frames seen so far.

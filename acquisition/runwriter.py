@@ -291,7 +291,7 @@ class RunWriter:
                     "value": Column(np.dtype("f8"), signal.unit),
                 }
                 self._signals[spec.name, signal.name] = self._table(
-                    signals.create_group(signal.name), columns, rate_hint=100.0
+                    signals.create_group(signal.name), columns, rate_hint=1000.0
                 )
 
     # -- appending --------------------------------------------------------------------------

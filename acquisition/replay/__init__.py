@@ -11,6 +11,7 @@ extension        format                             holds
 =============== ================================== ==============================
 .asc .blf .trc   Vector ASC/BLF, PCAN TRC (python-can) CAN frames
 .log             candump log (python-can)           CAN frames
+.csv             python-can CSV log (by its header) CAN frames
 .mf4 .mdf        ASAM MDF 4 (asammdf)               channels; CAN bus logging frames
 .tdms            NI TDMS (npTDMS)                   channels (``group/channel``)
 .uff .unv        Universal File Format 58 (pyuff)   records (by name or index)
@@ -139,6 +140,13 @@ def snap_rate(fs: float) -> float:
 
 
 _CAN_LOGS = {".asc", ".blf", ".trc", ".log"}
+_PYTHON_CAN_CSV_HEADER = "timestamp,arbitration_id,extended,remote,error,dlc,data"
+
+
+def _is_python_can_csv(file: Path) -> bool:
+    """True for python-can's CSV log format (recognised by its header line)."""
+    with file.open("r", encoding="utf-8", errors="replace") as f:
+        return f.readline().strip().replace(" ", "") == _PYTHON_CAN_CSV_HEADER
 
 
 def open_replay(path: str | os.PathLike[str]) -> ReplayFile:
@@ -182,6 +190,10 @@ def _open_by_suffix(file: Path) -> ReplayFile:
         from torsionlab.acquisition.replay.uff import UffFile
 
         return UffFile(file)
+    if suffix == ".csv" and _is_python_can_csv(file):
+        from torsionlab.acquisition.replay.canlog import CanLogFile
+
+        return CanLogFile(file)
     if suffix in (".csv", ".tsv", ".txt"):
         from torsionlab.acquisition.replay.delimited import DelimitedFile
 

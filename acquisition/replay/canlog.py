@@ -7,6 +7,7 @@ record them).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -78,15 +79,9 @@ class CanLogFile(ReplayFile):
             ) from None
 
     def frames(self) -> Iterator[np.ndarray]:
-        origin = self._first
-        batch: list[can.Message] = []
-        for message in self._messages():
-            batch.append(message)
-            if len(batch) == _PIECE:
-                yield frames_from_messages(batch, origin)
-                batch = []
-        if batch:
-            yield frames_from_messages(batch, origin)
+        messages = self._messages()
+        while batch := list(itertools.islice(messages, _PIECE)):
+            yield frames_from_messages(batch, self._first)
 
     def describe(self) -> str:
         return f"CAN log ({self.path.suffix.lower()[1:]})"

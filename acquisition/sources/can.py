@@ -28,15 +28,15 @@ __all__ = ["CanSource", "frames_from_messages"]
 
 _BATCH = 4096
 
-#: FRAME_DTYPE flags and the python-can Message attributes they come from.
-_FLAG_ATTRIBUTES = (
-    ("is_extended", "is_extended_id"),
-    ("is_remote", "is_remote_frame"),
-    ("is_error", "is_error_frame"),
-    ("is_fd", "is_fd"),
-    ("bitrate_switch", "bitrate_switch"),
-    ("error_state_indicator", "error_state_indicator"),
-    ("is_rx", "is_rx"),
+#: FRAME_DTYPE flags in the bit order frames_from_messages packs them.
+_FLAGS = (
+    "is_extended",
+    "is_remote",
+    "is_error",
+    "is_fd",
+    "bitrate_switch",
+    "error_state_indicator",
+    "is_rx",
 )
 
 
@@ -55,17 +55,36 @@ def frames_from_messages(messages: Sequence[can.Message], origin_epoch: float = 
     frames = np.zeros(n, FRAME_DTYPE)
     if n == 0:
         return frames
-    frames["timestamp"] = np.fromiter((m.timestamp for m in messages), np.float64, n) - origin_epoch
+    # Attribute access is the cost here: few passes, flags packed into one integer.
+    frames["timestamp"] = np.fromiter((m.timestamp for m in messages), np.float64, n)
+    frames["timestamp"] -= origin_epoch
     frames["arbitration_id"] = np.fromiter((m.arbitration_id for m in messages), np.uint32, n)
-    for field, attribute in _FLAG_ATTRIBUTES:
-        frames[field] = np.fromiter((getattr(m, attribute) for m in messages), np.bool_, n)
-    payloads = [bytes(m.data or b"") for m in messages]
-    lengths = np.fromiter((len(p) for p in payloads), np.int64, n)
+    packed = np.fromiter(
+        (
+            m.is_extended_id
+            | m.is_remote_frame << 1
+            | m.is_error_frame << 2
+            | m.is_fd << 3
+            | m.bitrate_switch << 4
+            | m.error_state_indicator << 5
+            | m.is_rx << 6
+            for m in messages
+        ),
+        np.uint8,
+        n,
+    )
+    for bit, name in enumerate(_FLAGS):
+        frames[name] = (packed >> bit) & 1
+    payloads = [m.data if m.data is not None else b"" for m in messages]
+    lengths = np.fromiter(map(len, payloads), np.int64, n)
     frames["dlc"] = lengths
     width = int(lengths.max())
     if width:
-        padded = b"".join(p.ljust(width, b"\0") for p in payloads)
-        frames["data"][:, :width] = np.frombuffer(padded, np.uint8).reshape(n, width)
+        if (lengths == width).all():
+            joined = b"".join(payloads)
+        else:
+            joined = b"".join(bytes(p).ljust(width, b"\0") for p in payloads)
+        frames["data"][:, :width] = np.frombuffer(joined, np.uint8).reshape(n, width)
     return frames
 
 

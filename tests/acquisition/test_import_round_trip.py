@@ -54,7 +54,7 @@ def bench_run(tmp_path_factory):
     return path, config  # one configuration drives both recording and import
 
 
-@pytest.mark.parametrize("suffix", [".blf", ".asc"])
+@pytest.mark.parametrize("suffix", [".blf", ".asc", ".log", ".csv"])
 def test_can_logs(tmp_path, bench_run, suffix):
     original, _ = bench_run
     with open_run(original) as run:
