@@ -12,7 +12,7 @@ import dataclasses
 import datetime as dt
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from torsionlab.acquisition.benchconfig import BenchConfig
@@ -53,7 +53,7 @@ def acquire(
     duration: float | None = None,
     force: bool = False,
     flush_interval: float = 1.0,
-    extra_sinks: list[Sink] | None = None,
+    extra_sinks: Sequence[Sink] = (),
     on_progress: Callable[[RecordingStats], None] | None = None,
     on_start: Callable[[Recorder], None] | None = None,
 ) -> tuple[Path, RecordingStats]:
@@ -91,7 +91,7 @@ def acquire(
     with RunWriter(
         out, config.channel_specs(), info=info, force=force, flush_interval=flush_interval
     ) as writer:
-        recorder = Recorder(config, sources, [writer, *(extra_sinks or [])], origin_epoch=origin)
+        recorder = Recorder(config, sources, [writer, *extra_sinks], origin_epoch=origin)
         if on_start is not None:
             on_start(recorder)
         stats = recorder.run(duration=duration, on_progress=on_progress)
