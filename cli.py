@@ -206,16 +206,23 @@ def acquire(
         for signum in (signal.SIGINT, signal.SIGTERM):
             previous[signum] = signal.signal(signum, handler)
 
-    def progress(stats: RecordingStats) -> None:
-        rpm = "-" if stats.input_rpm is None else f"{stats.input_rpm:7.1f}"
-        elapsed = max(stats.elapsed, 1e-9)
-        console.print(
-            f"{stats.elapsed:8.1f} s  input {rpm} rpm  {stats.frames / elapsed:9.0f} frames/s  "
-            f"{stats.samples / elapsed:11.0f} samples/s  {stats.edges / elapsed:8.0f} edges/s  "
-            f"drops {stats.dropped}",
-            highlight=False,
-        )
+    status = console.status("starting") if console.is_terminal else None
 
+    def progress(stats: RecordingStats) -> None:
+        rpm = "-" if stats.input_rpm is None else f"{stats.input_rpm:.1f}"
+        elapsed = max(stats.elapsed, 1e-9)
+        line = (
+            f"{stats.elapsed:.1f} s, input {rpm} rpm, {stats.frames / elapsed:.0f} frames/s, "
+            f"{stats.samples / elapsed:.0f} samples/s, {stats.edges / elapsed:.0f} edges/s, "
+            f"drops {stats.dropped}"
+        )
+        if status is not None:
+            status.update(line)  # one line, updated in place
+        else:
+            console.print(line, highlight=False)
+
+    if status is not None:
+        status.start()
     try:
         path, stats = record(
             bench,
@@ -232,6 +239,8 @@ def acquire(
             signal.signal(signum, handler)  # type: ignore[arg-type]
         for sink in sinks:
             sink.close()
+        if status is not None:
+            status.stop()
     per_channel = ", ".join(f"{k} {v}" for k, v in stats.per_channel.items())
     print(f"recorded {stats.elapsed:.1f} s to {path}: {per_channel}; drops {stats.dropped}")
 
