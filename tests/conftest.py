@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -16,7 +17,8 @@ from torsionlab.acquisition.channels import (
 from torsionlab.acquisition.synthetic import write_synthetic_run
 
 REPO = Path(__file__).resolve().parent.parent
-SHARED_DATA = REPO.parent / "shared" / "data"
+# The real recordings: ../shared/data beside the checkout, or where TORSIONLAB_SHARED_DATA says.
+SHARED_DATA = Path(os.environ.get("TORSIONLAB_SHARED_DATA", REPO.parent / "shared" / "data"))
 
 
 @pytest.fixture

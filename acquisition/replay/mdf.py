@@ -4,9 +4,14 @@ bus logging (``CAN_DataFrame`` groups, as CANedge and Vector loggers write them)
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import contextlib
+import gc
+import io
+import logging
+import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -16,7 +21,32 @@ from torsionlab.errors import SourceError
 
 __all__ = ["MdfFile"]
 
+_T = TypeVar("_T")
 _FRAME_CHANNELS = ("ID", "IDE", "DLC", "DataLength", "DataBytes", "Dir", "EDL", "BRS", "ESI")
+
+
+def _quietly(call: Callable[[], _T], what: str, path: Path) -> _T:
+    """Run an asammdf call with its own reports of damaged files kept off the terminal
+    (it logs and prints whole block structures, and a half-built reader complains when
+    collected); a failure becomes one SourceError."""
+    logger = logging.getLogger("asammdf")
+    level, hook = logger.level, sys.unraisablehook
+    logger.setLevel(logging.CRITICAL + 1)
+    sys.unraisablehook = lambda _: None
+    failure = ""
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            try:
+                return call()
+            except SourceError as exc:  # already says what is wrong
+                failure = exc.message
+            except Exception as exc:  # asammdf raises many kinds on damaged files
+                failure = f"{what}: {type(exc).__name__}: {exc}"
+    finally:
+        gc.collect()  # collect half-built objects while their complaints are muted
+        logger.setLevel(level)
+        sys.unraisablehook = hook
+    raise SourceError(failure, where=path)
 
 
 class MdfFile(ReplayFile):
@@ -26,12 +56,7 @@ class MdfFile(ReplayFile):
         super().__init__(path)
         from asammdf import MDF
 
-        try:
-            self._mdf = MDF(path)
-        except Exception as exc:  # asammdf raises many kinds on damaged files
-            raise SourceError(
-                f"corrupt or truncated MDF file: {type(exc).__name__}: {exc}", where=path
-            ) from None
+        self._mdf = _quietly(lambda: MDF(path), "corrupt or truncated MDF file", path)
         start = getattr(self._mdf, "start_time", None)
         self.start_epoch = start.timestamp() if start is not None else None
         names = [n for n in self._mdf.channels_db if n not in ("t", "time", "Timestamp")]
@@ -52,7 +77,9 @@ class MdfFile(ReplayFile):
         previous_end: float | None = None
         fs: float | None = None
         try:
-            pieces = self._mdf.iter_get(name)
+            pieces = _quietly(
+                lambda: list(self._mdf.iter_get(name)), f"cannot read channel {name!r}", self.path
+            )
             for signal in pieces:
                 t = np.asarray(signal.timestamps, dtype=np.float64)
                 samples = np.asarray(signal.samples)
@@ -79,7 +106,10 @@ class MdfFile(ReplayFile):
         if name not in self._mdf.channels_db:
             raise self.missing(name, sensor)
         try:
-            for signal in self._mdf.iter_get(name):
+            signals = _quietly(
+                lambda: list(self._mdf.iter_get(name)), f"cannot read channel {name!r}", self.path
+            )
+            for signal in signals:
                 yield np.asarray(signal.samples, dtype=np.float64)
         except Exception as exc:
             message = f"cannot read channel {name!r}: {type(exc).__name__}: {exc}"
@@ -92,20 +122,21 @@ class MdfFile(ReplayFile):
             yield self._group_frames(group)
 
     def _group_frames(self, group: int) -> np.ndarray:
-        try:
-            columns: dict[str, Any] = {}
-            signal = None
-            for name in _FRAME_CHANNELS:
-                full = f"CAN_DataFrame.{name}"
-                if full in self._mdf.channels_db:
-                    signal = self._mdf.get(full, group=group)
-                    columns[name] = np.asarray(signal.samples)
-            assert signal is not None
-            t = np.asarray(signal.timestamps, dtype=np.float64)
-        except Exception as exc:
-            raise SourceError(
-                f"cannot read CAN bus logging: {type(exc).__name__}: {exc}", where=self.path
-            ) from None
+        return _quietly(
+            lambda: self._read_group_frames(group), "cannot read CAN bus logging", self.path
+        )
+
+    def _read_group_frames(self, group: int) -> np.ndarray:
+        columns: dict[str, Any] = {}
+        signal = None
+        for name in _FRAME_CHANNELS:
+            full = f"CAN_DataFrame.{name}"
+            if full in self._mdf.channels_db:
+                signal = self._mdf.get(full, group=group)
+                columns[name] = np.asarray(signal.samples)
+        if signal is None or "ID" not in columns or "DataBytes" not in columns:
+            raise SourceError("CAN_DataFrame lacks its ID or DataBytes channel", where=self.path)
+        t = np.asarray(signal.timestamps, dtype=np.float64)
         frames = np.zeros(t.size, FRAME_DTYPE)
         frames["timestamp"] = t
         raw_id = columns["ID"].astype(np.uint64)

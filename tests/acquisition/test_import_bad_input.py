@@ -247,3 +247,15 @@ def test_export_of_an_mdf_roundtrip_keeps_encoder_edges(tmp_path):
     summary = import_files([mf4], config, tmp_path / "b.h5")
     with open_run(summary.path) as back:
         np.testing.assert_allclose(back.encoders["enc"].read(), edges, atol=1e-9)
+
+
+@pytest.mark.parametrize("keep", [2000, 1_000_000])
+def test_truncated_mf4(capsys, tmp_path, shared_data, keep):
+    source = shared_data / "mf4" / "canedge-j1939-idle.MF4"
+    cut = tmp_path / "cut.MF4"
+    cut.write_bytes(source.read_bytes()[:keep])
+    out = tmp_path / "run.h5"
+    config = can_config(tmp_path, shared_data / "mf4" / "CSS-Electronics-SAE-J1939-DEMO.dbc")
+    code, stdout, err = run_import(capsys, str(cut), "--config", str(config), "--out", str(out))
+    assert_refused(code, err, out, "cut.MF4")
+    assert stdout == ""  # asammdf's own dumps are kept off the terminal
