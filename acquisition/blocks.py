@@ -29,6 +29,8 @@ __all__ = [
     "FrameBlock",
     "SampledBlock",
     "SignalBlock",
+    "block_channel",
+    "block_size",
     "make_frames",
 ]
 
@@ -143,6 +145,24 @@ class CountBlock:
 
 
 Block = SampledBlock | EdgeBlock | FrameBlock | SignalBlock | CountBlock
+
+
+def block_channel(block: Block) -> str:
+    """The channel or bus a block belongs to."""
+    return block.bus if isinstance(block, FrameBlock | SignalBlock) else block.channel
+
+
+def block_size(block: Block) -> int:
+    """Samples, edges, frames or values in a block (0 for counter updates)."""
+    if isinstance(block, SampledBlock):
+        return int(block.samples.shape[0])
+    if isinstance(block, EdgeBlock):
+        return int(block.edges.shape[0])
+    if isinstance(block, FrameBlock):
+        return int(block.frames.shape[0])
+    if isinstance(block, SignalBlock):
+        return int(np.asarray(block.t).shape[0])
+    return 0
 
 
 def make_frames(

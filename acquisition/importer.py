@@ -28,7 +28,14 @@ from pathlib import Path
 import numpy as np
 
 from torsionlab.acquisition.benchconfig import BenchConfig, SensorConfig
-from torsionlab.acquisition.blocks import Block, EdgeBlock, FrameBlock, SampledBlock
+from torsionlab.acquisition.blocks import (
+    Block,
+    EdgeBlock,
+    FrameBlock,
+    SampledBlock,
+    SignalBlock,
+    block_size,
+)
 from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
 from torsionlab.acquisition.pipeline import SensorPipeline
 from torsionlab.acquisition.replay import ReplayFile, open_replay
@@ -187,7 +194,8 @@ def import_files(
                     for block in _sensor_blocks(sensor, file, offset):
                         for processed in pipeline.process(block):
                             writer.write(processed)
-                            count += _count(processed)
+                            if not isinstance(processed, SignalBlock):  # frames, not values
+                                count += block_size(processed)
                 summary.counts[sensor.name] = count
             pipeline.finish()
         except BaseException:
@@ -198,13 +206,3 @@ def import_files(
     finally:
         for file in files:
             file.close()
-
-
-def _count(block: Block) -> int:
-    if isinstance(block, SampledBlock):
-        return int(block.samples.size)
-    if isinstance(block, EdgeBlock):
-        return int(block.edges.size)
-    if isinstance(block, FrameBlock):
-        return int(block.frames.size)
-    return 0

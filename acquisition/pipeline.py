@@ -19,6 +19,7 @@ from torsionlab.acquisition.blocks import (
     FrameBlock,
     SampledBlock,
     SignalBlock,
+    block_channel,
 )
 from torsionlab.acquisition.candecode import CanDecoder
 from torsionlab.acquisition.pulses import PulseEdgeDetector
@@ -56,7 +57,7 @@ class SensorPipeline:
             If the block is for a channel the configuration does not declare, or a
             tacho's pulses are not resolved by its sample rate.
         """
-        channel = block.bus if isinstance(block, FrameBlock | SignalBlock) else block.channel
+        channel = block_channel(block)
         if channel not in self.sensors:
             raise SourceError(
                 "data for a channel the bench configuration does not declare", where=channel

@@ -29,6 +29,8 @@ from torsionlab.acquisition.blocks import (
     EdgeBlock,
     FrameBlock,
     SampledBlock,
+    block_channel,
+    block_size,
 )
 from torsionlab.acquisition.channels import EncoderChannel
 from torsionlab.acquisition.pipeline import SensorPipeline
@@ -74,35 +76,23 @@ class RecordingStats:
 
     def add(self, block: Block, specs: dict[str, EncoderChannel]) -> None:
         """Account for one block written to the sinks."""
+        if not isinstance(block, SampledBlock | EdgeBlock | FrameBlock):
+            return
+        n = block_size(block)
         if isinstance(block, SampledBlock):
-            n = block.samples.size
             self.samples += n
-        elif isinstance(block, EdgeBlock):
-            n = block.edges.size
+        elif isinstance(block, FrameBlock):
+            self.frames += n
+        else:
             self.edges += n
             spec = specs.get(block.channel)
             if spec is not None and n > spec.pulses_per_rev:
                 t = block.timestamps()
-                revolutions = (n - 1) / spec.pulses_per_rev
                 if t[-1] > t[0]:
+                    revolutions = (n - 1) / spec.pulses_per_rev
                     self.input_rpm = 60.0 * revolutions / (t[-1] - t[0]) / spec.speed_ratio
-        elif isinstance(block, FrameBlock):
-            n = block.frames.size
-            self.frames += n
-        else:
-            return
-        name = block.bus if isinstance(block, FrameBlock) else block.channel
+        name = block_channel(block)
         self.per_channel[name] = self.per_channel.get(name, 0) + n
-
-
-def _length(block: Block) -> int:
-    if isinstance(block, SampledBlock):
-        return int(block.samples.size)
-    if isinstance(block, EdgeBlock):
-        return int(block.edges.size)
-    if isinstance(block, FrameBlock):
-        return int(block.frames.size)
-    return 1
 
 
 class Recorder:
@@ -166,10 +156,9 @@ class Recorder:
         counter = _DROP_COUNTERS.get(type(block))
         if counter is None:
             return
-        channel = block.bus if isinstance(block, FrameBlock) else getattr(block, "channel", "")
         with self._drops_lock:
-            key = (channel, counter)
-            self._drops[key] = self._drops.get(key, 0) + _length(block)
+            key = (block_channel(block), counter)
+            self._drops[key] = self._drops.get(key, 0) + block_size(block)
 
     def _dispatch(self, block: Block) -> None:
         for out in self.pipeline.process(block):
