@@ -241,6 +241,8 @@ def acquire(
             sink.close()
         if status is not None:
             status.stop()
+    for warning in stats.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     per_channel = ", ".join(f"{k} {v}" for k, v in stats.per_channel.items())
     print(f"recorded {stats.elapsed:.1f} s to {path}: {per_channel}; drops {stats.dropped}")
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import datetime as dt
 import os
+import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -88,11 +89,22 @@ def acquire(
     origin = time.time()
     origin_utc = dt.datetime.fromtimestamp(origin, dt.UTC).isoformat(timespec="microseconds")
     info = dataclasses.replace(config.info, time_origin_utc=origin_utc.replace("+00:00", "Z"))
-    with RunWriter(
-        out, config.channel_specs(), info=info, force=force, flush_interval=flush_interval
-    ) as writer:
-        recorder = Recorder(config, sources, [writer, *extra_sinks], origin_epoch=origin)
-        if on_start is not None:
-            on_start(recorder)
+    specs = config.channel_specs()
+    writer = RunWriter(out, specs, info=info, force=force, flush_interval=flush_interval)
+    recorder = Recorder(config, sources, [writer, *extra_sinks], origin_epoch=origin)
+    if on_start is not None:
+        on_start(recorder)
+    try:
         stats = recorder.run(duration=duration, on_progress=on_progress)
+    except BaseException:
+        if recorder.stats.samples + recorder.stats.edges + recorder.stats.frames == 0:
+            writer.discard()  # nothing was recorded (a source did not open): leave nothing behind
+        else:
+            writer.__exit__(*sys.exc_info())  # flushed and closed, kept as .partial.h5
+        raise
+    writer.close()
+    try:  # checks that need the whole recording; the run file stands either way
+        recorder.pipeline.finish()
+    except ConfigError as exc:
+        stats.warnings.append(str(exc))
     return Path(out), stats

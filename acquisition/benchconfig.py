@@ -385,7 +385,11 @@ def _build_sensor(
         fs = check.number(table, "fs", where)
         low = check.number(table, "threshold_low", where, positive=False)
         high = check.number(table, "threshold_high", where, positive=False)
-        if low is not None and high is not None and not low < high:
+        for key, value in (("fs", fs), ("threshold_low", low), ("threshold_high", high)):
+            if value is None:  # levels guessed from the data fail on a shaft at rest
+                raise check.fail(f"{where}.{key}", "is required for a tacho")
+        assert low is not None and high is not None
+        if not low < high:
             raise check.fail(
                 f"{where}.threshold_low", f"must be below threshold_high ({low} >= {high})"
             )

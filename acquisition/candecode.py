@@ -156,6 +156,8 @@ class CanDecoder:
         pieces: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
         # Group the data frames by (id, extended) without copying whole records.
         index = np.flatnonzero(~(frames["is_error"] | frames["is_remote"]))
+        if index.size == 0:
+            return result
         keys = frames["arbitration_id"][index].astype(np.int64) * 2 + frames["is_extended"][index]
         order = np.argsort(keys, kind="stable")
         index, keys = index[order], keys[order]

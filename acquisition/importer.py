@@ -30,6 +30,7 @@ import numpy as np
 from torsionlab.acquisition.benchconfig import BenchConfig, SensorConfig
 from torsionlab.acquisition.blocks import (
     Block,
+    CountBlock,
     EdgeBlock,
     FrameBlock,
     SampledBlock,
@@ -107,7 +108,8 @@ def _sensor_blocks(sensor: SensorConfig, file: ReplayFile, offset: float) -> Ite
     """Blocks of one sensor's data in one file, times shifted by ``offset`` s."""
     spec = sensor.spec
     if sensor.kind == "can":
-        for frames in file.frames():
+        bus_channel = sensor.replay.channel if sensor.replay else ""
+        for frames in file.frames(bus_channel):
             frames["timestamp"] += offset
             yield FrameBlock(sensor.name, frames)
         return
@@ -116,8 +118,11 @@ def _sensor_blocks(sensor: SensorConfig, file: ReplayFile, offset: float) -> Ite
     finite = 0
     if isinstance(spec, EncoderChannel) and sensor.kind == "encoder":
         for values in file.read_values(channel, sensor=sensor.name):
-            finite += int(np.count_nonzero(np.isfinite(values)))
-            edges = values + offset
+            usable = np.isfinite(values)
+            finite += int(np.count_nonzero(usable))
+            if not usable.all():
+                yield CountBlock(sensor.name, "rejected_edges", int(np.count_nonzero(~usable)))
+            edges = values[usable] + offset
             if spec.timebase_hz is None:
                 yield EdgeBlock(sensor.name, edges)
             else:
@@ -128,10 +133,11 @@ def _sensor_blocks(sensor: SensorConfig, file: ReplayFile, offset: float) -> Ite
     else:
         for piece in file.read_channel(channel, sensor=sensor.name):
             finite += int(np.count_nonzero(np.isfinite(piece.samples)))
-            if isinstance(spec, SampledChannel) and not np.isclose(piece.fs, spec.fs, rtol=1e-6):
+            declared = spec.fs if isinstance(spec, SampledChannel) else sensor.fs
+            if declared is not None and not np.isclose(piece.fs, declared, rtol=1e-6):
                 raise SourceError(
                     f"channel {channel!r} is sampled at {piece.fs:.9g} Hz, sensor {sensor.name!r} "
-                    f"declares fs={spec.fs:.9g} Hz",
+                    f"declares fs={declared:.9g} Hz",
                     where=file.path,
                 )
             yield SampledBlock(sensor.name, piece.t0 + offset, piece.fs, piece.samples)

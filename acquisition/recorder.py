@@ -67,6 +67,7 @@ class RecordingStats:
     frames: int = 0
     dropped: int = 0
     input_rpm: float | None = None
+    warnings: list[str] = field(default_factory=list)
     per_channel: dict[str, int] = field(default_factory=dict)
 
     @property
@@ -235,7 +236,6 @@ class Recorder:
             while not self._queue.empty():  # what the readers delivered before they stopped
                 self._dispatch(self._queue.get_nowait())
             self._flush_drops()
-        self.pipeline.finish()
         if self._errors:
             error = self._errors[0]
             if isinstance(error, SourceError):

@@ -80,6 +80,7 @@ class RerunSink:
         self.recording.set_sinks(*sinks)
         self._drops: dict[str, int] = {}
         self._last_t = 0.0
+        self._edge_tail: dict[str, np.ndarray] = {}
 
     def write(self, block: Block) -> None:
         """Send one block."""
@@ -91,8 +92,14 @@ class RerunSink:
             self._columns(f"sensors/{block.channel}", times, values)
         elif isinstance(block, EdgeBlock):
             spec = self.encoders.get(block.channel)
-            edges = block.timestamps()
-            if spec is None or edges.size <= spec.pulses_per_rev:
+            if spec is None:
+                return
+            # the last revolution's edges carry over, so slow shafts show a speed too
+            edges = np.concatenate(
+                [self._edge_tail.get(block.channel, np.empty(0)), block.timestamps()]
+            )
+            self._edge_tail[block.channel] = edges[-spec.pulses_per_rev :]
+            if edges.size <= spec.pulses_per_rev:
                 return
             per_rev = edges[spec.pulses_per_rev :] - edges[: -spec.pulses_per_rev]
             keep = per_rev > 0

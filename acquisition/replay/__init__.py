@@ -82,8 +82,9 @@ class ReplayFile(ABC):
         for piece in self.read_channel(name, sensor=sensor):
             yield piece.samples
 
-    def frames(self) -> Iterator[np.ndarray]:
-        """Raw CAN frames (times relative to ``start_epoch``), in pieces."""
+    def frames(self, bus_channel: str = "") -> Iterator[np.ndarray]:
+        """Raw CAN frames (times relative to ``start_epoch``), in pieces; only those of the
+        logger's bus ``bus_channel`` (as the log names it: ``"1"``, ``"can0"``) when given."""
         raise SourceError("holds no CAN frames", where=self.path)
 
     def missing(self, name: str, sensor: str) -> SourceError:

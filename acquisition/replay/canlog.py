@@ -68,7 +68,10 @@ class CanLogFile(ReplayFile):
 
     def _messages(self) -> Iterator[can.Message]:
         try:
-            yield from can.LogReader(self.path)
+            if self.path.suffix.lower() == ".asc":  # its date line gives absolute times
+                yield from can.ASCReader(self.path, relative_timestamp=False)
+            else:
+                yield from can.LogReader(self.path)
         except (ValueError, IndexError, KeyError, EOFError, OSError, can.CanError) as exc:
             raise SourceError(
                 f"corrupt or truncated CAN log: {type(exc).__name__}: {exc}", where=self.path
@@ -78,8 +81,10 @@ class CanLogFile(ReplayFile):
                 f"corrupt or truncated CAN log: {type(exc).__name__}: {exc}", where=self.path
             ) from None
 
-    def frames(self) -> Iterator[np.ndarray]:
-        messages = self._messages()
+    def frames(self, bus_channel: str = "") -> Iterator[np.ndarray]:
+        messages: Iterator[can.Message] = self._messages()
+        if bus_channel:
+            messages = (m for m in messages if str(m.channel) == bus_channel)
         while batch := list(itertools.islice(messages, _PIECE)):
             yield frames_from_messages(batch, self._first)
 

@@ -2,13 +2,16 @@
 
 The time column is the first column whose name is ``time``, ``t``, ``timestamp``
 or starts with ``time`` (any case, e.g. ``"Time [s]"``), else the first column;
-times are seconds. The separator is sniffed (comma, semicolon, tab). Columns are
-read in chunks with pandas, so large exports are never loaded whole.
+times are seconds. The separator is sniffed (comma, semicolon, tab); with a
+semicolon, a decimal comma in the first row is recognised. UTF-8 with or without
+a byte-order mark is read; undecodable bytes are replaced. Columns are read in
+chunks with pandas, so large exports are never loaded whole.
 """
 
 from __future__ import annotations
 
 import csv
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -33,7 +36,7 @@ class DelimitedFile(ReplayFile):
     def __init__(self, path: Path) -> None:
         super().__init__(path)
         try:
-            with path.open(newline="", encoding="utf-8", errors="replace") as f:
+            with path.open(newline="", encoding="utf-8-sig", errors="replace") as f:
                 head = f.read(65536)
             dialect = csv.Sniffer().sniff(head.splitlines()[0] if head else ",", delimiters=",;\t")
             self.separator = dialect.delimiter
@@ -42,6 +45,9 @@ class DelimitedFile(ReplayFile):
             raise SourceError(
                 f"cannot read the header of the delimited file: {exc}", where=path
             ) from None
+        # European exports: ';' between fields and ',' as the decimal mark
+        first_row = head.splitlines()[1] if len(head.splitlines()) > 1 else ""
+        self.decimal = "," if self.separator == ";" and re.search(r"\d,\d", first_row) else "."
         time_columns = [c for c in self._columns if _is_time(c)]
         self.time_column = time_columns[0] if time_columns else self._columns[0]
 
@@ -62,6 +68,9 @@ class DelimitedFile(ReplayFile):
                 usecols=lambda c: c.strip() in (self.time_column, name),
                 chunksize=CHUNK_SAMPLES,
                 skipinitialspace=True,
+                encoding="utf-8-sig",
+                encoding_errors="replace",
+                decimal=self.decimal,
             )
             for chunk in reader:
                 chunk.columns = [c.strip() for c in chunk.columns]
@@ -78,6 +87,12 @@ class DelimitedFile(ReplayFile):
                     if t_check.size > 1
                     else fs
                 )
+                if fs is not None and rate is not None and not np.isclose(rate, fs, rtol=1e-3):
+                    raise SourceError(
+                        f"sample rate of sensor {sensor!r} changes from {fs:.6g} to {rate:.6g} Hz "
+                        f"at t={t[0]:.9g} s",
+                        where=self.path,
+                    )
                 fs = fs or rate
                 previous = float(t[-1])
                 if fs is None:

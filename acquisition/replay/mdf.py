@@ -22,7 +22,9 @@ from torsionlab.errors import SourceError
 __all__ = ["MdfFile"]
 
 _T = TypeVar("_T")
-_FRAME_CHANNELS = ("ID", "IDE", "DLC", "DataLength", "DataBytes", "Dir", "EDL", "BRS", "ESI")
+_FRAME_CHANNELS = (
+    "BusChannel", "ID", "IDE", "DLC", "DataLength", "DataBytes", "Dir", "EDL", "BRS", "ESI",
+)  # fmt: skip
 
 
 def _quietly(call: Callable[[], _T], what: str, path: Path) -> _T:
@@ -92,7 +94,13 @@ class MdfFile(ReplayFile):
                         f"time of sensor {sensor!r} does not increase", where=self.path
                     )
                 if t.size > 1:
-                    uniform_rate(t, where=self.path, sensor=sensor)
+                    rate = uniform_rate(t, where=self.path, sensor=sensor)
+                    if not np.isclose(rate, fs, rtol=1e-3):
+                        raise SourceError(
+                            f"sample rate of sensor {sensor!r} changes from {fs:.6g} to "
+                            f"{rate:.6g} Hz at t={t[0]:.9g} s",
+                            where=self.path,
+                        )
                 previous_end = float(t[-1])
                 yield SampledPiece(float(t[0]), fs, samples.astype(np.float64))
         except SourceError:
@@ -115,18 +123,20 @@ class MdfFile(ReplayFile):
             message = f"cannot read channel {name!r}: {type(exc).__name__}: {exc}"
             raise SourceError(message, where=self.path) from None
 
-    def frames(self) -> Iterator[np.ndarray]:
+    def frames(self, bus_channel: str = "") -> Iterator[np.ndarray]:
         if not self._frame_groups:
             raise SourceError("holds no CAN bus logging frames", where=self.path)
         for group in self._frame_groups:
-            yield self._group_frames(group)
+            frames, channels = self._group_frames(group)
+            yield frames if not bus_channel else frames[channels == bus_channel]
 
-    def _group_frames(self, group: int) -> np.ndarray:
+    def _group_frames(self, group: int) -> tuple[np.ndarray, np.ndarray]:
         return _quietly(
             lambda: self._read_group_frames(group), "cannot read CAN bus logging", self.path
         )
 
-    def _read_group_frames(self, group: int) -> np.ndarray:
+    def _read_group_frames(self, group: int) -> tuple[np.ndarray, np.ndarray]:
+        """Frames of a CAN_DataFrame group, time-sorted, and the bus channel of each."""
         columns: dict[str, Any] = {}
         signal = None
         for name in _FRAME_CHANNELS:
@@ -157,7 +167,9 @@ class MdfFile(ReplayFile):
         frames["bitrate_switch"] = columns.get("BRS", np.zeros(t.size)).astype(bool)
         frames["error_state_indicator"] = columns.get("ESI", np.zeros(t.size)).astype(bool)
         frames["is_rx"] = ~columns.get("Dir", np.zeros(t.size)).astype(bool)
-        return frames[np.argsort(frames["timestamp"], kind="stable")]
+        order = np.argsort(frames["timestamp"], kind="stable")
+        channels = np.asarray(columns.get("BusChannel", np.zeros(t.size, int))).astype(str)
+        return frames[order], channels[order]
 
     def close(self) -> None:
         self._mdf.close()

@@ -18,6 +18,15 @@ from torsionlab.errors import SourceError
 __all__ = ["TdmsReplay"]
 
 
+def _epoch(start: object) -> float | None:
+    """POSIX time of a ``wf_start_time``, or None when unset (LabVIEW writes its epoch,
+    1904-01-01, for waveforms whose start was never given)."""
+    if start is None:
+        return None
+    seconds = float(np.datetime64(start, "us").astype(np.int64)) / 1e6  # type: ignore[call-overload]
+    return seconds if seconds > 1e8 else None
+
+
 class TdmsReplay(ReplayFile):
     """A TDMS file."""
 
@@ -36,12 +45,10 @@ class TdmsReplay(ReplayFile):
             raise SourceError(
                 f"corrupt or truncated TDMS file: {type(exc).__name__}: {exc}", where=path
             ) from None
-        starts = [c.properties.get("wf_start_time") for c in self._channels.values()]
-        starts = [s for s in starts if s is not None]
-        if starts:
-            self.start_epoch = min(
-                float(np.datetime64(s, "us").astype(np.int64)) / 1e6 for s in starts
-            )
+        starts = [_epoch(c.properties.get("wf_start_time")) for c in self._channels.values()]
+        known = [s for s in starts if s is not None]
+        if known:
+            self.start_epoch = min(known)
 
     def channels(self) -> list[str]:
         return list(self._channels)
@@ -57,10 +64,10 @@ class TdmsReplay(ReplayFile):
                 where=self.path,
             )
         fs = snap_rate(1.0 / float(increment))
-        start = channel.properties.get("wf_start_time")
+        start = _epoch(channel.properties.get("wf_start_time"))
         t0 = float(channel.properties.get("wf_start_offset", 0.0))
         if start is not None and self.start_epoch is not None:
-            t0 += float(np.datetime64(start, "us").astype(np.int64)) / 1e6 - self.start_epoch
+            t0 += start - self.start_epoch
         n = len(channel)
         try:
             for offset in range(0, n, CHUNK_SAMPLES):

@@ -1,7 +1,8 @@
 """Universal File Format dataset 58 (function at nodal DOF) through pyuff: time records.
 
-A record is named by its ID line 1 (``id1``, e.g. ``"Mic 01.0Scalar"``) or by its index
-among the type-58 records. Only evenly spaced time records (function type 1) are read;
+A record is named by its index among the type-58 records (``"0"``, ``"1"``, ...) or by
+its ID line 1 (``id1``, e.g. ``"Mic 01.0Scalar"``) when no other record has the same.
+Only evenly spaced time records (function type 1) are read;
 the sample rate is the inverse of ``abscissa_inc``, snapped to a whole Hz within the
 precision UFF stores it with.
 """
@@ -40,17 +41,29 @@ class UffFile(ReplayFile):
                 f"corrupt UFF file: {type(exc).__name__}: {exc}", where=path
             ) from None
 
-    def channels(self) -> list[str]:
-        return [str(r.get("id1", "")).strip() or str(i) for i, r in enumerate(self._records)]
+    def _names(self) -> list[str]:
+        return [str(r.get("id1", "")).strip() for r in self._records]
 
-    def _record(self, name: str) -> dict[str, Any] | None:
-        for i, record in enumerate(self._records):
-            if name in (str(record.get("id1", "")).strip(), str(i)):
-                return record
-        return None
+    def channels(self) -> list[str]:
+        """Every record by its index, and by its ID line 1 where that names one record."""
+        names = self._names()
+        unique = [n for n in names if n and names.count(n) == 1]
+        return [str(i) for i in range(len(self._records))] + unique
+
+    def _record(self, name: str, sensor: str = "") -> dict[str, Any] | None:
+        if name.isdigit() and int(name) < len(self._records):
+            return self._records[int(name)]
+        matches = [r for r, n in zip(self._records, self._names(), strict=True) if n == name]
+        if len(matches) > 1:
+            raise SourceError(
+                f"{len(matches)} records have ID line {name!r}; name the record of sensor "
+                f"{sensor!r} by its index instead",
+                where=self.path,
+            )
+        return matches[0] if matches else None
 
     def read_channel(self, name: str, *, sensor: str) -> Iterator[SampledPiece]:
-        record = self._record(name)
+        record = self._record(name, sensor)
         if record is None:
             raise self.missing(name, sensor)
         if record.get("func_type") != 1 or record.get("abscissa_spacing") != 1:

@@ -78,6 +78,9 @@ def frames_from_messages(messages: Sequence[can.Message], origin_epoch: float = 
     payloads = [m.data if m.data is not None else b"" for m in messages]
     lengths = np.fromiter(map(len, payloads), np.int64, n)
     frames["dlc"] = lengths
+    remote = frames["is_remote"]
+    if remote.any():  # a remote frame requests dlc bytes and carries none
+        frames["dlc"][remote] = [messages[int(i)].dlc for i in np.flatnonzero(remote)]
     width = int(lengths.max())
     if width:
         if (lengths == width).all():

@@ -61,9 +61,19 @@ from torsionlab.acquisition.benchconfig import SensorConfig, SourceConfig
 from torsionlab.acquisition.blocks import Block, EdgeBlock, FrameBlock, SampledBlock, make_frames
 from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
 from torsionlab.acquisition.sources import Source
-from torsionlab.errors import ConfigError
+from torsionlab.errors import ConfigError, SourceError
 
 __all__ = ["SPEED_FRAME_ID", "ModalStandIn", "ResponseModel", "VirtualBench", "encode_speed_frame"]
+
+#: Options a ``[[source]]`` of type ``virtual`` accepts (see the module documentation).
+OPTIONS = frozenset(
+    {
+        "profile", "rpm_start", "rpm_stop", "rpm", "duration", "realtime", "block_s", "order",
+        "modes", "static_amplitude_rad", "torque_mean", "torque_amplitude", "lever_m",
+        "noise_rms", "tooth_error_deg", "butt_joint_deg", "missing_pulse_rate",
+        "extra_pulse_rate", "can_period_s", "filler_frames_per_s", "send_to", "seed",
+    }
+)  # fmt: skip
 
 SPEED_FRAME_ID = 0x100
 SPEED_SCALE = 0.25  # rpm per bit
@@ -152,6 +162,13 @@ class VirtualBench(Source):
         super().__init__(config, sensors)
         o = config.options
         number = (int, float)
+        unknown = sorted(set(o) - OPTIONS)
+        if unknown:
+            raise ConfigError(
+                f"unknown option {unknown[0]!r} of a virtual bench "
+                f"(options: {', '.join(sorted(OPTIONS))})",
+                where=f"source {self.name!r}",
+            )
         try:
             self.profile = _option(o, "profile", "runup", str)
             if self.profile not in ("runup", "steady"):
@@ -185,9 +202,17 @@ class VirtualBench(Source):
             raise ConfigError(exc.message, where=f"source {self.name!r}.{exc.where}") from None
         if self.profile == "runup" and self.duration is None:
             raise ConfigError("a run-up needs a duration", where=f"source {self.name!r}.duration")
-        if not self.block_s > 0 or (self.duration is not None and not self.duration > 0):
+        positive = {"block_s": self.block_s, "can_period_s": self.can_period}
+        if self.duration is not None:
+            positive["duration"] = self.duration
+        for key, value in positive.items():
+            if not value > 0:
+                raise ConfigError(
+                    f"must be positive, got {value}", where=f"source {self.name!r}.{key}"
+                )
+        if self.filler_rate < 0:
             raise ConfigError(
-                "block_s and duration must be positive", where=f"source {self.name!r}"
+                "must not be negative", where=f"source {self.name!r}.filler_frames_per_s"
             )
         self.model: ResponseModel = model or ModalStandIn(modes, order, static)
         self.rng = np.random.default_rng(seed)
@@ -256,7 +281,13 @@ class VirtualBench(Source):
         if self.send_to is not None:
             import can
 
-            self._bus = can.Bus(**self.send_to)
+            try:
+                self._bus = can.Bus(**self.send_to)
+            except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
+                raise SourceError(
+                    f"cannot open the CAN bus to send on: {exc}",
+                    where=f"source {self.name!r}.send_to",
+                ) from None
 
     def _stop(self) -> None:
         if self._bus is not None:

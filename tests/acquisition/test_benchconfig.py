@@ -125,8 +125,16 @@ speed_ratio = 2.0
             "sensor 'x': is declared twice",
         ),
         (
-            '[[sensor]]\nname = "x"\nkind = "tacho"\nppr = 6\nthreshold_low = 2\nthreshold_high = 1',
+            '[[sensor]]\nname = "x"\nkind = "tacho"\nppr = 6\nfs = 1e4\nthreshold_low = 2\nthreshold_high = 1',
             "must be below threshold_high",
+        ),
+        (
+            '[[sensor]]\nname = "x"\nkind = "tacho"\nppr = 6\nfs = 1e4\nthreshold_low = 2',
+            "threshold_high: is required for a tacho",
+        ),
+        (
+            '[[sensor]]\nname = "x"\nkind = "tacho"\nppr = 6\nthreshold_low = 1\nthreshold_high = 2',
+            "fs: is required for a tacho",
         ),
         (
             '[[sensor]]\nname = "x"\nkind = "encoder"\nppr = 6\nmissing_teeth = 7',

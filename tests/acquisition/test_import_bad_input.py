@@ -191,7 +191,8 @@ def test_a_tacho_the_sample_rate_cannot_resolve(capsys, tmp_path):
         "time,tacho\n" + "\n".join(f"{a:.6f},{b}" for a, b in zip(t, volts, strict=True)) + "\n",
     )
     config = csv_config(
-        tmp_path, tacho='kind = "tacho"\nppr = 60\nthreshold_low = 1\nthreshold_high = 4'
+        tmp_path,
+        tacho='kind = "tacho"\nppr = 60\nfs = 10000.0\nthreshold_low = 1\nthreshold_high = 4',
     )
     out = tmp_path / "run.h5"
     code, _, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))

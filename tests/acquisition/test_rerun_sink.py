@@ -69,7 +69,7 @@ live = {{ source = "bench" }}
     # 51.2 kHz decimated to at most 2 kHz: every 26th sample of each 0.1 s block
     assert rows["/sensors/acc"] == 20 * int(np.ceil(5120 / 26))
     assert rows["/can/can0/BENCH_SPEED.InputSpeed"] == 200
-    assert 0 < rows["/speed/enc"] <= 2 * 500
+    assert 20 * 25 <= rows["/speed/enc"] <= 20 * 100  # 50 to 100 speed points per block
     code = main(
         ["acquire", "--config", str(config), "--out", str(tmp_path / "other.h5"), "--rrd", str(rrd)]
     )

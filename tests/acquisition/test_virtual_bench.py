@@ -37,6 +37,8 @@ kind = "tacho"
 station = "input"
 ppr = 36
 fs = 51200.0
+threshold_low = 1.5
+threshold_high = 3.5
 live = { source = "bench" }
 [[sensor]]
 name = "acc"
@@ -163,6 +165,8 @@ def test_real_time_pacing():
         ("profile = 'sweep'", "must be 'runup' or 'steady'"),
         ("rpm_start = 'fast'", "rpm_start"),
         ("modes = [{ frequency = 3 }]", "frequency_hz"),
+        ("rpmm = 5", "unknown option 'rpmm'"),
+        ("can_period_s = 0", "must be positive"),
     ],
 )
 def test_bad_options(options, message):
