@@ -14,6 +14,8 @@ itself opens no listening socket; a spawned viewer listens on 127.0.0.1.
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -27,6 +29,24 @@ from torsionlab.errors import SourceError
 __all__ = ["TIMELINE", "RerunSink"]
 
 TIMELINE = "time"
+
+
+VIEWER_PORT = 9876
+
+
+def spawn_viewer(port: int = VIEWER_PORT) -> str:
+    """Start a Rerun viewer that listens on 127.0.0.1 only; returns the URL to stream to.
+
+    (``rerun.spawn`` would bind the viewer's server to every interface.)
+    """
+    subprocess.Popen(
+        [sys.executable, "-m", "rerun", "--port", str(port), "--bind", "127.0.0.1"],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,  # the viewer stays open after the recording ends
+    )
+    return f"rerun+http://127.0.0.1:{port}/proxy"
 
 
 class RerunSink:
@@ -73,8 +93,7 @@ class RerunSink:
         if url is not None:
             sinks.append(rr.GrpcSink(url))
         elif spawn:
-            rr.spawn(connect=False, recording=self.recording)
-            sinks.append(rr.GrpcSink())
+            sinks.append(rr.GrpcSink(spawn_viewer()))
         if not sinks:
             raise ValueError("give spawn=True, a url or an rrd file")
         self.recording.set_sinks(*sinks)
