@@ -29,6 +29,9 @@ app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
+#: The bench configuration the demo records (in the package's examples).
+DEMO_BENCH = "paper-2020-bench.toml"
+
 #: Commands of later stages: name -> (what it will do, the issue that builds it).
 RESERVED_COMMANDS: dict[str, tuple[str, int]] = {
     "process": ("Speed, torsional vibration, orders, RMS per rpm and resonances of a run.", 4),
@@ -143,15 +146,24 @@ def demo(
     ),
     force: Annotated[bool, typer.Option("--force", help="Overwrite earlier demo files.")] = False,
 ) -> None:
-    """Run the built-in default end to end (today: record a synthetic run-up and inspect it)."""
-    from torsionlab.acquisition.synthetic import write_synthetic_run
+    """Run the built-in default end to end (today: record the paper's bench from the virtual
+    bench, as fast as it computes, and inspect the run file)."""
+    import dataclasses
+    from importlib import resources
+
+    from torsionlab.acquisition.acquire import acquire as record
+    from torsionlab.acquisition.benchconfig import load_bench_config
 
     if out.exists() and not out.is_dir():
         raise TorsionlabError("--out must be a directory", where=out)
-    run_path = write_synthetic_run(out / "run.h5", force=force, operator="demo")
-    summary = inspect_run(run_path)
-    _print_summary(summary, _console())
-    print(f"run file: {run_path}")
+    with resources.as_file(resources.files("torsionlab") / "examples" / DEMO_BENCH) as path:
+        bench = load_bench_config(path)
+        source = bench.sources["bench"]
+        fast = dataclasses.replace(source, options={**source.options, "realtime": False})
+        bench = dataclasses.replace(bench, sources={**bench.sources, "bench": fast})
+        run_path, stats = record(bench, out / "run.h5", force=force)
+    _print_summary(inspect_run(run_path), _console())
+    print(f"run file: {run_path} ({stats.elapsed:.1f} s to record {bench.title})")
 
 
 @app.command()

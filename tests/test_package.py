@@ -57,6 +57,8 @@ def test_wheel_installs_nothing_but_torsionlab(tmp_path):
         "torsionlab/cli.py",
         "torsionlab/acquisition/runwriter.py",
         "torsionlab/model/__init__.py",
+        "torsionlab/examples/paper-2020-bench.toml",  # the demo's bench ships as package data
+        "torsionlab/examples/virtual-bench.dbc",
     ):
         assert module in names
     assert not any(
