@@ -446,7 +446,10 @@ class RunWriter:
             self._flush(final=False)
 
     def _flush_loop(self) -> None:
-        while not self._stop.wait(self.flush_interval / 4):
+        # Wake when the next flush is due, so flushes are one interval apart, not more.
+        while not self._stop.wait(
+            max(0.0, self._last_flush + self.flush_interval - time.monotonic())
+        ):
             with self._lock:
                 if self._closed or self._flush_error is not None:
                     return

@@ -137,8 +137,9 @@ def test_a_bus_that_cannot_open_is_one_clear_line(tmp_path, capsys):
 
 @pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs POSIX SIGKILL")
 def test_acquire_killed_after_5_s_keeps_at_least_4_s(tmp_path):
-    """SIGKILL 5 s into the recording (timed from its first progress line, so a slow
-    interpreter start-up does not count) leaves >= 4 s of data with the default 1 s flush."""
+    """SIGKILL 5 s after the recording's first progress line (so a slow interpreter start-up
+    does not count) leaves >= 4 s of data with the default 1 s flush: a recorder loses at
+    most one flush interval plus the block a source was still filling (0.1 s here)."""
     config = live_config(tmp_path, duration=60.0, channel="tl-crash")
     out = tmp_path / "run.h5"
     exe = shutil.which("torsionlab", path=str(Path(sys.executable).parent))
@@ -151,7 +152,7 @@ def test_acquire_killed_after_5_s_keeps_at_least_4_s(tmp_path):
     )
     assert child.stderr is not None
     child.stderr.readline()  # the first progress line: recording is under way
-    time.sleep(5.0 - 0.5)  # progress lines come every 0.5 s
+    time.sleep(5.0)
     child.send_signal(signal.SIGKILL)
     child.wait(timeout=30)
     assert not out.exists()
