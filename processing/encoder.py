@@ -1,0 +1,301 @@
+"""Shaft angle and speed from encoder or tacho edge times.
+
+:func:`edge_angles` turns the edge times of one shaft into its angle at each
+edge: every interval between consecutive edges is counted in tooth pitches
+against a running median of the intervals, so
+
+* double triggers (an interval of a fraction of a pitch) are removed,
+* dropouts (an interval of two or more pitches) keep the angle right: the next
+  edge is placed that many pitches on, and the gap is counted,
+* a missing-tooth wheel (60-2, 36-2) is recognised by its gap, which fixes
+  each edge's tooth number (and is not counted as a dropout).
+
+:func:`estimate_tooth_errors` estimates the spacing error of every tooth (or
+tape stripe, including a tape's butt joint) from the data itself, by averaging
+each pitch's share of the revolution time over all revolutions;
+:func:`compensate_teeth` applies such errors. :func:`shaft_speed` gives the
+angular speed between edges, referred to the input shaft on request.
+
+Angles are in rad, times in s, speeds in rad/s (rpm only where named so).
+
+Examples
+--------
+>>> import numpy as np
+>>> edges = np.arange(121) / 60 / 25.0  # 60 pulses per rev at 25 rev/s (1500 rpm)
+>>> edges = np.delete(edges, 40)  # a dropout
+>>> shaft = edge_angles(edges, ppr=60)
+>>> shaft.dropouts, round(float(shaft.angle[-1] / (2 * np.pi)), 6)
+(1, 2.0)
+>>> t, omega = shaft_speed(shaft)
+>>> round(float(np.median(omega) * 60 / (2 * np.pi)), 6)
+1500.0
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.ndimage import median_filter
+
+from torsionlab._validate import positive_finite, positive_int
+from torsionlab.errors import ProcessingError
+
+__all__ = ["ShaftAngle", "compensate_teeth", "edge_angles", "estimate_tooth_errors", "shaft_speed"]
+
+#: An interval below this share of the local pitch time is a double trigger.
+DOUBLE_TRIGGER_SHARE = 0.5
+
+
+@dataclass(frozen=True)
+class ShaftAngle:
+    """The angle of a shaft at its (cleaned) edge times.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Edge times in s, double triggers removed.
+    angle : numpy.ndarray
+        Shaft angle at each edge in rad, from 0 at the first edge (nominal tooth
+        positions, or compensated ones after :func:`compensate_teeth`).
+    tooth : numpy.ndarray
+        Position (0 ... ppr-1) of each edge's tooth on the wheel; relative to the
+        first edge unless the wheel has missing teeth.
+    ppr : int
+        Tooth positions per revolution, missing teeth included.
+    dropouts : int
+        Pulses missing from the stream (not counting the wheel's missing teeth).
+    double_triggers : int
+        Extra pulses removed.
+    referenced : bool
+        True when tooth numbers are absolute (fixed by the missing-tooth gap).
+    """
+
+    t: np.ndarray
+    angle: np.ndarray
+    tooth: np.ndarray
+    ppr: int
+    dropouts: int = 0
+    double_triggers: int = 0
+    referenced: bool = False
+
+
+def _local_pitch_time(dt: np.ndarray, window: int) -> np.ndarray:
+    """Running median of the edge intervals: the time of one pitch, robust to the
+    odd gap, dropout or double trigger."""
+    return median_filter(dt, size=min(window, dt.size | 1), mode="nearest")
+
+
+def _remove_double_triggers(t: np.ndarray, window: int) -> tuple[np.ndarray, int]:
+    removed = 0
+    for _ in range(4):  # a burst of several extra pulses needs a few passes
+        dt = np.diff(t)
+        if dt.size < 3:
+            break
+        pitch = _local_pitch_time(dt, window)
+        short = np.flatnonzero(dt < DOUBLE_TRIGGER_SHARE * pitch)
+        if short.size == 0:
+            break
+        # of two edges too close together, the later one is the extra pulse; of a run
+        # of short intervals only every other one is removed per pass
+        keep_short = short[np.concatenate([[True], np.diff(short) > 1])]
+        t = np.delete(t, keep_short + 1)
+        removed += keep_short.size
+    return t, removed
+
+
+def _missing_between(
+    first: np.ndarray, stop: np.ndarray, missing: tuple[int, ...], ppr: int
+) -> np.ndarray:
+    """How many missing-tooth positions lie in ``[first, stop)`` (position counters)."""
+    in_one_rev = np.concatenate([[0], np.cumsum(np.isin(np.arange(ppr), missing))])
+
+    def below(x: np.ndarray) -> np.ndarray:  # missing positions in [0, x)
+        return (x // ppr) * len(missing) + in_one_rev[x % ppr]
+
+    return below(stop) - below(first)
+
+
+def edge_angles(
+    edges: np.ndarray,
+    *,
+    ppr: int,
+    missing_teeth: Sequence[int] = (),
+    window: int | None = None,
+) -> ShaftAngle:
+    """Shaft angle at each edge, with double triggers removed and dropouts bridged.
+
+    Parameters
+    ----------
+    edges : numpy.ndarray
+        Edge times in s, increasing (one edge per tooth: rising or falling).
+    ppr : int
+        Tooth positions per revolution, missing teeth included (60 for 60-2).
+    missing_teeth : sequence of int
+        Positions of the missing teeth, consecutive (``(58, 59)`` for 60-2).
+    window : int, optional
+        Length (in intervals) of the running median that sets the local pitch
+        time; default ``2 * ppr + 1``. Speed must not change by more than about
+        30 % within it.
+
+    Returns
+    -------
+    ShaftAngle
+
+    Raises
+    ------
+    ProcessingError
+        With fewer than three edges, or where edges go back in time.
+    """
+    ppr = positive_int("ppr", ppr)
+    missing = tuple(sorted(int(m) for m in missing_teeth))
+    window = positive_int("window", window) if window is not None else 2 * ppr + 1
+    t = np.asarray(edges, dtype=np.float64)
+    if t.ndim != 1 or t.size < 3:
+        raise ProcessingError(f"need at least 3 edge times, got {t.size}")
+    if np.any(np.diff(t) < 0):
+        raise ProcessingError("edge times go back in time; repair the recording first")
+    t = t[np.concatenate([[True], np.diff(t) > 0])]  # exact duplicates
+    duplicates = int(np.asarray(edges).size - t.size)
+    t, doubles = _remove_double_triggers(t, window)
+    dt = np.diff(t)
+    gap_pitches = len(missing) + 1
+    # the pitch time of a missing-tooth wheel's ordinary intervals
+    pitch = _local_pitch_time(dt, window)
+    steps = np.maximum(1, np.rint(dt / pitch)).astype(np.int64)
+    referenced = False
+    tooth_of_first = 0
+    if missing:
+        gaps = np.flatnonzero(steps == gap_pitches)
+        if gaps.size:
+            # the edge after the gap is the first tooth after the missing block
+            after_gap = (missing[-1] + 1) % ppr
+            counts_to_gap = np.concatenate([[0], np.cumsum(steps)])[gaps[0] + 1]
+            tooth_of_first = int((after_gap - counts_to_gap) % ppr)
+            referenced = True
+    count = np.concatenate([[0], np.cumsum(steps)])
+    tooth = (tooth_of_first + count) % ppr
+    # pitches skipped beyond the positions the wheel lacks are dropouts
+    skipped_missing = np.zeros_like(steps)
+    if missing and referenced:
+        absolute = tooth_of_first + count  # position counter, missing positions included
+        skipped_missing = _missing_between(absolute[:-1] + 1, absolute[1:], missing, ppr)
+    dropouts = int(np.sum(np.maximum(steps - 1 - skipped_missing, 0)))
+    angle = 2 * np.pi / ppr * count
+    return ShaftAngle(
+        t=t,
+        angle=angle,
+        tooth=tooth.astype(np.int64),
+        ppr=ppr,
+        dropouts=dropouts,
+        double_triggers=doubles + duplicates,
+        referenced=referenced,
+    )
+
+
+def shaft_speed(shaft: ShaftAngle, *, speed_ratio: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Angular speed between consecutive edges.
+
+    Parameters
+    ----------
+    shaft : ShaftAngle
+    speed_ratio : float
+        This shaft's speed divided by the input shaft's; the speed returned is
+        divided by it (referred to the input shaft). 1 gives the shaft's own speed.
+
+    Returns
+    -------
+    t_mid : numpy.ndarray
+        Middle of each interval, s.
+    omega : numpy.ndarray
+        Angular speed over each interval, rad/s.
+    """
+    ratio = positive_finite("speed_ratio", speed_ratio)
+    dt = np.diff(shaft.t)
+    return 0.5 * (shaft.t[1:] + shaft.t[:-1]), np.diff(shaft.angle) / dt / ratio
+
+
+def estimate_tooth_errors(shaft: ShaftAngle, *, exclude_orders: Sequence[int] = ()) -> np.ndarray:
+    """Spacing error of every tooth position, estimated from the data (rad).
+
+    Each interval's share of the revolution around it (the time of the ``ppr``
+    pitches centred on it) measures the angular size of its pitch; averaged over
+    all revolutions, speed changes and non-synchronous vibration cancel. What is
+    left is the wheel's (or tape's) geometry, plus any vibration synchronous with
+    the shaft: harmonics listed in ``exclude_orders`` (the excitation orders one
+    wants to measure, in orders of this shaft) are removed from the estimate.
+
+    Parameters
+    ----------
+    shaft : ShaftAngle
+        At least three revolutions.
+    exclude_orders : sequence of int
+        Orders of this shaft whose content is vibration, not geometry.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``errors[j]``: angle of tooth ``j`` minus its nominal angle ``2 pi j / ppr``, rad,
+        with tooth 0 at 0 and a zero mean over the teeth' pitches.
+
+    Raises
+    ------
+    ProcessingError
+        With fewer than three revolutions of edges.
+    """
+    ppr = shaft.ppr
+    pitches = np.diff(shaft.angle)
+    if shaft.t.size < 3 * ppr + 1:
+        raise ProcessingError(f"need at least 3 revolutions of edges, got {shaft.t.size}")
+    # time of one revolution centred on each interval, from the edges' cumulative angle
+    turn = 2 * np.pi
+    mid_angle = 0.5 * (shaft.angle[1:] + shaft.angle[:-1])
+    inside = (mid_angle - turn / 2 >= shaft.angle[0]) & (mid_angle + turn / 2 <= shaft.angle[-1])
+    t_before = np.interp(mid_angle[inside] - turn / 2, shaft.angle, shaft.t)
+    t_after = np.interp(mid_angle[inside] + turn / 2, shaft.angle, shaft.t)
+    dt = np.diff(shaft.t)[inside]
+    share = dt / (t_after - t_before) * turn  # measured angular size of each pitch, rad
+    nominal = pitches[inside]
+    first_tooth = shaft.tooth[:-1][inside]
+    sizes = np.zeros(ppr)
+    counts = np.zeros(ppr)
+    # a pitch spanning a missing tooth or a dropout covers several positions: share its
+    # deviation out evenly over them
+    positions = np.rint(nominal / (turn / ppr)).astype(np.int64)
+    for width in np.unique(positions):
+        sel = positions == width
+        for k in range(width):
+            np.add.at(sizes, (first_tooth[sel] + k) % ppr, share[sel] / width)
+            np.add.at(counts, (first_tooth[sel] + k) % ppr, 1)
+    if np.any(counts == 0):
+        raise ProcessingError("some tooth positions were never seen")
+    size = sizes / counts
+    size *= turn / size.sum()
+    deviation = size - turn / ppr
+    if exclude_orders:
+        spectrum = np.fft.rfft(deviation)
+        for order in exclude_orders:
+            if 0 < order < spectrum.size:
+                spectrum[order] = 0.0
+        deviation = np.fft.irfft(spectrum, n=ppr)
+    # tooth j starts after pitches 0 ... j-1
+    return np.concatenate([[0.0], np.cumsum(deviation)[:-1]])
+
+
+def compensate_teeth(shaft: ShaftAngle, errors: np.ndarray) -> ShaftAngle:
+    """The shaft angle with each edge moved to its tooth's true position.
+
+    Parameters
+    ----------
+    shaft : ShaftAngle
+    errors : numpy.ndarray
+        Per-tooth angle errors (rad), as :func:`estimate_tooth_errors` gives them.
+    """
+    errors = np.asarray(errors, dtype=np.float64)
+    if errors.shape != (shaft.ppr,):
+        raise ValueError(
+            f"errors must have one value per tooth position ({shaft.ppr}), got {errors.shape}"
+        )
+    corrected = shaft.angle + errors[shaft.tooth] - errors[shaft.tooth[0]]
+    return replace(shaft, angle=corrected)
