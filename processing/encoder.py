@@ -224,7 +224,9 @@ def estimate_tooth_errors(shaft: ShaftAngle, *, exclude_orders: Sequence[int] = 
     all revolutions, speed changes and non-synchronous vibration cancel. What is
     left is the wheel's (or tape's) geometry, plus any vibration synchronous with
     the shaft: harmonics listed in ``exclude_orders`` (the excitation orders one
-    wants to measure, in orders of this shaft) are removed from the estimate.
+    wants to measure, in orders of this shaft) are removed from the estimate,
+    except from isolated pitch errors (a butt joint, a damaged tooth: pitches
+    that stand out of their neighbours), which are kept whole.
 
     Parameters
     ----------
@@ -274,13 +276,31 @@ def estimate_tooth_errors(shaft: ShaftAngle, *, exclude_orders: Sequence[int] = 
     size *= turn / size.sum()
     deviation = size - turn / ppr
     if exclude_orders:
-        spectrum = np.fft.rfft(deviation)
+        # Isolated pitch errors (a tape's butt joint, a damaged tooth) stand out of their
+        # neighbours; they are geometry whole, with all their harmonics. Only the rest,
+        # which synchronous vibration would pollute, loses the excluded orders.
+        spikes = _isolated(deviation)
+        spikes -= spikes.mean()  # the other pitches make up for them
+        spectrum = np.fft.rfft(deviation - spikes)
         for order in exclude_orders:
             if 0 < order < spectrum.size:
                 spectrum[order] = 0.0
-        deviation = np.fft.irfft(spectrum, n=ppr)
+        deviation = spikes + np.fft.irfft(spectrum, n=ppr)
     # tooth j starts after pitches 0 ... j-1
     return np.concatenate([[0.0], np.cumsum(deviation)[:-1]])
+
+
+def _isolated(deviation: np.ndarray, *, threshold: float = 6.0) -> np.ndarray:
+    """The pitch deviations that stand out of a circular running median of their
+    neighbours by more than ``threshold`` robust standard deviations (0 elsewhere)."""
+    n = deviation.size
+    wrapped = np.concatenate([deviation[-3:], deviation, deviation[:3]])
+    baseline = median_filter(wrapped, size=7, mode="nearest")[3 : 3 + n]
+    residual = deviation - baseline
+    scale = 1.4826 * np.median(np.abs(residual - np.median(residual)))
+    if scale == 0:
+        scale = np.finfo(np.float64).tiny
+    return np.where(np.abs(residual) > threshold * scale, residual, 0.0)
 
 
 def compensate_teeth(shaft: ShaftAngle, errors: np.ndarray) -> ShaftAngle:

@@ -1,0 +1,150 @@
+"""Resonances on amplitude-against-speed curves.
+
+:func:`find_resonances` picks the peaks of an RMS-per-rpm curve (or an order
+cut): the peak speed is refined between bins by a parabola through the three
+highest points, the excitation frequency follows from the order
+(``f = order * rpm / 60``; the 2nd order of the input at 1500 rpm is 50 Hz), and
+the half-power width gives a damping estimate, ``zeta = (rpm2 - rpm1) / (2 rpm)``,
+where the curve has fallen to ``1/sqrt(2)`` of the peak on either side. A peak at
+either end of the sweep (the paper's first one sits at its 1000 rpm edge) is
+reported as such, with no refined speed or damping: its top may lie outside.
+
+Examples
+--------
+>>> import numpy as np
+>>> rpm = np.arange(1000.0, 3500.0, 25.0)
+>>> r = 2 * rpm / 60 / 50.0  # a mode at 50 Hz under the 2nd order: 1500 rpm
+>>> amplitude = 1 / np.sqrt((1 - r**2) ** 2 + (2 * 0.05 * r) ** 2)
+>>> (peak,) = find_resonances(rpm, amplitude, order=2)
+>>> round(peak.rpm), round(peak.frequency_hz, 1), round(peak.damping_ratio, 3)
+(1496, 49.9, 0.05)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import find_peaks
+
+from torsionlab._validate import positive_finite
+
+__all__ = ["Resonance", "find_resonances"]
+
+
+@dataclass(frozen=True)
+class Resonance:
+    """A peak of an amplitude-against-speed curve.
+
+    Attributes
+    ----------
+    rpm : float
+        Speed of the peak, rpm (refined between bins).
+    frequency_hz : float
+        Excitation frequency there for the curve's order, Hz.
+    amplitude : float
+        Peak value, in the curve's unit.
+    prominence : float
+        Height above the higher of the lowest points on either side.
+    damping_ratio : float or None
+        Half-power estimate; None where the curve does not fall to half power
+        on both sides within the sweep.
+    at_edge : bool
+        The highest value is the first or last point of the sweep.
+    """
+
+    rpm: float
+    frequency_hz: float
+    amplitude: float
+    prominence: float
+    damping_ratio: float | None
+    at_edge: bool = False
+
+
+def _crossing(
+    rpm: np.ndarray, amplitude: np.ndarray, level: float, start: int, step: int
+) -> float | None:
+    """Speed where the curve first falls below ``level`` walking from ``start`` by ``step``."""
+    i = start
+    while 0 <= i + step < amplitude.size:
+        j = i + step
+        if amplitude[j] < level:
+            fraction = (amplitude[i] - level) / (amplitude[i] - amplitude[j])
+            return float(rpm[i] + fraction * (rpm[j] - rpm[i]))
+        i = j
+    return None
+
+
+def find_resonances(
+    rpm: np.ndarray,
+    amplitude: np.ndarray,
+    *,
+    order: float,
+    min_prominence: float = 0.05,
+    edges: bool = True,
+) -> list[Resonance]:
+    """Peaks of an amplitude-against-speed curve, in order of speed.
+
+    Parameters
+    ----------
+    rpm : numpy.ndarray
+        Bin centres, rpm, increasing.
+    amplitude : numpy.ndarray
+        Curve values (RMS or peak, as the curve states).
+    order : float
+        Excitation order relative to the speed axis; sets ``frequency_hz``.
+    min_prominence : float
+        Smallest prominence that counts, as a fraction of the curve's largest value
+        (noise bumps below it are ignored).
+    edges : bool
+        Report a maximum at the first or last point as an edge resonance.
+
+    Returns
+    -------
+    list of Resonance
+    """
+    rpm = np.asarray(rpm, dtype=np.float64)
+    amplitude = np.asarray(amplitude, dtype=np.float64)
+    if rpm.shape != amplitude.shape or rpm.ndim != 1:
+        raise ValueError(
+            f"rpm and amplitude must be 1-D of one length, got {rpm.shape}, {amplitude.shape}"
+        )
+    order = positive_finite("order", order)
+    if amplitude.size < 3 or not np.isfinite(amplitude).any():
+        return []
+    threshold = min_prominence * float(np.nanmax(amplitude))
+    # pad with the curve's minimum so that maxima at either end are found too
+    floor = float(np.nanmin(amplitude))
+    padded = np.concatenate([[floor], amplitude, [floor]])
+    index, properties = find_peaks(np.nan_to_num(padded, nan=floor), prominence=threshold)
+    found = []
+    for k, prominence in zip(index - 1, properties["prominences"], strict=True):
+        at_edge = k in (0, amplitude.size - 1)
+        if at_edge and not edges:
+            continue
+        peak_rpm, peak = float(rpm[k]), float(amplitude[k])
+        damping = None
+        if not at_edge:
+            a, b, c = amplitude[k - 1 : k + 2]
+            curvature = a - 2 * b + c
+            if curvature < 0:
+                shift = 0.5 * (a - c) / curvature  # parabola vertex, in bins
+                step = rpm[k + 1] - rpm[k] if shift > 0 else rpm[k] - rpm[k - 1]
+                peak_rpm += shift * step
+                peak = float(b - 0.25 * (a - c) * shift)
+            level = peak / np.sqrt(2.0)
+            low = _crossing(rpm, amplitude, level, k, -1)
+            high = _crossing(rpm, amplitude, level, k, +1)
+            if low is not None and high is not None:
+                damping = (high - low) / (2 * peak_rpm)
+        found.append(
+            Resonance(
+                rpm=float(peak_rpm),
+                frequency_hz=float(order * peak_rpm / 60.0),
+                amplitude=float(peak),
+                prominence=float(prominence),
+                damping_ratio=None if damping is None else float(damping),
+                at_edge=bool(at_edge),
+            )
+        )
+    return found
