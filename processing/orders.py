@@ -1,0 +1,205 @@
+"""Computed order tracking: signals resampled at even shaft angles, order spectra and order cuts.
+
+:func:`angle_resample` takes a signal sampled in time and the shaft angle as a
+function of time (from an encoder's mean rotation, or :func:`angle_from_rpm`)
+and returns it at ``samples_per_rev`` even steps per revolution:
+
+1. an anti-alias low-pass (8th-order Butterworth, zero phase) at
+   ``0.4 * samples_per_rev * f_min`` where ``f_min`` is the lowest shaft speed
+   (rev/s), so no order above ``0.4 * samples_per_rev`` aliases even at the
+   slowest speed; it must not cut below ``max_order * f_max``, which sets the
+   default ``samples_per_rev`` to the next power of two of
+   ``2.5 * max_order * f_max / f_min``;
+2. band-limited upsampling (polyphase) until the fastest content is sampled at
+   least 32 times per period, then linear interpolation at the even angles
+   (amplitude error below 0.2 %).
+
+:func:`order_spectra` cuts the angle-domain signal into blocks of whole
+revolutions (Hann window, amplitude-corrected) and gives the spectrum of each
+against order; order magnitudes are RMS values (amplitude / sqrt(2)), as
+MATLAB's ``ordertrack`` reports them; ``scaling="peak"`` gives amplitudes. An
+order cut is one order's magnitude against the blocks' speed.
+
+Examples
+--------
+>>> import numpy as np
+>>> fs = 2000.0
+>>> t = np.arange(0, 4.0, 1 / fs)
+>>> t_angle, angle = angle_from_rpm(t, np.full(t.size, 1200.0))  # 20 rev/s
+>>> x = 3.0 * np.cos(2 * angle)  # order 2, amplitude 3
+>>> theta, y = angle_resample(x, fs, t_angle=t_angle, angle=angle, max_order=4)
+>>> spectra = order_spectra(y, samples_per_rev=round(2 * np.pi / (theta[1] - theta[0])),
+...                         revolutions=8, rpm=np.full(y.size, 1200.0))
+>>> round(float(spectra.cut(2.0).max()), 2)  # RMS: 3 / sqrt(2)
+2.12
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import butter, resample_poly, sosfiltfilt
+
+from torsionlab._validate import one_of, positive_finite, positive_int
+from torsionlab.errors import ProcessingError
+
+__all__ = ["OrderSpectra", "angle_from_rpm", "angle_resample", "order_spectra"]
+
+_OVERSAMPLING = 32  # samples per period of the fastest content before linear interpolation
+
+
+def angle_from_rpm(t: np.ndarray, rpm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shaft angle (rad, 0 at ``t[0]``) from a speed profile in rpm (trapezoidal integral)."""
+    t = np.asarray(t, dtype=np.float64)
+    omega = np.asarray(rpm, dtype=np.float64) * 2 * np.pi / 60.0
+    angle = np.concatenate([[0.0], np.cumsum(0.5 * (omega[1:] + omega[:-1]) * np.diff(t))])
+    return t, angle
+
+
+def angle_resample(
+    x: np.ndarray,
+    fs: float,
+    *,
+    t_angle: np.ndarray,
+    angle: np.ndarray,
+    t0: float = 0.0,
+    max_order: float = 20.0,
+    samples_per_rev: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Resample a time signal at even shaft angles.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Samples, evenly spaced at ``fs``.
+    fs : float
+        Sample rate, Hz.
+    t_angle, angle : numpy.ndarray
+        Shaft angle (rad, increasing) at times ``t_angle`` (s).
+    t0 : float
+        Time of ``x[0]``, s.
+    max_order : float
+        Highest order to keep.
+    samples_per_rev : int, optional
+        Angle-domain samples per revolution (see the module notes for the default).
+
+    Returns
+    -------
+    theta : numpy.ndarray
+        Even shaft angles, rad (within the time span both inputs cover).
+    y : numpy.ndarray
+        The signal at those angles.
+    """
+    fs = positive_finite("fs", fs)
+    max_order = positive_finite("max_order", max_order)
+    x = np.asarray(x, dtype=np.float64)
+    t_angle = np.asarray(t_angle, dtype=np.float64)
+    angle = np.asarray(angle, dtype=np.float64)
+    t = t0 + np.arange(x.size) / fs
+    inside = (t_angle >= t[0]) & (t_angle <= t[-1])
+    if inside.sum() < 2 or np.any(np.diff(angle) <= 0):
+        raise ProcessingError("the shaft angle must increase over the signal's time span")
+    rev_per_s = np.diff(angle[inside]) / np.diff(t_angle[inside]) / (2 * np.pi)
+    f_min, f_max = float(rev_per_s.min()), float(rev_per_s.max())
+    if samples_per_rev is None:
+        samples_per_rev = 1 << int(np.ceil(np.log2(2.5 * max_order * f_max / f_min)))
+    samples_per_rev = positive_int("samples_per_rev", samples_per_rev)
+    content = max_order * f_max  # Hz, the fastest content kept
+    cutoff = 0.4 * samples_per_rev * f_min
+    if cutoff < content:
+        raise ValueError(
+            f"{samples_per_rev=} lets order {max_order:g} alias at the lowest speed "
+            f"({f_min:.4g} rev/s); use at least {2.5 * max_order * f_max / f_min:.0f}"
+        )
+    if cutoff < 0.45 * fs:
+        x = sosfiltfilt(butter(8, cutoff, fs=fs, output="sos"), x)
+    factor = max(1, int(np.ceil(_OVERSAMPLING * content / fs)))
+    if factor > 1:
+        x = resample_poly(x, factor, 1)
+        t = t0 + np.arange(x.size) / (fs * factor)
+    step = 2 * np.pi / samples_per_rev
+    start, stop = np.interp([t[0], t[-1]], t_angle, angle)
+    theta = np.arange(np.ceil(start / step), np.floor(stop / step) + 1) * step
+    times = np.interp(theta, angle, t_angle)
+    return theta, np.interp(times, t, x)
+
+
+@dataclass(frozen=True)
+class OrderSpectra:
+    """Order spectra of consecutive blocks of whole revolutions.
+
+    Attributes
+    ----------
+    orders : numpy.ndarray
+        Order axis (orders of the shaft the angle came from).
+    rpm : numpy.ndarray
+        Mean speed of each block, rpm.
+    magnitude : numpy.ndarray
+        (blocks, orders) magnitudes, RMS or peak as ``scaling`` says.
+    scaling : str
+        ``"rms"`` or ``"peak"``.
+    """
+
+    orders: np.ndarray
+    rpm: np.ndarray
+    magnitude: np.ndarray
+    scaling: str
+
+    def cut(self, order: float) -> np.ndarray:
+        """Magnitude of one order in every block (the nearest order line)."""
+        return self.magnitude[:, int(np.argmin(np.abs(self.orders - order)))]
+
+
+def order_spectra(
+    y: np.ndarray,
+    *,
+    samples_per_rev: int,
+    revolutions: int = 8,
+    overlap: float = 0.5,
+    rpm: np.ndarray | None = None,
+    scaling: str = "rms",
+) -> OrderSpectra:
+    """Spectra against order of an angle-domain signal, block by block.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        Signal at even angles (``samples_per_rev`` per revolution).
+    samples_per_rev : int
+        Its angular sample rate.
+    revolutions : int
+        Block length in revolutions (order resolution ``1 / revolutions``).
+    overlap : float
+        Overlap of consecutive blocks, 0 ... < 1.
+    rpm : numpy.ndarray, optional
+        Speed at each sample (rpm); the blocks' mean speeds.
+    scaling : {"rms", "peak"}
+        Magnitudes as RMS (amplitude / sqrt 2) or as amplitudes.
+    """
+    samples_per_rev = positive_int("samples_per_rev", samples_per_rev)
+    revolutions = positive_int("revolutions", revolutions)
+    one_of("scaling", scaling, ("rms", "peak"))
+    if not 0 <= overlap < 1:
+        raise ValueError(f"{overlap=} must be in [0, 1)")
+    n = samples_per_rev * revolutions
+    y = np.asarray(y, dtype=np.float64)
+    if y.size < n:
+        raise ProcessingError(
+            f"need at least {revolutions} revolutions, got {y.size / samples_per_rev:.3g}"
+        )
+    hop = max(1, round(n * (1 - overlap)))
+    starts = np.arange(0, y.size - n + 1, hop)
+    window = np.hanning(n + 1)[:-1]  # periodic Hann: exact on whole-revolution blocks
+    blocks = np.lib.stride_tricks.sliding_window_view(y, n)[starts] * window
+    spectrum = np.abs(np.fft.rfft(blocks, axis=1)) * (2.0 / window.sum())
+    spectrum[:, 0] /= 2.0
+    if scaling == "rms":
+        spectrum[:, 1:] /= np.sqrt(2.0)
+    orders = np.arange(spectrum.shape[1]) / revolutions
+    speeds = np.full(starts.size, np.nan)
+    if rpm is not None:
+        rpm = np.asarray(rpm, dtype=np.float64)
+        cumulative = np.concatenate([[0.0], np.cumsum(rpm)])
+        speeds = (cumulative[starts + n] - cumulative[starts]) / n
+    return OrderSpectra(orders, speeds, spectrum, scaling)

@@ -1,0 +1,79 @@
+"""Computed order tracking against the MathWorks documentation examples (known-answers.md):
+order magnitudes within 1 %.
+
+Source: MathWorks, Signal Processing Toolbox documentation, examples of ``ordertrack``,
+``orderwaveform`` and ``rpmordermap`` (magnitudes reported as RMS, amplitude / sqrt(2)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from torsionlab.errors import ProcessingError
+from torsionlab.processing.orders import angle_from_rpm, angle_resample, order_spectra
+
+
+def tracked(x, fs, t, rpm, *, max_order, revolutions=8):
+    t_angle, angle = angle_from_rpm(t, rpm)
+    theta, y = angle_resample(x, fs, t_angle=t_angle, angle=angle, max_order=max_order)
+    spr = round(2 * np.pi / (theta[1] - theta[0]))
+    speed = np.interp(np.interp(theta, angle, t_angle), t, rpm)
+    return order_spectra(y, samples_per_rev=spr, revolutions=revolutions, rpm=speed)
+
+
+def test_four_orders_of_a_run_up():
+    """Example 1: fs = 600 Hz, 5 s, 10 -> 40 rev/s, orders 0.5, 1, 4, 6 with amplitudes
+    0.5, 1, sqrt(2), 2."""
+    fs = 600.0
+    t = np.arange(0, 5, 1 / fs)
+    rpm = (10 + 6 * t) * 60
+    _, angle = angle_from_rpm(t, rpm)
+    orders, amplitudes = (0.5, 1.0, 4.0, 6.0), (0.5, 1.0, np.sqrt(2), 2.0)
+    x = sum(a * np.sin(o * angle) for o, a in zip(orders, amplitudes, strict=True))
+    spectra = tracked(x, fs, t, rpm, max_order=8)
+    for order, amplitude in zip(orders, amplitudes, strict=True):
+        np.testing.assert_allclose(spectra.cut(order), amplitude / np.sqrt(2), rtol=0.01)
+
+
+def test_crossing_orders_of_two_motors():
+    """Example 2: fs = 300 Hz, 3 s; motor 1 runs 10 -> 100 rev/s with order 1.2 of amplitude
+    2 sqrt(2), motor 2 50 -> 70 rev/s with order 0.8 of amplitude 4 sqrt(2). Each order,
+    tracked against its own motor, away from where the two cross."""
+    fs = 300.0
+    t = np.arange(0, 3, 1 / fs)
+    rpm1, rpm2 = (10 + 30 * t) * 60, (50 + 20 / 3 * t) * 60
+    angle1, angle2 = angle_from_rpm(t, rpm1)[1], angle_from_rpm(t, rpm2)[1]
+    x = 2 * np.sqrt(2) * np.sin(1.2 * angle1) + 4 * np.sqrt(2) * np.sin(0.8 * angle2)
+    for rpm, order, rms, other in (
+        (rpm1, 1.2, 2.0, rpm2 * 0.8 / 1.2),
+        (rpm2, 0.8, 4.0, rpm1 * 1.2 / 0.8),
+    ):
+        spectra = tracked(x, fs, t, rpm, max_order=2, revolutions=10)
+        # blocks whose frequency band stays clear of the other motor's line
+        other_at_block = np.interp(spectra.rpm, rpm, other)
+        clear = np.abs(other_at_block - spectra.rpm) > 0.5 * spectra.rpm
+        assert clear.sum() >= 5
+        np.testing.assert_allclose(spectra.cut(order)[clear], rms, rtol=0.01)
+
+
+def test_peak_scaling_and_bad_input():
+    fs = 1000.0
+    t = np.arange(0, 3, 1 / fs)
+    rpm = np.full(t.size, 600.0)
+    t_angle, angle = angle_from_rpm(t, rpm)
+    theta, y = angle_resample(np.cos(3 * angle), fs, t_angle=t_angle, angle=angle, max_order=5)
+    spr = round(2 * np.pi / (theta[1] - theta[0]))
+    peak = order_spectra(y, samples_per_rev=spr, revolutions=4, scaling="peak")
+    np.testing.assert_allclose(peak.cut(3.0), 1.0, rtol=1e-3)
+    with pytest.raises(ValueError, match="alias"):
+        angle_resample(
+            np.zeros(t.size),
+            fs,
+            t_angle=t,
+            angle=angle_from_rpm(t, (1 + t) * 600)[1],
+            max_order=10,
+            samples_per_rev=16,
+        )
+    with pytest.raises(ProcessingError, match="at least 4 revolutions"):
+        order_spectra(y[: spr * 3], samples_per_rev=spr, revolutions=4)
