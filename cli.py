@@ -34,7 +34,6 @@ DEMO_BENCH = "paper-2020-bench.toml"
 
 #: Commands of later stages: name -> (what it will do, the issue that builds it).
 RESERVED_COMMANDS: dict[str, tuple[str, int]] = {
-    "process": ("Speed, torsional vibration, orders, RMS per rpm and resonances of a run.", 4),
     "simulate": ("Simulated sweep of a driveline model, written as a run file.", 5),
     "modal": ("Natural frequencies and mode shapes of a driveline model.", 5),
     "compare": ("Match measured and simulated resonances and report the errors.", 6),
@@ -278,6 +277,52 @@ def import_(
         print(f"{sensor}: {summary.counts[sensor]} from {names}")
     origin = f" (time 0 = {summary.time_origin_utc})" if summary.time_origin_utc else ""
     print(f"run file: {summary.path}{origin}")
+
+
+@app.command()
+def process(
+    run: Annotated[Path, typer.Argument(help="Run file (.h5).")],
+    out: Annotated[Path, typer.Option("--out", help="Results file to write (.h5).")],
+    order: Annotated[
+        float, typer.Option("--order", help="Excitation order of the input shaft.")
+    ] = 2.0,
+    bin_rpm: Annotated[
+        float, typer.Option("--bin-rpm", help="Width of the speed bins, rpm.")
+    ] = 25.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the peaks as JSON.")] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="Overwrite an existing results file.")
+    ] = False,
+) -> None:
+    """Speed, torsional vibration, RMS per rpm, order cuts and resonances of a run."""
+    from torsionlab.processing.runprocess import ProcessingParameters, process_run, write_results
+
+    if not order > 0:
+        raise TorsionlabError(f"must be positive, got {order}", where="--order")
+    if not bin_rpm > 0:
+        raise TorsionlabError(f"must be positive, got {bin_rpm}", where="--bin-rpm")
+    if out.exists() and not force:
+        raise TorsionlabError("output exists; use --force to overwrite it", where=out)
+    results = process_run(run, ProcessingParameters(order=order, bin_rpm=bin_rpm))
+    path = write_results(results, out, force=force)
+    summary = results.summary()
+    for warning in results.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    if as_json:
+        print(json.dumps(summary, indent=2))
+        return
+    low, high = summary["rpm_range"] or (float("nan"), float("nan"))
+    print(
+        f"{run}: input speed {low:.0f} - {high:.0f} rpm from {results.reference}; order {order:g}"
+    )
+    for peak in summary["peaks"]:
+        damping = "-" if peak["damping_ratio"] is None else f"{peak['damping_ratio']:.3f}"
+        edge = " (sweep edge)" if peak["at_edge"] else ""
+        print(
+            f"  {peak['channel']:<28} {peak['rpm']:7.0f} rpm {peak['frequency_hz']:7.2f} Hz  "
+            f"{peak['amplitude']:.4g} {peak['unit']}  zeta {damping}{edge}"
+        )
+    print(f"results: {path}")
 
 
 def _reserved(name: str, summary: str, issue: int) -> None:
