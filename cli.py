@@ -10,7 +10,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -146,7 +146,7 @@ def demo(
     force: Annotated[bool, typer.Option("--force", help="Overwrite earlier demo files.")] = False,
 ) -> None:
     """Run the built-in default end to end (today: record the paper's bench from the virtual
-    bench, as fast as it computes, and inspect the run file)."""
+    bench, as fast as it computes, inspect the run file and process it to resonances)."""
     import dataclasses
     from importlib import resources
 
@@ -163,6 +163,12 @@ def demo(
         run_path, stats = record(bench, out / "run.h5", force=force)
     _print_summary(inspect_run(run_path), _console())
     print(f"run file: {run_path} ({stats.elapsed:.1f} s to record {bench.title})")
+    from torsionlab.processing.runprocess import process_run, write_results
+
+    results = process_run(run_path)
+    results_path = write_results(results, out / "results.h5", force=force)
+    _print_peaks(results.summary(), run_path)
+    print(f"results file: {results_path}")
 
 
 @app.command()
@@ -311,9 +317,16 @@ def process(
     if as_json:
         print(json.dumps(summary, indent=2))
         return
+    _print_peaks(summary, run)
+    print(f"results: {path}")
+
+
+def _print_peaks(summary: dict[str, Any], run: Path) -> None:
     low, high = summary["rpm_range"] or (float("nan"), float("nan"))
+    order = summary["parameters"]["order"]
     print(
-        f"{run}: input speed {low:.0f} - {high:.0f} rpm from {results.reference}; order {order:g}"
+        f"{run}: input speed {low:.0f} - {high:.0f} rpm from {summary['reference']}; "
+        f"order {order:g}"
     )
     for peak in summary["peaks"]:
         damping = "-" if peak["damping_ratio"] is None else f"{peak['damping_ratio']:.3f}"
@@ -322,7 +335,6 @@ def process(
             f"  {peak['channel']:<28} {peak['rpm']:7.0f} rpm {peak['frequency_hz']:7.2f} Hz  "
             f"{peak['amplitude']:.4g} {peak['unit']}  zeta {damping}{edge}"
         )
-    print(f"results: {path}")
 
 
 def _reserved(name: str, summary: str, issue: int) -> None:

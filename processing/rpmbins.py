@@ -64,6 +64,15 @@ class RpmCurve:
     direction: str
 
 
+def _centred_mean(x: np.ndarray, span: int) -> np.ndarray:
+    """Running mean over ``span`` samples, centred, shorter windows at the ends (O(n))."""
+    cumulative = np.concatenate([[0.0], np.cumsum(x)])
+    index = np.arange(x.size)
+    low = np.maximum(index - span // 2, 0)
+    high = np.minimum(index + span - span // 2, x.size)
+    return (cumulative[high] - cumulative[low]) / (high - low)
+
+
 def _time_weights(t: np.ndarray) -> np.ndarray:
     """The time each sample stands for: half the intervals on either side, s."""
     dt = np.diff(t)
@@ -118,7 +127,7 @@ def rms_per_rpm(
     weights = _time_weights(t)
     # the sense of the speed change, over about a second, ignoring vibration in rpm
     span = max(1, int(np.searchsorted(t, t[0] + 1.0)))
-    trend = np.gradient(np.convolve(rpm, np.ones(span) / span, mode="same"))
+    trend = np.gradient(_centred_mean(rpm, span))
     keep = (trend >= 0) if direction == "up" else (trend < 0)
     low = np.nanmin(rpm) if rpm_min is None else rpm_min
     high = np.nanmax(rpm) if rpm_max is None else rpm_max
