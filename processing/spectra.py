@@ -1,0 +1,150 @@
+"""Spectra: at a fixed speed with the driveline's excitation lines labelled, and against speed.
+
+:func:`amplitude_spectrum` is the averaged amplitude spectrum of a steady-speed
+segment (Hann windows, 50 % overlap, amplitude-corrected: a sine of amplitude A
+shows as A, or A / sqrt(2) with ``scaling="rms"``). :func:`excitation_lines`
+lists where the driveline's excitations fall at a speed: orders of the input
+(the 2nd order of an engine or a motor's torque ripple), twice the speed of a
+shaft behind a U-joint, a gear mesh (teeth times the shaft speed) and its
+sidebands. :func:`rpm_frequency_map` is the spectrum of consecutive blocks of a
+run-up against their mean speed (a Campbell-type map).
+
+Examples
+--------
+>>> lines = excitation_lines(1500.0, orders={"2nd order": 2.0},
+...                          shafts={"drive shaft": 1 / 1.35}, meshes={"pinion": (10, 1 / 1.35)})
+>>> [(line.label, round(line.frequency_hz, 2)) for line in lines]
+[('U-joint 2x drive shaft', 37.04), ('2nd order', 50.0), ('pinion mesh', 185.19)]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from torsionlab._validate import one_of, positive_finite, positive_int
+from torsionlab.errors import ProcessingError
+
+__all__ = ["Line", "amplitude_spectrum", "excitation_lines", "rpm_frequency_map"]
+
+
+@dataclass(frozen=True)
+class Line:
+    """An excitation line: where it falls (Hz) and what causes it."""
+
+    label: str
+    frequency_hz: float
+
+
+def excitation_lines(
+    rpm: float,
+    *,
+    orders: Mapping[str, float] | None = None,
+    shafts: Mapping[str, float] | None = None,
+    meshes: Mapping[str, tuple[int, float]] | None = None,
+    sidebands: bool = False,
+) -> list[Line]:
+    """Excitation frequencies of a driveline at input speed ``rpm``, sorted.
+
+    Parameters
+    ----------
+    rpm : float
+        Input speed, rpm.
+    orders : mapping of label to order
+        Orders of the input shaft (``{"2nd order": 2}``).
+    shafts : mapping of label to speed ratio
+        Shafts behind U-joints (speed ratio to the input): a line at twice their speed.
+    meshes : mapping of label to (teeth, speed ratio)
+        Gears: a line at teeth times the gear shaft's speed.
+    sidebands : bool
+        Add the mesh lines plus and minus each U-joint line (their modulation).
+    """
+    f_input = positive_finite("rpm", rpm) / 60.0
+    lines = [Line(label, order * f_input) for label, order in (orders or {}).items()]
+    joints = [
+        Line(f"U-joint 2x {label}", 2 * ratio * f_input) for label, ratio in (shafts or {}).items()
+    ]
+    gears = [
+        Line(f"{label} mesh", teeth * ratio * f_input)
+        for label, (teeth, ratio) in (meshes or {}).items()
+    ]
+    lines += joints + gears
+    if sidebands:
+        for gear in gears:
+            for joint in joints:
+                lines.append(
+                    Line(f"{gear.label} - {joint.label}", gear.frequency_hz - joint.frequency_hz)
+                )
+                lines.append(
+                    Line(f"{gear.label} + {joint.label}", gear.frequency_hz + joint.frequency_hz)
+                )
+    return sorted(lines, key=lambda line: line.frequency_hz)
+
+
+def _segments(x: np.ndarray, n: int) -> np.ndarray:
+    hop = n // 2
+    starts = np.arange(0, x.size - n + 1, hop)
+    return np.lib.stride_tricks.sliding_window_view(x, n)[starts]
+
+
+def amplitude_spectrum(
+    x: np.ndarray, fs: float, *, resolution_hz: float = 0.5, scaling: str = "peak"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Averaged amplitude spectrum of a steady segment.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Samples (evenly spaced).
+    fs : float
+        Sample rate, Hz.
+    resolution_hz : float
+        Frequency resolution (segment length ``fs / resolution_hz`` samples).
+    scaling : {"peak", "rms"}
+        Amplitudes of sines, or their RMS values.
+
+    Returns
+    -------
+    (f_hz, amplitude)
+    """
+    fs = positive_finite("fs", fs)
+    n = positive_int("segment length", round(fs / positive_finite("resolution_hz", resolution_hz)))
+    one_of("scaling", scaling, ("peak", "rms"))
+    x = np.asarray(x, dtype=np.float64)
+    if x.size < n:
+        raise ProcessingError(f"need {n} samples for {resolution_hz:g} Hz resolution, got {x.size}")
+    window = np.hanning(n + 1)[:-1]
+    segments = _segments(x - x.mean(), n) * window
+    amplitude = np.abs(np.fft.rfft(segments, axis=1)).mean(axis=0) * 2.0 / window.sum()
+    if scaling == "rms":
+        amplitude /= np.sqrt(2.0)
+    return np.fft.rfftfreq(n, 1 / fs), amplitude
+
+
+def rpm_frequency_map(
+    x: np.ndarray,
+    fs: float,
+    *,
+    rpm: np.ndarray,
+    resolution_hz: float = 2.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Amplitude spectra of consecutive half-overlapping blocks against their mean speed.
+
+    Returns
+    -------
+    (rpm, f_hz, amplitude)
+        Block speeds (rpm), frequencies (Hz), and (blocks, frequencies) amplitudes.
+    """
+    fs = positive_finite("fs", fs)
+    n = positive_int("block length", round(fs / positive_finite("resolution_hz", resolution_hz)))
+    x = np.asarray(x, dtype=np.float64)
+    rpm = np.asarray(rpm, dtype=np.float64)
+    if x.shape != rpm.shape or x.size < n:
+        raise ProcessingError(f"need x and rpm of one length >= {n}")
+    window = np.hanning(n + 1)[:-1]
+    blocks = _segments(x, n)
+    spectra = np.abs(np.fft.rfft((blocks - blocks.mean(axis=1, keepdims=True)) * window, axis=1))
+    speeds = _segments(rpm, n).mean(axis=1)
+    return speeds, np.fft.rfftfreq(n, 1 / fs), spectra * 2.0 / window.sum()
