@@ -30,7 +30,7 @@ import numpy as np
 from torsionlab._validate import one_of, positive_finite
 from torsionlab.errors import ProcessingError
 
-__all__ = ["RpmCurve", "rms_per_rpm"]
+__all__ = ["RpmBinner", "RpmCurve", "rms_per_rpm"]
 
 _PARTS = 4  # parts of a bin whose RMS values give its spread
 
@@ -79,6 +79,101 @@ def _time_weights(t: np.ndarray) -> np.ndarray:
     return 0.5 * (np.concatenate([dt[:1], dt]) + np.concatenate([dt, dt[-1:]]))
 
 
+class RpmBinner:
+    """Accumulates the RMS per speed bin over a signal read in pieces (memory stays flat).
+
+    Parameters
+    ----------
+    speed_t, speed_rpm : numpy.ndarray
+        The input speed profile (s, rpm): gives each sample's speed, the run-up or
+        coast-down sense, and each bin's time span (for the spread).
+    bin_rpm : float
+        Bin width, rpm.
+    rpm_min, rpm_max : float, optional
+        Range of bins; the profile's range by default.
+    direction : {"up", "down"}
+        Keep the samples where the speed rises (run-up) or falls (coast-down).
+    """
+
+    def __init__(
+        self,
+        *,
+        speed_t: np.ndarray,
+        speed_rpm: np.ndarray,
+        bin_rpm: float = 25.0,
+        rpm_min: float | None = None,
+        rpm_max: float | None = None,
+        direction: str = "up",
+    ) -> None:
+        self.t = np.asarray(speed_t, dtype=np.float64)
+        self.rpm = np.asarray(speed_rpm, dtype=np.float64)
+        if self.t.shape != self.rpm.shape or self.t.size < 2:
+            raise ValueError(
+                f"speed_t and speed_rpm must be 1-D of one length >= 2, got {self.t.shape}"
+            )
+        self.width = positive_finite("bin_rpm", bin_rpm)
+        self.direction = one_of("direction", direction, ("up", "down"))
+        # the sense of the speed change, over about a second, ignoring vibration in rpm
+        span = max(1, int(np.searchsorted(self.t, self.t[0] + 1.0)))
+        trend = np.gradient(_centred_mean(self.rpm, span))
+        self.rising = trend >= 0
+        wanted = self.rising if direction == "up" else ~self.rising
+        self.low = float(np.nanmin(self.rpm)) if rpm_min is None else float(rpm_min)
+        self.high = float(np.nanmax(self.rpm)) if rpm_max is None else float(rpm_max)
+        in_range = wanted & (self.rpm >= self.low) & (self.rpm < self.high)
+        if not in_range.any():
+            raise ProcessingError(
+                f"no speed going {direction} in {self.low:.6g} ... {self.high:.6g} rpm"
+            )
+        self.first = int(np.floor(self.low / self.width))
+        self.n_bins = int(np.floor(self.high / self.width)) - self.first + 1
+        index = np.floor(self.rpm[in_range] / self.width).astype(np.int64) - self.first
+        self.start = np.full(self.n_bins, np.inf)
+        self.stop = np.full(self.n_bins, -np.inf)
+        np.minimum.at(self.start, index, self.t[in_range])
+        np.maximum.at(self.stop, index, self.t[in_range])
+        self.energy = np.zeros(self.n_bins * _PARTS)
+        self.duration = np.zeros(self.n_bins * _PARTS)
+        self.count = np.zeros(self.n_bins, np.int64)
+
+    def add(self, x: np.ndarray, t: np.ndarray) -> None:
+        """Add samples ``x`` at times ``t`` (s, increasing; one piece of the signal)."""
+        x = np.asarray(x, dtype=np.float64)
+        t = np.asarray(t, dtype=np.float64)
+        if x.shape != t.shape or x.ndim != 1:
+            raise ValueError(f"x and t must be 1-D of one length, got {x.shape}, {t.shape}")
+        if x.size < 2:
+            return
+        weights = _time_weights(t)
+        rpm = np.interp(t, self.t, self.rpm, left=np.nan, right=np.nan)
+        sense = np.interp(t, self.t, self.rising.astype(np.float64)) >= 0.5
+        keep = (sense if self.direction == "up" else ~sense) & np.isfinite(x) & np.isfinite(rpm)
+        keep &= (rpm >= self.low) & (rpm < self.high)
+        index = np.floor(rpm[keep] / self.width).astype(np.int64) - self.first
+        valid = (index >= 0) & (index < self.n_bins)
+        index, tk = index[valid], t[keep][valid]
+        xk, wk = x[keep][valid], weights[keep][valid]
+        length = np.where(self.stop > self.start, self.stop - self.start, np.inf)[index]
+        part = np.clip((_PARTS * (tk - self.start[index]) / length).astype(np.int64), 0, _PARTS - 1)
+        cell = index * _PARTS + part
+        self.energy += np.bincount(cell, weights=wk * xk**2, minlength=self.energy.size)
+        self.duration += np.bincount(cell, weights=wk, minlength=self.duration.size)
+        self.count += np.bincount(index, minlength=self.n_bins)
+
+    def curve(self) -> RpmCurve:
+        """The RMS per bin of everything added (bins without samples left out)."""
+        energy = self.energy.reshape(self.n_bins, _PARTS)
+        duration = self.duration.reshape(self.n_bins, _PARTS)
+        occupied = self.count > 0
+        if not occupied.any():
+            raise ProcessingError("no samples fell into the speed bins")
+        rms = np.sqrt(energy.sum(axis=1)[occupied] / duration.sum(axis=1)[occupied])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            spread = np.std(np.sqrt(energy / duration), axis=1)[occupied]
+        centres = (np.arange(self.n_bins)[occupied] + self.first + 0.5) * self.width
+        return RpmCurve(centres, rms, self.count[occupied], spread, self.width, self.direction)
+
+
 def rms_per_rpm(
     x: np.ndarray,
     t: np.ndarray,
@@ -89,7 +184,7 @@ def rms_per_rpm(
     rpm_max: float | None = None,
     direction: str = "up",
 ) -> RpmCurve:
-    """RMS of ``x`` in bins of speed.
+    """RMS of ``x`` in bins of speed, for a signal held whole (see :class:`RpmBinner`).
 
     Parameters
     ----------
@@ -106,10 +201,6 @@ def rms_per_rpm(
     direction : {"up", "down"}
         Use the samples where the speed rises (run-up) or falls (coast-down).
 
-    Returns
-    -------
-    RpmCurve
-
     Raises
     ------
     ProcessingError
@@ -122,47 +213,13 @@ def rms_per_rpm(
         raise ValueError(
             f"x, t and rpm must be 1-D of one length >= 2, got {x.shape}, {t.shape}, {rpm.shape}"
         )
-    width = positive_finite("bin_rpm", bin_rpm)
-    one_of("direction", direction, ("up", "down"))
-    weights = _time_weights(t)
-    # the sense of the speed change, over about a second, ignoring vibration in rpm
-    span = max(1, int(np.searchsorted(t, t[0] + 1.0)))
-    trend = np.gradient(_centred_mean(rpm, span))
-    keep = (trend >= 0) if direction == "up" else (trend < 0)
-    low = np.nanmin(rpm) if rpm_min is None else rpm_min
-    high = np.nanmax(rpm) if rpm_max is None else rpm_max
-    keep &= np.isfinite(x) & (rpm >= low) & (rpm < high)
-    if not keep.any():
-        raise ProcessingError(
-            f"no samples with speed going {direction} in {low:.6g} ... {high:.6g} rpm"
-        )
-    index = np.floor(rpm[keep] / width).astype(np.int64)
-    first = int(index.min())
-    index -= first
-    n_bins = int(index.max()) + 1
-    energy = np.bincount(index, weights=weights[keep] * x[keep] ** 2, minlength=n_bins)
-    duration = np.bincount(index, weights=weights[keep], minlength=n_bins)
-    count = np.bincount(index, minlength=n_bins)
-    occupied = count > 0
-    rms = np.sqrt(energy[occupied] / duration[occupied])
-    centres = (np.arange(n_bins)[occupied] + first + 0.5) * width
-    spread = _spread(index, t[keep], x[keep], weights[keep], n_bins)[occupied]
-    return RpmCurve(centres, rms, count[occupied], spread, width, direction)
-
-
-def _spread(
-    index: np.ndarray, t: np.ndarray, x: np.ndarray, w: np.ndarray, n_bins: int
-) -> np.ndarray:
-    """Standard deviation of the RMS over four equal time parts of every bin."""
-    start = np.full(n_bins, np.inf)
-    stop = np.full(n_bins, -np.inf)
-    np.minimum.at(start, index, t)
-    np.maximum.at(stop, index, t)
-    length = np.where(stop > start, stop - start, np.inf)
-    part = np.minimum((_PARTS * (t - start[index]) / length[index]).astype(np.int64), _PARTS - 1)
-    cell = index * _PARTS + part
-    energy = np.bincount(cell, weights=w * x**2, minlength=n_bins * _PARTS).reshape(n_bins, _PARTS)
-    duration = np.bincount(cell, weights=w, minlength=n_bins * _PARTS).reshape(n_bins, _PARTS)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        parts = np.sqrt(energy / duration)
-    return np.std(parts, axis=1)
+    binner = RpmBinner(
+        speed_t=t,
+        speed_rpm=rpm,
+        bin_rpm=bin_rpm,
+        rpm_min=rpm_min,
+        rpm_max=rpm_max,
+        direction=direction,
+    )
+    binner.add(x, t)
+    return binner.curve()

@@ -27,7 +27,7 @@ import numpy as np
 
 import torsionlab
 from torsionlab.acquisition import runformat as fmt
-from torsionlab.acquisition.runreader import EncoderReader, RunReader, open_run
+from torsionlab.acquisition.runreader import EncoderReader, RunReader, SampledReader, open_run
 from torsionlab.errors import ProcessingError, RunFileError
 from torsionlab.processing.encoder import (
     ShaftAngle,
@@ -37,7 +37,7 @@ from torsionlab.processing.encoder import (
 )
 from torsionlab.processing.orders import angle_resample, order_spectra
 from torsionlab.processing.peaks import Resonance, find_resonances
-from torsionlab.processing.rpmbins import RpmCurve, rms_per_rpm
+from torsionlab.processing.rpmbins import RpmBinner, RpmCurve, rms_per_rpm
 from torsionlab.processing.torsional import mean_rotation, torsional_vibration
 
 __all__ = ["ProcessingParameters", "RunResults", "StationResult", "process_run", "write_results"]
@@ -148,6 +148,55 @@ def _reference(run: RunReader) -> EncoderReader:
     return min(run.encoders.values(), key=lambda e: abs(np.log(e.spec.speed_ratio)))
 
 
+#: Samples of a sampled channel processed at a time: memory does not grow with the run.
+CHUNK_SAMPLES = 1 << 21
+
+
+def _sampled_result(
+    channel: SampledReader,
+    speed_t: np.ndarray,
+    speed_rpm: np.ndarray,
+    input_angle: np.ndarray,
+    p: ProcessingParameters,
+) -> StationResult | None:
+    """RMS per rpm and order cut of a sampled channel, read piece by piece.
+
+    Each piece is order-tracked on its own; blocks of whole revolutions do not
+    straddle pieces (a few of ``CHUNK_SAMPLES`` samples each are left out).
+    """
+    binner = RpmBinner(speed_t=speed_t, speed_rpm=speed_rpm, bin_rpm=p.bin_rpm)
+    cut_rpm, cut = [], []
+    for block in channel.iter_chunks(CHUNK_SAMPLES):
+        t = block.times()
+        inside = (t >= speed_t[0]) & (t <= speed_t[-1])
+        if inside.sum() < 2:
+            continue
+        samples, t = block.samples[inside], t[inside]
+        binner.add(samples, t)
+        theta, y = angle_resample(
+            samples, block.fs, t0=float(t[0]), t_angle=speed_t, angle=input_angle,
+            max_order=p.max_order,
+        )  # fmt: skip
+        spr = round(2 * np.pi / (theta[1] - theta[0]))
+        if y.size < spr * p.revolutions:
+            continue
+        y_rpm = np.interp(np.interp(theta, input_angle, speed_t), speed_t, speed_rpm)
+        spectra = order_spectra(y, samples_per_rev=spr, revolutions=p.revolutions, rpm=y_rpm)
+        cut_rpm.append(spectra.rpm)
+        cut.append(spectra.cut(p.order))
+    if not cut:
+        return None
+    return StationResult(
+        name=channel.spec.name,
+        kind="sampled",
+        station=channel.spec.station,
+        unit=channel.spec.unit,
+        rms=binner.curve(),
+        order_rpm=np.concatenate(cut_rpm),
+        order_magnitude=np.concatenate(cut),
+    )
+
+
 def process_run(
     path: str | os.PathLike[str], parameters: ProcessingParameters | None = None
 ) -> RunResults:
@@ -201,33 +250,9 @@ def process_run(
             )
             stations.append(result)
         for channel in run.sampled.values():
-            block = channel.read()
-            if block.samples.size == 0:
-                continue
-            t = block.times()
-            rpm = rpm_at(t)
-            ok = np.isfinite(rpm)
-            if ok.sum() < 2:
-                continue
-            curve = rms_per_rpm(block.samples[ok], t[ok], rpm=rpm[ok], bin_rpm=p.bin_rpm)
-            theta, y = angle_resample(
-                block.samples, block.fs, t0=block.t0, t_angle=speed_t, angle=input_angle,
-                max_order=p.max_order,
-            )  # fmt: skip
-            spr = round(2 * np.pi / (theta[1] - theta[0]))
-            y_rpm = rpm_at(np.interp(theta, input_angle, speed_t))
-            spectra = order_spectra(y, samples_per_rev=spr, revolutions=p.revolutions, rpm=y_rpm)
-            stations.append(
-                StationResult(
-                    name=channel.spec.name,
-                    kind="sampled",
-                    station=channel.spec.station,
-                    unit=channel.spec.unit,
-                    rms=curve,
-                    order_rpm=spectra.rpm,
-                    order_magnitude=spectra.cut(p.order),
-                )
-            )
+            sampled = _sampled_result(channel, speed_t, speed_rpm, input_angle, p)
+            if sampled is not None:
+                stations.append(sampled)
         for bus in run.can.values():
             for signal in bus.spec.signals:
                 if signal.unit.strip().lower() != "rpm":
