@@ -136,8 +136,11 @@ class RpmBinner:
         self.duration = np.zeros(self.n_bins * _PARTS)
         self.count = np.zeros(self.n_bins, np.int64)
 
-    def add(self, x: np.ndarray, t: np.ndarray) -> None:
-        """Add samples ``x`` at times ``t`` (s, increasing; one piece of the signal)."""
+    def add(self, x: np.ndarray, t: np.ndarray, *, samples_per_value: int = 1) -> None:
+        """Add samples ``x`` at times ``t`` (s, increasing; one piece of the signal).
+
+        ``samples_per_value`` > 1 when each value is the RMS of that many samples
+        (the bins then count samples, not values)."""
         x = np.asarray(x, dtype=np.float64)
         t = np.asarray(t, dtype=np.float64)
         if x.shape != t.shape or x.ndim != 1:
@@ -158,7 +161,7 @@ class RpmBinner:
         cell = index * _PARTS + part
         self.energy += np.bincount(cell, weights=wk * xk**2, minlength=self.energy.size)
         self.duration += np.bincount(cell, weights=wk, minlength=self.duration.size)
-        self.count += np.bincount(index, minlength=self.n_bins)
+        self.count += samples_per_value * np.bincount(index, minlength=self.n_bins)
 
     def curve(self) -> RpmCurve:
         """The RMS per bin of everything added (bins without samples left out)."""

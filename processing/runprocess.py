@@ -152,6 +152,23 @@ def _reference(run: RunReader) -> EncoderReader:
 CHUNK_SAMPLES = 1 << 21
 
 
+#: Samples whose mean square enters the speed bins as one value (1.25 ms at 51.2 kHz).
+ENERGY_BLOCK = 64
+
+
+def _mean_square_blocks(x: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Root mean square of consecutive blocks of ``ENERGY_BLOCK`` samples, at their middle
+    times: the same RMS per speed bin (to within a block at the bin edges) for far fewer
+    speed look-ups."""
+    n = x.size // ENERGY_BLOCK * ENERGY_BLOCK
+    if n == 0:
+        return x, t
+    squares = np.asarray(x[:n], dtype=np.float64).reshape(-1, ENERGY_BLOCK) ** 2
+    rms = np.sqrt(np.nanmean(squares, axis=1))
+    middle = t[:n].reshape(-1, ENERGY_BLOCK).mean(axis=1)
+    return rms, middle
+
+
 def _sampled_result(
     channel: SampledReader,
     speed_t: np.ndarray,
@@ -172,7 +189,7 @@ def _sampled_result(
         if inside.sum() < 2:
             continue
         samples, t = block.samples[inside], t[inside]
-        binner.add(samples, t)
+        binner.add(*_mean_square_blocks(samples, t), samples_per_value=ENERGY_BLOCK)
         theta, y = angle_resample(
             samples, block.fs, t0=float(t[0]), t_angle=speed_t, angle=input_angle,
             max_order=p.max_order,
