@@ -18,6 +18,7 @@ import hashlib
 import json
 import os
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -266,10 +267,14 @@ def process_run(
                 double_triggers=shaft.double_triggers,
             )
             stations.append(result)
-        for channel in run.sampled.values():
-            sampled = _sampled_result(channel, speed_t, speed_rpm, input_angle, p)
-            if sampled is not None:
-                stations.append(sampled)
+        # sampled channels in parallel: filtering, interpolation and FFTs release the GIL
+        # (h5py serialises the reads themselves)
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            sampled = pool.map(
+                lambda channel: _sampled_result(channel, speed_t, speed_rpm, input_angle, p),
+                list(run.sampled.values()),
+            )
+            stations += [result for result in sampled if result is not None]
         for bus in run.can.values():
             for signal in bus.spec.signals:
                 if signal.unit.strip().lower() != "rpm":
