@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import datetime as dt
 import os
-import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -100,7 +99,7 @@ def acquire(
         if recorder.stats.samples + recorder.stats.edges + recorder.stats.frames == 0:
             writer.discard()  # nothing was recorded (a source did not open): leave nothing behind
         else:
-            writer.__exit__(*sys.exc_info())  # flushed and closed, kept as .partial.h5
+            writer.close(publish=False)  # flushed and closed, kept as .partial.h5
         raise
     writer.close()
     try:  # checks that need the whole recording; the run file stands either way

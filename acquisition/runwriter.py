@@ -477,10 +477,14 @@ class RunWriter:
 
     # -- closing ----------------------------------------------------------------------------
 
-    def close(self) -> Path:
-        """Flush, finalize and publish the run file under its name; returns its path."""
-        self._shutdown(publish=True)
-        return self.path
+    def close(self, *, publish: bool = True) -> Path:
+        """Flush, close and, with ``publish``, finalize the run file under its name.
+
+        Returns where the file now is: the output, or the ``.partial.h5`` file when
+        not published (a recording that ended in an error keeps that name).
+        """
+        self._shutdown(publish=publish)
+        return self.path if publish else self.partial_path
 
     def discard(self) -> None:
         """Close and delete the unfinished file (for outputs that can be made again, such as
