@@ -185,6 +185,27 @@ class EncoderChannel:
         pulses = self.ppr - len(self.missing_teeth)
         return 2 * pulses if self.edge == "both" else pulses
 
+    def revolution_rpm(self, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Speed of this shaft over each full revolution of ``edges`` (s), in rpm.
+
+        Every revolution spans ``pulses_per_rev`` intervals, so tooth spacing errors
+        and missing teeth cancel. Returns the time at the end of each revolution and
+        its mean speed; revolutions that do not advance in time are left out.
+
+        Examples
+        --------
+        >>> enc = EncoderChannel(name="e", ppr=4)
+        >>> enc.revolution_rpm(np.arange(10) * 0.25)[1].tolist()  # 1 rev/s
+        [60.0, 60.0, 60.0, 60.0, 60.0, 60.0]
+        """
+        edges = np.asarray(edges, dtype=np.float64)
+        n = self.pulses_per_rev
+        if edges.size <= n:
+            return np.empty(0), np.empty(0)
+        duration = edges[n:] - edges[:-n]
+        keep = duration > 0
+        return edges[n:][keep], 60.0 / duration[keep]
+
     @property
     def uses_ticks(self) -> bool:
         """True when edges are stored as integer counter ticks."""

@@ -229,12 +229,9 @@ def _summarize_encoder(reader: EncoderReader) -> ChannelSummary:
             if big.size and dt[big].max() > longest:
                 longest = float(dt[big].max())
                 longest_at = float(chunk[big[np.argmax(dt[big])]])
-        if chunk.size > per_rev:
-            revolution = chunk[per_rev:] - chunk[:-per_rev]  # s per revolution, tooth errors cancel
-            revolution = revolution[revolution > 0]
-            if revolution.size:
-                rpm_min = min(rpm_min, 60.0 / float(revolution.max()))
-                rpm_max = max(rpm_max, 60.0 / float(revolution.min()))
+        _, rpm = spec.revolution_rpm(chunk)
+        if rpm.size:
+            rpm_min, rpm_max = min(rpm_min, float(rpm.min())), max(rpm_max, float(rpm.max()))
     problems = checks.problems("edge timestamps")
     if gaps:
         problems.append(

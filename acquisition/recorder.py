@@ -87,11 +87,10 @@ class RecordingStats:
         else:
             self.edges += n
             spec = specs.get(block.channel)
-            if spec is not None and n > spec.pulses_per_rev:
-                t = block.timestamps()
-                if t[-1] > t[0]:
-                    revolutions = (n - 1) / spec.pulses_per_rev
-                    self.input_rpm = 60.0 * revolutions / (t[-1] - t[0]) / spec.speed_ratio
+            if spec is not None:
+                _, rpm = spec.revolution_rpm(block.timestamps())
+                if rpm.size:
+                    self.input_rpm = float(rpm[-1]) / spec.speed_ratio
         name = block_channel(block)
         self.per_channel[name] = self.per_channel.get(name, 0) + n
 

@@ -118,14 +118,9 @@ class RerunSink:
                 [self._edge_tail.get(block.channel, np.empty(0)), block.timestamps()]
             )
             self._edge_tail[block.channel] = edges[-spec.pulses_per_rev :]
-            if edges.size <= spec.pulses_per_rev:
-                return
-            per_rev = edges[spec.pulses_per_rev :] - edges[: -spec.pulses_per_rev]
-            keep = per_rev > 0
-            rpm = 60.0 / per_rev[keep] / spec.speed_ratio
-            times = edges[spec.pulses_per_rev :][keep]
+            times, rpm = spec.revolution_rpm(edges)
             step = max(1, rpm.size // 50)  # about 50 speed points per block
-            self._columns(f"speed/{block.channel}", times[::step], rpm[::step])
+            self._columns(f"speed/{block.channel}", times[::step], rpm[::step] / spec.speed_ratio)
         elif isinstance(block, SignalBlock):
             self._columns(
                 f"can/{block.bus}/{block.signal}", block.t, np.asarray(block.values, np.float64)

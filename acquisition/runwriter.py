@@ -34,7 +34,7 @@ import os
 import threading
 import time
 import uuid
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from types import TracebackType
@@ -531,8 +531,3 @@ class RunWriter:
         # After an error everything appended is still flushed and the file closed
         # cleanly, but it keeps its .partial name: only a clean close publishes.
         self._shutdown(publish=exc_type is None)
-
-    def write_all(self, blocks: Iterable[Block]) -> None:
-        """Append every block of an iterable."""
-        for block in blocks:
-            self.write(block)
