@@ -18,7 +18,7 @@ from rich.table import Table
 
 import torsionlab
 from torsionlab.acquisition.inspection import RunSummary, inspect_run
-from torsionlab.errors import TorsionlabError
+from torsionlab.errors import TorsionlabError, refuse_existing
 
 app = typer.Typer(
     name="torsionlab",
@@ -203,8 +203,8 @@ def acquire(
     if not flush_interval > 0:
         raise TorsionlabError(f"must be positive, got {flush_interval}", where="--flush-interval")
     bench = load_bench_config(config)
-    if rrd is not None and rrd.exists() and not force:
-        raise TorsionlabError("output exists; use --force to overwrite it", where=rrd)
+    if rrd is not None:
+        refuse_existing(rrd, force=force)
     console = Console(stderr=True)
     sinks = []
     if live or viewer_url or rrd:
@@ -307,8 +307,7 @@ def process(
         raise TorsionlabError(f"must be positive, got {order}", where="--order")
     if not bin_rpm > 0:
         raise TorsionlabError(f"must be positive, got {bin_rpm}", where="--bin-rpm")
-    if out.exists() and not force:
-        raise TorsionlabError("output exists; use --force to overwrite it", where=out)
+    refuse_existing(out, force=force)  # before the work, not after it
     results = process_run(run, ProcessingParameters(order=order, bin_rpm=bin_rpm))
     path = write_results(results, out, force=force)
     summary = results.summary()

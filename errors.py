@@ -29,6 +29,7 @@ __all__ = [
     "RunFileError",
     "SourceError",
     "TorsionlabError",
+    "refuse_existing",
 ]
 
 
@@ -70,3 +71,12 @@ class ProcessingError(TorsionlabError, ValueError):
 
 class ModelError(TorsionlabError, ValueError):
     """A driveline model cannot be assembled or solved."""
+
+
+def refuse_existing(path: str | os.PathLike[str], *, force: bool) -> None:
+    """Raise RunFileError if an output ``path`` exists and ``force`` is false.
+
+    The one check behind every "never overwrite without --force".
+    """
+    if not force and os.path.exists(path):
+        raise RunFileError("output exists; use --force to overwrite it", where=path)

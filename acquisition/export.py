@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from torsionlab.acquisition.runreader import RunReader
-from torsionlab.errors import RunFileError
+from torsionlab.errors import RunFileError, refuse_existing
 
 __all__ = ["export_can_log", "export_csv", "export_mdf", "export_tdms", "time_origin_epoch"]
 
@@ -44,10 +44,8 @@ def time_origin_epoch(run: RunReader) -> float:
 
 
 def _out(path: str | os.PathLike[str], force: bool) -> Path:
-    file = Path(path)
-    if file.exists() and not force:
-        raise RunFileError("output exists; use --force to overwrite it", where=file)
-    return file
+    refuse_existing(path, force=force)
+    return Path(path)
 
 
 def export_can_log(

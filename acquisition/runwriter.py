@@ -63,7 +63,7 @@ from torsionlab.acquisition.channels import (
     RunInfo,
     SampledChannel,
 )
-from torsionlab.errors import RunFileError
+from torsionlab.errors import RunFileError, refuse_existing
 
 __all__ = ["RunWriter", "partial_path", "utc_now"]
 
@@ -207,8 +207,7 @@ class RunWriter:
     def _check_outputs(self, force: bool) -> None:
         if force:
             return
-        if self.path.exists():
-            raise RunFileError("output exists; use --force to overwrite it", where=self.path)
+        refuse_existing(self.path, force=force)
         if self.partial_path.exists():
             raise RunFileError(
                 "an unfinished recording is in the way; inspect or move it, or use --force",

@@ -29,7 +29,7 @@ import numpy as np
 import torsionlab
 from torsionlab.acquisition import runformat as fmt
 from torsionlab.acquisition.runreader import EncoderReader, RunReader, SampledReader, open_run
-from torsionlab.errors import ProcessingError, RunFileError
+from torsionlab.errors import ProcessingError, refuse_existing
 from torsionlab.processing.encoder import (
     ShaftAngle,
     compensate_teeth,
@@ -335,8 +335,7 @@ def write_results(results: RunResults, out: str | os.PathLike[str], *, force: bo
     """Write a results file atomically (temporary file, then rename); refuses to replace an
     existing file unless ``force``."""
     target = Path(out)
-    if target.exists() and not force:
-        raise RunFileError("output exists; use --force to overwrite it", where=target)
+    refuse_existing(target, force=force)
     target.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(
         prefix=f".{target.name}.", suffix=".tmp", dir=target.parent
