@@ -20,24 +20,13 @@ import can
 import numpy as np
 
 from torsionlab.acquisition.benchconfig import SensorConfig, SourceConfig
-from torsionlab.acquisition.blocks import FRAME_DTYPE, Block, CountBlock, FrameBlock
+from torsionlab.acquisition.blocks import FRAME_DTYPE, FRAME_FLAGS, Block, CountBlock, FrameBlock
 from torsionlab.acquisition.sources import Source
 from torsionlab.errors import ConfigError, SourceError
 
 __all__ = ["CanSource", "frames_from_messages"]
 
 _BATCH = 4096
-
-#: FRAME_DTYPE flags in the bit order frames_from_messages packs them.
-_FLAGS = (
-    "is_extended",
-    "is_remote",
-    "is_error",
-    "is_fd",
-    "bitrate_switch",
-    "error_state_indicator",
-    "is_rx",
-)
 
 
 def frames_from_messages(messages: Sequence[can.Message], origin_epoch: float = 0.0) -> np.ndarray:
@@ -73,7 +62,7 @@ def frames_from_messages(messages: Sequence[can.Message], origin_epoch: float = 
         np.uint8,
         n,
     )
-    for bit, name in enumerate(_FLAGS):
+    for bit, name in enumerate(FRAME_FLAGS):  # the order the generator above packs them in
         frames[name] = (packed >> bit) & 1
     payloads = [m.data if m.data is not None else b"" for m in messages]
     lengths = np.fromiter(map(len, payloads), np.int64, n)
