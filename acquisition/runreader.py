@@ -41,6 +41,7 @@ from torsionlab.acquisition.channels import (
     RunInfo,
     SampledChannel,
 )
+from torsionlab.acquisition.chunkread import read_rows
 from torsionlab.errors import RunFileError
 
 __all__ = [
@@ -184,7 +185,9 @@ class SampledReader(_ChannelReader):
                 hi = min(hi, start + _first_index_at(t_stop, t0, fs))
             if hi > lo:
                 t_first = t0 + (lo - start) / fs
-                blocks.append(SampledBlock(self.spec.name, t_first, fs, self.samples[lo:hi]))
+                blocks.append(
+                    SampledBlock(self.spec.name, t_first, fs, read_rows(self.samples, lo, hi))
+                )
         return blocks
 
     def read(self, t_start: float | None = None, t_stop: float | None = None) -> SampledBlock:
@@ -211,7 +214,7 @@ class SampledReader(_ChannelReader):
         for segment_start, segment_t0, segment_end in self.segment_bounds():
             for lo, hi in _iter_ranges(segment_end - segment_start, chunk_samples):
                 t0 = segment_t0 + lo / self.spec.fs
-                samples = self.samples[segment_start + lo : segment_start + hi]
+                samples = read_rows(self.samples, segment_start + lo, segment_start + hi)
                 yield SampledBlock(self.spec.name, t0, self.spec.fs, samples)
 
     def segment_bounds(self) -> list[tuple[int, float, int]]:
@@ -251,7 +254,7 @@ class EncoderReader(_ChannelReader):
         """Stored edges ``[start, stop)`` as written: ticks (int64) or seconds (float64)."""
         n = self.n_edges
         stop = n if stop is None else min(stop, n)
-        return self.edges[start:stop]
+        return read_rows(self.edges, start, stop)
 
     def to_seconds(self, raw: np.ndarray) -> np.ndarray:
         """Convert stored edge values to run time in s."""
@@ -271,7 +274,7 @@ class EncoderReader(_ChannelReader):
     def iter_chunks(self, chunk_edges: int = _DEFAULT_CHUNK_ROWS) -> Iterator[np.ndarray]:
         """Edge times in s, in pieces of at most ``chunk_edges``."""
         for lo, hi in _iter_ranges(self.n_edges, chunk_edges):
-            yield self.to_seconds(self.edges[lo:hi])
+            yield self.to_seconds(read_rows(self.edges, lo, hi))
 
 
 class CanBusReader(_ChannelReader):
