@@ -217,6 +217,26 @@ class SampledReader(_ChannelReader):
                 samples = read_rows(self.samples, segment_start + lo, segment_start + hi)
                 yield SampledBlock(self.spec.name, t0, self.spec.fs, samples)
 
+    def iter_chunks_with_margins(
+        self, chunk_samples: int, margin: int
+    ) -> Iterator[tuple[SampledBlock, slice]]:
+        """Chunks of at most ``chunk_samples`` samples with up to ``margin`` samples of
+        their neighbours on each side (within a segment), for filters that need them.
+
+        Yields ``(block, own)``: the samples with their margins, and the slice of
+        them that is the chunk; the chunks' own samples tile each segment.
+        """
+        if margin < 0:
+            raise ValueError(f"{margin=} must not be negative")
+        fs = self.spec.fs
+        for segment_start, segment_t0, segment_end in self.segment_bounds():
+            n = segment_end - segment_start
+            for lo, hi in _iter_ranges(n, chunk_samples):
+                first, last = max(0, lo - margin), min(n, hi + margin)
+                samples = read_rows(self.samples, segment_start + first, segment_start + last)
+                block = SampledBlock(self.spec.name, segment_t0 + first / fs, fs, samples)
+                yield block, slice(lo - first, hi - first)
+
     def segment_bounds(self) -> list[tuple[int, float, int]]:
         """(start index, start time, end index) of every segment holding committed samples.
 

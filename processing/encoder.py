@@ -42,7 +42,17 @@ from scipy.ndimage import median_filter
 from torsionlab._validate import positive_finite, positive_int
 from torsionlab.errors import ProcessingError
 
-__all__ = ["ShaftAngle", "compensate_teeth", "edge_angles", "estimate_tooth_errors", "shaft_speed"]
+__all__ = [
+    "EdgeCount",
+    "ShaftAngle",
+    "compensate_teeth",
+    "count_edges",
+    "edge_angles",
+    "estimate_tooth_errors",
+    "pitch_sizes",
+    "shaft_speed",
+    "tooth_errors_from_sizes",
+]
 
 #: An interval below this share of the local pitch time is a double trigger.
 DOUBLE_TRIGGER_SHARE = 0.5
@@ -151,6 +161,51 @@ def edge_angles(
     ppr = positive_int("ppr", ppr)
     missing = tuple(sorted(int(m) for m in missing_teeth))
     window = positive_int("window", window) if window is not None else 2 * ppr + 1
+    counted = count_edges(edges, ppr=ppr, missing_teeth=missing, window=window)
+    return ShaftAngle(
+        t=counted.t,
+        angle=2 * np.pi / ppr * counted.count,
+        tooth=(counted.tooth_of_first + counted.count) % ppr,
+        ppr=ppr,
+        dropouts=int(counted.lost.sum()),
+        double_triggers=counted.removed,
+        referenced=counted.referenced,
+    )
+
+
+@dataclass(frozen=True)
+class EdgeCount:
+    """Edges counted in tooth positions (what :func:`edge_angles` builds on).
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Edge times in s, double triggers and exact duplicates removed.
+    count : numpy.ndarray
+        Tooth positions (missing teeth included) from the first edge, int64.
+    tooth_of_first : int
+        Position of the first edge's tooth on the wheel.
+    referenced : bool
+        True when ``tooth_of_first`` was fixed by a missing-tooth gap.
+    lost : numpy.ndarray
+        Pulses missing in each interval (``t.size - 1`` values), the wheel's
+        missing teeth not counted.
+    removed : int
+        Edges removed (double triggers and exact duplicates).
+    """
+
+    t: np.ndarray
+    count: np.ndarray
+    tooth_of_first: int
+    referenced: bool
+    lost: np.ndarray
+    removed: int
+
+
+def count_edges(
+    edges: np.ndarray, *, ppr: int, missing_teeth: tuple[int, ...], window: int
+) -> EdgeCount:
+    """Count edge intervals in tooth pitches (see :func:`edge_angles` for the parameters)."""
     t = np.asarray(edges, dtype=np.float64)
     if t.ndim != 1 or t.size < 3:
         raise ProcessingError(f"need at least 3 edge times, got {t.size}")
@@ -160,6 +215,7 @@ def edge_angles(
     duplicates = int(np.asarray(edges).size - t.size)
     t, doubles = _remove_double_triggers(t, window)
     dt = np.diff(t)
+    missing = missing_teeth
     gap_pitches = len(missing) + 1
     # the pitch time of a missing-tooth wheel's ordinary intervals
     pitch = _local_pitch_time(dt, window)
@@ -175,22 +231,18 @@ def edge_angles(
             tooth_of_first = int((after_gap - counts_to_gap) % ppr)
             referenced = True
     count = np.concatenate([[0], np.cumsum(steps)])
-    tooth = (tooth_of_first + count) % ppr
     # pitches skipped beyond the positions the wheel lacks are dropouts
     skipped_missing = np.zeros_like(steps)
     if missing and referenced:
         absolute = tooth_of_first + count  # position counter, missing positions included
         skipped_missing = _missing_between(absolute[:-1] + 1, absolute[1:], missing, ppr)
-    dropouts = int(np.sum(np.maximum(steps - 1 - skipped_missing, 0)))
-    angle = 2 * np.pi / ppr * count
-    return ShaftAngle(
+    return EdgeCount(
         t=t,
-        angle=angle,
-        tooth=tooth.astype(np.int64),
-        ppr=ppr,
-        dropouts=dropouts,
-        double_triggers=doubles + duplicates,
+        count=count,
+        tooth_of_first=tooth_of_first,
         referenced=referenced,
+        lost=np.maximum(steps - 1 - skipped_missing, 0),
+        removed=doubles + duplicates,
     )
 
 
@@ -246,14 +298,38 @@ def estimate_tooth_errors(shaft: ShaftAngle, *, exclude_orders: Sequence[int] = 
     ProcessingError
         With fewer than three revolutions of edges.
     """
+    if shaft.t.size < 3 * shaft.ppr + 1:
+        raise ProcessingError(f"need at least 3 revolutions of edges, got {shaft.t.size}")
+    return tooth_errors_from_sizes(*pitch_sizes(shaft), exclude_orders=exclude_orders)
+
+
+def pitch_sizes(shaft: ShaftAngle, *, own: slice | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Measured angular size of every pitch, summed per tooth position, and how often
+    each position was seen: the statistics behind :func:`estimate_tooth_errors`,
+    which add up over the pieces of a long record.
+
+    Parameters
+    ----------
+    shaft : ShaftAngle
+    own : slice, optional
+        Only the intervals starting at these edges count (the piece's own edges,
+        when ``shaft`` holds margins from its neighbours).
+
+    Returns
+    -------
+    sizes, counts : numpy.ndarray
+        ``ppr`` sums of measured pitch sizes (rad) and numbers of pitches.
+    """
     ppr = shaft.ppr
     pitches = np.diff(shaft.angle)
-    if shaft.t.size < 3 * ppr + 1:
-        raise ProcessingError(f"need at least 3 revolutions of edges, got {shaft.t.size}")
     # time of one revolution centred on each interval, from the edges' cumulative angle
     turn = 2 * np.pi
     mid_angle = 0.5 * (shaft.angle[1:] + shaft.angle[:-1])
     inside = (mid_angle - turn / 2 >= shaft.angle[0]) & (mid_angle + turn / 2 <= shaft.angle[-1])
+    if own is not None:
+        mine = np.zeros_like(inside)
+        mine[own] = True
+        inside &= mine
     t_before = np.interp(mid_angle[inside] - turn / 2, shaft.angle, shaft.t)
     t_after = np.interp(mid_angle[inside] + turn / 2, shaft.angle, shaft.t)
     dt = np.diff(shaft.t)[inside]
@@ -268,8 +344,25 @@ def estimate_tooth_errors(shaft: ShaftAngle, *, exclude_orders: Sequence[int] = 
     for width in np.unique(positions):
         sel = positions == width
         for k in range(width):
-            np.add.at(sizes, (first_tooth[sel] + k) % ppr, share[sel] / width)
-            np.add.at(counts, (first_tooth[sel] + k) % ppr, 1)
+            tooth = (first_tooth[sel] + k) % ppr
+            sizes += np.bincount(tooth, weights=share[sel] / width, minlength=ppr)
+            counts += np.bincount(tooth, minlength=ppr)
+    return sizes, counts
+
+
+def tooth_errors_from_sizes(
+    sizes: np.ndarray, counts: np.ndarray, *, exclude_orders: Sequence[int] = ()
+) -> np.ndarray:
+    """Per-tooth angle errors (rad) from summed pitch sizes (see :func:`pitch_sizes`
+    and, for ``exclude_orders`` and the result, :func:`estimate_tooth_errors`).
+
+    Raises
+    ------
+    ProcessingError
+        If some tooth position was never seen.
+    """
+    turn = 2 * np.pi
+    ppr = sizes.size
     if np.any(counts == 0):
         raise ProcessingError("some tooth positions were never seen")
     size = sizes / counts
@@ -303,7 +396,9 @@ def _isolated(deviation: np.ndarray, *, threshold: float = 6.0) -> np.ndarray:
     return np.where(np.abs(residual) > threshold * scale, residual, 0.0)
 
 
-def compensate_teeth(shaft: ShaftAngle, errors: np.ndarray) -> ShaftAngle:
+def compensate_teeth(
+    shaft: ShaftAngle, errors: np.ndarray, *, zero_tooth: int | None = None
+) -> ShaftAngle:
     """The shaft angle with each edge moved to its tooth's true position.
 
     Parameters
@@ -311,11 +406,15 @@ def compensate_teeth(shaft: ShaftAngle, errors: np.ndarray) -> ShaftAngle:
     shaft : ShaftAngle
     errors : numpy.ndarray
         Per-tooth angle errors (rad), as :func:`estimate_tooth_errors` gives them.
+    zero_tooth : int, optional
+        The tooth whose angle stays as it is; the first edge's by default (give the
+        record's first tooth when compensating one piece of a long record).
     """
     errors = np.asarray(errors, dtype=np.float64)
     if errors.shape != (shaft.ppr,):
         raise ValueError(
             f"errors must have one value per tooth position ({shaft.ppr}), got {errors.shape}"
         )
-    corrected = shaft.angle + errors[shaft.tooth] - errors[shaft.tooth[0]]
+    zero = int(shaft.tooth[0]) if zero_tooth is None else zero_tooth
+    corrected = shaft.angle + errors[shaft.tooth] - errors[zero]
     return replace(shaft, angle=corrected)

@@ -44,7 +44,13 @@ from scipy.signal import butter, resample_poly, sosfiltfilt
 from torsionlab._validate import one_of, positive_finite, positive_int
 from torsionlab.errors import ProcessingError
 
-__all__ = ["OrderSpectra", "angle_from_rpm", "angle_resample", "order_spectra"]
+__all__ = [
+    "OrderSpectra",
+    "OrderSpectraStream",
+    "angle_from_rpm",
+    "angle_resample",
+    "order_spectra",
+]
 
 _OVERSAMPLING = 32  # samples per period of the fastest content before linear interpolation
 
@@ -96,8 +102,8 @@ def angle_resample(
     x = np.asarray(x, dtype=np.float64)
     t_angle = np.asarray(t_angle, dtype=np.float64)
     angle = np.asarray(angle, dtype=np.float64)
-    t = t0 + np.arange(x.size) / fs
-    inside = (t_angle >= t[0]) & (t_angle <= t[-1])
+    t_end = t0 + (x.size - 1) / fs
+    inside = (t_angle >= t0) & (t_angle <= t_end)
     if inside.sum() < 2 or np.any(np.diff(angle) <= 0):
         raise ProcessingError("the shaft angle must increase over the signal's time span")
     rev_per_s = np.diff(angle[inside]) / np.diff(t_angle[inside]) / (2 * np.pi)
@@ -116,13 +122,15 @@ def angle_resample(
         x = sosfiltfilt(butter(8, cutoff, fs=fs, output="sos"), x)
     factor = max(1, int(np.ceil(_OVERSAMPLING * content / fs)))
     if factor > 1:
-        x = resample_poly(x, factor, 1)
-        t = t0 + np.arange(x.size) / (fs * factor)
+        x = resample_poly(x, factor, 1)[: (x.size - 1) * factor + 1]
     step = 2 * np.pi / samples_per_rev
-    start, stop = np.interp([t[0], t[-1]], t_angle, angle)
+    start, stop = np.interp([t0, t_end], t_angle, angle)
     theta = np.arange(np.ceil(start / step), np.floor(stop / step) + 1) * step
-    times = np.interp(theta, angle, t_angle)
-    return theta, np.interp(times, t, x)
+    # linear interpolation on the even time grid: position in samples, then the two around it
+    position = np.clip((np.interp(theta, angle, t_angle) - t0) * (fs * factor), 0, x.size - 1)
+    index = np.minimum(position.astype(np.int64), x.size - 2)
+    fraction = position - index
+    return theta, x[index] + fraction * (x[index + 1] - x[index])
 
 
 @dataclass(frozen=True)
@@ -200,6 +208,75 @@ def order_spectra(
     speeds = np.full(starts.size, np.nan)
     if rpm is not None:
         rpm = np.asarray(rpm, dtype=np.float64)
-        cumulative = np.concatenate([[0.0], np.cumsum(rpm)])
+        unknown = ~np.isfinite(rpm)  # a block with a sample of unknown speed has none
+        cumulative = np.concatenate([[0.0], np.cumsum(np.where(unknown, 0.0, rpm))])
+        missing = np.concatenate([[0], np.cumsum(unknown)])
         speeds = (cumulative[starts + n] - cumulative[starts]) / n
+        speeds[missing[starts + n] > missing[starts]] = np.nan
     return OrderSpectra(orders, speeds, spectrum, scaling)
+
+
+class OrderSpectraStream:
+    """:func:`order_spectra` of an angle-domain signal that arrives in consecutive pieces.
+
+    Samples not yet filling a block are kept for the next piece, so the blocks
+    (and the spectra) are the same as for the whole signal; :meth:`reset` starts
+    afresh after a gap.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.cos(2 * 2 * np.pi * np.arange(64 * 40) / 64)  # order 2, 40 revolutions
+    >>> stream = OrderSpectraStream(samples_per_rev=64, revolutions=8)
+    >>> parts = [stream.add(piece, np.full(piece.size, 1500.0)) for piece in np.array_split(y, 7)]
+    >>> cut = np.concatenate([p.cut(2.0) for p in parts if p is not None])
+    >>> whole = order_spectra(y, samples_per_rev=64, revolutions=8).cut(2.0)
+    >>> bool(np.allclose(cut, whole))
+    True
+    """
+
+    def __init__(
+        self,
+        *,
+        samples_per_rev: int,
+        revolutions: int = 8,
+        overlap: float = 0.5,
+        scaling: str = "rms",
+    ) -> None:
+        self.samples_per_rev = positive_int("samples_per_rev", samples_per_rev)
+        self.revolutions = positive_int("revolutions", revolutions)
+        if not 0 <= overlap < 1:
+            raise ValueError(f"{overlap=} must be in [0, 1)")
+        self.overlap = overlap
+        self.scaling = one_of("scaling", scaling, ("rms", "peak"))
+        self.block = self.samples_per_rev * self.revolutions
+        self.hop = max(1, round(self.block * (1 - overlap)))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the samples kept from the last piece (the signal has a gap)."""
+        self._y = np.empty(0)
+        self._rpm = np.empty(0)
+
+    def add(self, y: np.ndarray, rpm: np.ndarray) -> OrderSpectra | None:
+        """Spectra of the blocks this piece completes (None if it completes none).
+
+        ``y`` continues the signal of the previous piece; ``rpm`` is the speed at
+        each sample.
+        """
+        y = np.concatenate([self._y, np.asarray(y, dtype=np.float64)])
+        rpm = np.concatenate([self._rpm, np.asarray(rpm, dtype=np.float64)])
+        if y.size < self.block:
+            self._y, self._rpm = y, rpm
+            return None
+        spectra = order_spectra(
+            y,
+            samples_per_rev=self.samples_per_rev,
+            revolutions=self.revolutions,
+            overlap=self.overlap,
+            rpm=rpm,
+            scaling=self.scaling,
+        )
+        next_start = ((y.size - self.block) // self.hop + 1) * self.hop
+        self._y, self._rpm = y[next_start:], rpm[next_start:]
+        return spectra

@@ -30,7 +30,7 @@ import numpy as np
 from torsionlab._validate import one_of, positive_finite
 from torsionlab.errors import ProcessingError
 
-__all__ = ["RpmBinner", "RpmCurve", "rms_per_rpm"]
+__all__ = ["RpmBinner", "RpmCurve", "RpmMap", "RpmMapResult", "rms_per_rpm"]
 
 _PARTS = 4  # parts of a bin whose RMS values give its spread
 
@@ -226,3 +226,82 @@ def rms_per_rpm(
     )
     binner.add(x, t)
     return binner.curve()
+
+
+@dataclass(frozen=True)
+class RpmMapResult:
+    """Spectra averaged per speed bin: an rpm-order (or rpm-frequency) map.
+
+    Attributes
+    ----------
+    rpm : numpy.ndarray
+        Bin centres, rpm (bins without blocks are left out).
+    axis : numpy.ndarray
+        The spectra's axis (orders, or Hz).
+    magnitude : numpy.ndarray
+        (bins, axis) power-averaged magnitudes: ``sqrt(mean(|X|**2))`` over the bin's blocks.
+    count : numpy.ndarray
+        Blocks in each bin.
+    bin_rpm : float
+        Bin width, rpm.
+    """
+
+    rpm: np.ndarray
+    axis: np.ndarray
+    magnitude: np.ndarray
+    count: np.ndarray
+    bin_rpm: float
+
+
+class RpmMap:
+    """Accumulates block spectra into speed bins (memory: bins x axis, whatever the run length).
+
+    Parameters
+    ----------
+    axis : numpy.ndarray
+        The spectra's axis (orders, or Hz); spectra added are cut to its length.
+    bin_rpm : float
+        Bin width, rpm; bins are centred on multiples of it plus half a width.
+    rpm_min, rpm_max : float
+        Range of the bins, rpm.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> m = RpmMap(np.arange(4) / 2, bin_rpm=100, rpm_min=1000, rpm_max=1200)
+    >>> spectra = np.array([[0, 3, 0, 0], [0, 4, 0, 0], [0, 0, 1, 0]])
+    >>> m.add(np.array([1010.0, 1020.0, 1150.0]), spectra)
+    >>> r = m.result()
+    >>> r.rpm.tolist(), r.magnitude[:, 1].round(3).tolist(), r.count.tolist()
+    ([1050.0, 1150.0], [3.536, 0.0], [2, 1])
+    """
+
+    def __init__(
+        self, axis: np.ndarray, *, bin_rpm: float = 25.0, rpm_min: float, rpm_max: float
+    ) -> None:
+        self.axis = np.asarray(axis, dtype=np.float64)
+        self.width = positive_finite("bin_rpm", bin_rpm)
+        if not rpm_max > rpm_min:
+            raise ValueError(f"{rpm_max=} must be above {rpm_min=}")
+        self.first = int(np.floor(rpm_min / self.width))
+        self.n_bins = int(np.floor(rpm_max / self.width)) - self.first + 1
+        self.power = np.zeros((self.n_bins, self.axis.size))
+        self.count = np.zeros(self.n_bins, np.int64)
+
+    def add(self, rpm: np.ndarray, magnitude: np.ndarray) -> None:
+        """Add the spectra ``magnitude`` (blocks, axis) of blocks at speeds ``rpm``."""
+        rpm = np.asarray(rpm, dtype=np.float64)
+        magnitude = np.asarray(magnitude, dtype=np.float64)[:, : self.axis.size]
+        finite = np.isfinite(rpm)
+        index = np.full(rpm.shape, -1, np.int64)
+        index[finite] = np.floor(rpm[finite] / self.width).astype(np.int64) - self.first
+        keep = (index >= 0) & (index < self.n_bins)
+        np.add.at(self.power, index[keep], magnitude[keep] ** 2)
+        self.count += np.bincount(index[keep], minlength=self.n_bins)
+
+    def result(self) -> RpmMapResult:
+        """The map of everything added (bins without blocks left out)."""
+        occupied = self.count > 0
+        magnitude = np.sqrt(self.power[occupied] / self.count[occupied, None])
+        centres = (np.arange(self.n_bins)[occupied] + self.first + 0.5) * self.width
+        return RpmMapResult(centres, self.axis, magnitude, self.count[occupied], self.width)

@@ -1,14 +1,22 @@
 """Processing of a whole run file: speed, torsional vibration, RMS per rpm, order cuts, resonances.
 
 :func:`process_run` reads a run file channel by channel and gives, for every
-encoder station, the torsional displacement's RMS per rpm bin of input speed and
-its order cut at the chosen order (both in rad), and, for every accelerometer,
-its RMS per rpm and order cut (in its unit), with the resonances of each curve.
-:func:`write_results` stores them in a results file (``docs/results-format.md``).
+encoder station, the torsional displacement's RMS per rpm bin of input speed,
+its order cut at the chosen order and its rpm-order map (in rad), and the same
+for every sampled channel (an accelerometer, in its unit), with the resonances
+of each curve. :func:`write_results` stores them in a results file
+(``docs/results-format.md``).
 
 The input speed comes from the encoder on the input station (or, failing that,
-the encoder with the speed ratio closest to 1, referred to the input); CAN
-signals in rpm are compared with it and a disagreement above 1 % is reported.
+the encoder with the speed ratio closest to 1, referred to the input); a run
+without encoders takes a CAN speed signal (unit rpm). Other CAN signals in rpm
+are compared with it and a disagreement above 1 % is reported.
+
+Everything is read in pieces (encoders in ``CHUNK_EDGES``, sampled channels in
+``CHUNK_SAMPLES`` with margins), the channels in parallel threads: memory stays
+that of a few pieces per thread whatever the run's length; what grows is only
+the speed profile (``PROFILE_POINTS_PER_REV`` points per revolution) and the
+order cuts (one value per block of revolutions).
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ import hashlib
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -30,16 +39,16 @@ import torsionlab
 from torsionlab.acquisition import runformat as fmt
 from torsionlab.acquisition.runreader import EncoderReader, RunReader, SampledReader, open_run
 from torsionlab.errors import ProcessingError, refuse_existing
-from torsionlab.processing.encoder import (
-    ShaftAngle,
-    compensate_teeth,
-    edge_angles,
-    estimate_tooth_errors,
-)
-from torsionlab.processing.orders import angle_resample, order_spectra
+from torsionlab.processing.encoder import ShaftAngle
+from torsionlab.processing.orders import OrderSpectraStream, angle_from_rpm, angle_resample
 from torsionlab.processing.peaks import Resonance, find_resonances
-from torsionlab.processing.rpmbins import RpmBinner, RpmCurve, rms_per_rpm
-from torsionlab.processing.torsional import mean_rotation, torsional_vibration
+from torsionlab.processing.pieces import (
+    RecordSurvey,
+    shaft_pieces,
+    survey_record,
+    torsional_pieces,
+)
+from torsionlab.processing.rpmbins import RpmBinner, RpmCurve, RpmMap, RpmMapResult
 
 __all__ = ["ProcessingParameters", "RunResults", "StationResult", "process_run", "write_results"]
 
@@ -73,6 +82,7 @@ class StationResult:
     rms: RpmCurve
     order_rpm: np.ndarray
     order_magnitude: np.ndarray
+    order_map: RpmMapResult | None = None
     peaks: list[Resonance] = field(default_factory=list)
     order_peaks: list[Resonance] = field(default_factory=list)
     dropouts: int = 0
@@ -122,6 +132,18 @@ class RunResults:
         }
 
 
+#: Edges of an encoder read at a time (memory does not grow with the run).
+CHUNK_EDGES = 1 << 18
+#: Samples of a sampled channel processed at a time, and the margin on each side
+#: that the anti-alias filter's transients stay in.
+CHUNK_SAMPLES = 1 << 21
+MARGIN_SAMPLES = 1 << 13
+#: Samples whose mean square enters the speed bins as one value (1.25 ms at 51.2 kHz).
+ENERGY_BLOCK = 64
+#: Points per revolution the input speed profile keeps (it is smooth over revolutions).
+PROFILE_POINTS_PER_REV = 8
+
+
 def _sha256(path: Path) -> str:
     digest = hashlib.sha256()
     with path.open("rb") as f:
@@ -130,79 +152,210 @@ def _sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _shaft(encoder: EncoderReader, parameters: ProcessingParameters) -> ShaftAngle:
+def _pieces(encoder: EncoderReader) -> Iterator[ShaftAngle]:
     spec = encoder.spec
-    shaft = edge_angles(encoder.read(), ppr=spec.ppr, missing_teeth=spec.missing_teeth)
-    if parameters.compensate_geometry and shaft.t.size > 3 * spec.ppr + 1:
-        own = parameters.order / spec.speed_ratio  # the excitation order on this shaft
-        exclude = [k * round(own) for k in (1, 2) if abs(own - round(own)) < 0.05 and round(own)]
-        shaft = compensate_teeth(shaft, estimate_tooth_errors(shaft, exclude_orders=exclude))
-    return shaft
+    return shaft_pieces(
+        encoder.iter_chunks(CHUNK_EDGES), ppr=spec.ppr, missing_teeth=spec.missing_teeth
+    )
 
 
-def _reference(run: RunReader) -> EncoderReader:
+def _survey(encoder: EncoderReader, p: ProcessingParameters) -> RecordSurvey:
+    """Tooth errors (kept out of the excitation orders of this shaft) and mean rotation."""
+    spec = encoder.spec
+    own = p.order / spec.speed_ratio  # the excitation order on this shaft
+    exclude = [k * round(own) for k in (1, 2) if abs(own - round(own)) < 0.05 and round(own)]
+    return survey_record(
+        _pieces(encoder),
+        exclude_orders=exclude,
+        keep_every=max(1, spec.ppr // PROFILE_POINTS_PER_REV),
+    )
+
+
+@dataclass(frozen=True)
+class SpeedReference:
+    """The input shaft's speed profile that every channel is binned and tracked against.
+
+    Attributes
+    ----------
+    name : str
+        Where it comes from (an encoder, or ``bus/signal`` of a CAN speed).
+    t, rpm, angle : numpy.ndarray
+        Times (s), input speed (rpm) and input shaft angle (rad) at them.
+    """
+
+    name: str
+    t: np.ndarray
+    rpm: np.ndarray
+    angle: np.ndarray
+
+    def rpm_at(self, t: np.ndarray) -> np.ndarray:
+        """Input speed (rpm) at times ``t`` (NaN outside the profile)."""
+        return np.interp(t, self.t, self.rpm, left=np.nan, right=np.nan)
+
+    @property
+    def rpm_range(self) -> tuple[float, float]:
+        return float(np.nanmin(self.rpm)), float(np.nanmax(self.rpm))
+
+    def samples_per_rev(self, max_order: float) -> int:
+        """Angle-domain rate for order tracking over the whole run (see
+        :func:`~torsionlab.processing.orders.angle_resample`)."""
+        low, high = self.rpm_range
+        return 1 << int(np.ceil(np.log2(2.5 * max_order * high / max(low, 1e-9))))
+
+
+def _encoder_reference(encoder: EncoderReader, survey: RecordSurvey) -> SpeedReference:
+    angle = survey.grid / encoder.spec.speed_ratio
+    rpm = np.gradient(angle, survey.smooth_t) * 60 / (2 * np.pi)
+    return SpeedReference(encoder.spec.name, survey.smooth_t, rpm, angle)
+
+
+def _can_reference(run: RunReader) -> SpeedReference | None:
+    """The first CAN signal in rpm with enough positive values, as the speed reference
+    of a run without encoders."""
+    for bus in run.can.values():
+        for signal in bus.spec.signals:
+            if signal.unit.strip().lower() != "rpm":
+                continue
+            t, values = bus.signal(signal.name)
+            ok = np.isfinite(values) & (values > 0)
+            t, values = t[ok], values[ok]
+            if t.size >= 10 and np.all(np.diff(t) > 0):
+                _, angle = angle_from_rpm(t, values)
+                return SpeedReference(f"{bus.spec.name}/{signal.name}", t, values, angle)
+    return None
+
+
+def _reference_encoder(run: RunReader) -> EncoderReader | None:
     if not run.encoders:
-        raise ProcessingError("the run has no encoder or tacho to give the speed", where=run.path)
+        return None
     on_input = [e for e in run.encoders.values() if e.spec.station == "input"]
     if on_input:
         return on_input[0]
     return min(run.encoders.values(), key=lambda e: abs(np.log(e.spec.speed_ratio)))
 
 
-#: Samples of a sampled channel processed at a time: memory does not grow with the run.
-CHUNK_SAMPLES = 1 << 21
+class _OrderTracks:
+    """Order cut at the chosen order and rpm-order map, accumulated block by block."""
+
+    def __init__(
+        self, *, samples_per_rev: int, ratio: float, reference: SpeedReference,
+        p: ProcessingParameters,
+    ) -> None:  # fmt: skip
+        self.stream = OrderSpectraStream(samples_per_rev=samples_per_rev, revolutions=p.revolutions)
+        self.ratio = ratio  # orders of the tracked shaft -> orders of the input
+        self.order = p.order
+        own_orders = np.arange(samples_per_rev * p.revolutions // 2 + 1) / p.revolutions
+        shown = own_orders * ratio <= p.max_order + 1e-9
+        low, high = reference.rpm_range
+        self.map = RpmMap(own_orders[shown] * ratio, bin_rpm=p.bin_rpm, rpm_min=low, rpm_max=high)
+        self.line = int(np.argmin(np.abs(own_orders * ratio - p.order)))
+        self.rpm: list[np.ndarray] = []
+        self.cut: list[np.ndarray] = []
+
+    def add(self, y: np.ndarray, rpm: np.ndarray) -> None:
+        spectra = self.stream.add(y, rpm)
+        if spectra is not None:
+            self.rpm.append(spectra.rpm)
+            self.cut.append(spectra.magnitude[:, self.line])
+            self.map.add(spectra.rpm, spectra.magnitude)
+
+    def result(self) -> tuple[np.ndarray, np.ndarray, RpmMapResult | None]:
+        if not self.rpm:
+            return np.empty(0), np.empty(0), None
+        rpm, cut = np.concatenate(self.rpm), np.concatenate(self.cut)
+        return rpm, cut, self.map.result() if np.isfinite(rpm).any() else None
 
 
-#: Samples whose mean square enters the speed bins as one value (1.25 ms at 51.2 kHz).
-ENERGY_BLOCK = 64
+def _torsional_result(
+    encoder: EncoderReader, errors: np.ndarray | None, reference: SpeedReference,
+    p: ProcessingParameters,
+) -> StationResult:  # fmt: skip
+    """RMS per rpm, order cut and rpm-order map of an encoder station's torsional
+    vibration, piece by piece."""
+    spec = encoder.spec
+    binner = RpmBinner(speed_t=reference.t, speed_rpm=reference.rpm, bin_rpm=p.bin_rpm)
+    # the edges are even in this shaft's angle: order spectra without resampling
+    tracks = _OrderTracks(
+        samples_per_rev=spec.ppr, ratio=spec.speed_ratio, reference=reference, p=p
+    )
+    dropouts = double_triggers = 0
+    for piece in torsional_pieces(_pieces(encoder), errors=errors):
+        rpm = reference.rpm_at(piece.t)
+        ok = np.isfinite(rpm)
+        binner.add(piece.theta[ok], piece.t[ok])
+        tracks.add(piece.theta, rpm)
+        dropouts += piece.dropouts
+        double_triggers += piece.double_triggers
+    order_rpm, order_cut, order_map = tracks.result()
+    return StationResult(
+        name=spec.name,
+        kind="torsional",
+        station=spec.station,
+        unit="rad",
+        rms=binner.curve(),
+        order_rpm=order_rpm,
+        order_magnitude=order_cut,
+        order_map=order_map,
+        dropouts=dropouts,
+        double_triggers=double_triggers,
+    )
 
 
-def _mean_square_blocks(x: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Root mean square of consecutive blocks of ``ENERGY_BLOCK`` samples, at their middle
-    times: the same RMS per speed bin (to within a block at the bin edges) for far fewer
-    speed look-ups."""
-    n = x.size // ENERGY_BLOCK * ENERGY_BLOCK
+def _mean_square_blocks(x: np.ndarray, t0: float, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """Root mean square of consecutive blocks of ``ENERGY_BLOCK`` samples (the first at
+    ``t0``, s), at their middle times: the same RMS per speed bin (to within a block at
+    the bin edges) for far fewer speed look-ups."""
+    n = x.size // ENERGY_BLOCK
     if n == 0:
-        return x, t
-    squares = np.asarray(x[:n], dtype=np.float64).reshape(-1, ENERGY_BLOCK) ** 2
-    rms = np.sqrt(np.nanmean(squares, axis=1))
-    middle = t[:n].reshape(-1, ENERGY_BLOCK).mean(axis=1)
+        return np.abs(x), t0 + np.arange(x.size) / fs
+    blocks = x[: n * ENERGY_BLOCK].reshape(n, ENERGY_BLOCK)
+    rms = np.sqrt(np.einsum("ij,ij->i", blocks, blocks) / ENERGY_BLOCK)
+    middle = t0 + (np.arange(n) * ENERGY_BLOCK + (ENERGY_BLOCK - 1) / 2) / fs
     return rms, middle
 
 
 def _sampled_result(
-    channel: SampledReader,
-    speed_t: np.ndarray,
-    speed_rpm: np.ndarray,
-    input_angle: np.ndarray,
-    p: ProcessingParameters,
+    channel: SampledReader, reference: SpeedReference, p: ProcessingParameters
 ) -> StationResult | None:
-    """RMS per rpm and order cut of a sampled channel, read piece by piece.
+    """RMS per rpm, order cut and rpm-order map of a sampled channel, chunk by chunk.
 
-    Each piece is order-tracked on its own; blocks of whole revolutions do not
-    straddle pieces (a few of ``CHUNK_SAMPLES`` samples each are left out).
+    Each chunk is filtered and resampled with margins of its neighbours' samples
+    and keeps the even angles of its own time span, so the angle-domain signal
+    continues from chunk to chunk as if resampled whole (it restarts after a gap).
     """
-    binner = RpmBinner(speed_t=speed_t, speed_rpm=speed_rpm, bin_rpm=p.bin_rpm)
-    cut_rpm, cut = [], []
-    for block in channel.iter_chunks(CHUNK_SAMPLES):
-        t = block.times()
-        inside = (t >= speed_t[0]) & (t <= speed_t[-1])
-        if inside.sum() < 2:
+    binner = RpmBinner(speed_t=reference.t, speed_rpm=reference.rpm, bin_rpm=p.bin_rpm)
+    spr = reference.samples_per_rev(p.max_order)
+    tracks = _OrderTracks(samples_per_rev=spr, ratio=1.0, reference=reference, p=p)
+    t_first, t_last = float(reference.t[0]), float(reference.t[-1])
+    previous_stop: tuple[float, float] | None = None  # (time, angle) where the last chunk ended
+    for block, own in channel.iter_chunks_with_margins(CHUNK_SAMPLES, MARGIN_SAMPLES):
+        fs = block.fs
+        x = np.asarray(block.samples, dtype=np.float64)
+        # this chunk's own samples within the speed profile
+        lo = max(own.start, int(np.ceil((t_first - block.t0) * fs)))
+        hi = min(own.stop, int(np.floor((t_last - block.t0) * fs)) + 1)
+        if hi - lo < 2:
+            previous_stop = None
+            tracks.stream.reset()
             continue
-        samples, t = block.samples[inside], t[inside]
-        binner.add(*_mean_square_blocks(samples, t), samples_per_value=ENERGY_BLOCK)
+        binner.add(*_mean_square_blocks(x[lo:hi], block.t0 + lo / fs, fs))
+        t_start, t_stop = block.t0 + own.start / fs, block.t0 + own.stop / fs
+        if previous_stop is not None and abs(previous_stop[0] - t_start) < 0.5 / fs:
+            start = previous_stop[1]
+        else:  # after a gap, or the first chunk
+            start = -np.inf
+            tracks.stream.reset()
+        stop = float(np.interp(t_stop, reference.t, reference.angle)) if t_stop < t_last else np.inf
+        previous_stop = (t_stop, stop)
         theta, y = angle_resample(
-            samples, block.fs, t0=float(t[0]), t_angle=speed_t, angle=input_angle,
-            max_order=p.max_order,
+            x, fs, t0=block.t0, t_angle=reference.t, angle=reference.angle,
+            max_order=p.max_order, samples_per_rev=spr,
         )  # fmt: skip
-        spr = round(2 * np.pi / (theta[1] - theta[0]))
-        if y.size < spr * p.revolutions:
-            continue
-        y_rpm = np.interp(np.interp(theta, input_angle, speed_t), speed_t, speed_rpm)
-        spectra = order_spectra(y, samples_per_rev=spr, revolutions=p.revolutions, rpm=y_rpm)
-        cut_rpm.append(spectra.rpm)
-        cut.append(spectra.cut(p.order))
-    if not cut:
+        mine = (theta >= start) & (theta < stop)
+        theta, y = theta[mine], y[mine]
+        tracks.add(y, np.interp(theta, reference.angle, reference.rpm))
+    order_rpm, order_cut, order_map = tracks.result()
+    if order_map is None:
         return None
     return StationResult(
         name=channel.spec.name,
@@ -210,8 +363,9 @@ def _sampled_result(
         station=channel.spec.station,
         unit=channel.spec.unit,
         rms=binner.curve(),
-        order_rpm=np.concatenate(cut_rpm),
-        order_magnitude=np.concatenate(cut),
+        order_rpm=order_rpm,
+        order_magnitude=order_cut,
+        order_map=order_map,
     )
 
 
@@ -225,69 +379,55 @@ def process_run(
     RunFileError
         If the file cannot be read as a run file.
     ProcessingError
-        If the run has no encoder, or too few revolutions to process.
+        If the run has no speed reference (no encoder, tacho or CAN speed), or too
+        few revolutions to process.
     """
     p = parameters or ProcessingParameters()
     source = Path(path)
-    with open_run(source) as run:
+    with open_run(source) as run, ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         warnings: list[str] = []
-        reference = _reference(run)
-        ref_shaft = _shaft(reference, p)
-        grid, smooth_t = mean_rotation(ref_shaft)
-        # input angle and speed along the mean rotation of the reference shaft
-        input_angle = grid / reference.spec.speed_ratio
-        omega = np.gradient(input_angle, smooth_t)
-        speed_t, speed_rpm = smooth_t, omega * 60 / (2 * np.pi)
+        digest = pool.submit(_sha256, source)
+        encoder = _reference_encoder(run)
+        # every encoder's geometry at once (the reference's is needed first)
+        surveys = {name: pool.submit(_survey, e, p) for name, e in run.encoders.items()}
+        if encoder is not None:
+            reference = _encoder_reference(encoder, surveys[encoder.spec.name].result())
+        else:
+            can_reference = _can_reference(run)
+            if can_reference is None:
+                raise ProcessingError(
+                    "the run has no encoder, tacho or CAN speed signal (rpm) to give the speed",
+                    where=run.path,
+                )
+            reference = can_reference
+            warnings.append(f"no encoder: the speed reference is the CAN signal {reference.name}")
+        compensate = p.compensate_geometry
 
-        def rpm_at(t: np.ndarray) -> np.ndarray:
-            return np.interp(t, speed_t, speed_rpm, left=np.nan, right=np.nan)
+        def torsional(e: EncoderReader) -> StationResult:
+            errors = surveys[e.spec.name].result().errors if compensate else None
+            return _torsional_result(e, errors, reference, p)
 
-        stations = []
-        for encoder in run.encoders.values():
-            shaft = ref_shaft if encoder is reference else _shaft(encoder, p)
-            t, theta = torsional_vibration(shaft)
-            rpm = rpm_at(t)
-            ok = np.isfinite(rpm)
-            curve = rms_per_rpm(theta[ok], t[ok], rpm=rpm[ok], bin_rpm=p.bin_rpm)
-            # edges are even in this shaft's angle: an order spectrum without resampling
-            ratio = encoder.spec.speed_ratio
-            spectra = order_spectra(
-                theta, samples_per_rev=encoder.spec.ppr, revolutions=p.revolutions, rpm=rpm
-            )
-            cut = spectra.magnitude[:, int(np.argmin(np.abs(spectra.orders * ratio - p.order)))]
-            result = StationResult(
-                name=encoder.spec.name,
-                kind="torsional",
-                station=encoder.spec.station,
-                unit="rad",
-                rms=curve,
-                order_rpm=spectra.rpm,
-                order_magnitude=cut,
-                dropouts=shaft.dropouts,
-                double_triggers=shaft.double_triggers,
-            )
-            stations.append(result)
-        # sampled channels in parallel: filtering, interpolation and FFTs release the GIL
-        # (h5py serialises the reads themselves)
-        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-            sampled = pool.map(
-                lambda channel: _sampled_result(channel, speed_t, speed_rpm, input_angle, p),
-                list(run.sampled.values()),
-            )
-            stations += [result for result in sampled if result is not None]
+        # channels in parallel: filtering, interpolation, inflating and FFTs release the GIL
+        # the longest jobs first, so that neither thread is left with a long one at the end
+        sampled = [pool.submit(_sampled_result, c, reference, p) for c in run.sampled.values()]
+        encoders = [pool.submit(torsional, e) for e in run.encoders.values()]
+        stations = [job.result() for job in encoders]
+        stations += [result for job in sampled if (result := job.result()) is not None]
         for bus in run.can.values():
             for signal in bus.spec.signals:
-                if signal.unit.strip().lower() != "rpm":
+                if signal.unit.strip().lower() != "rpm" or reference.name.startswith(
+                    f"{bus.spec.name}/{signal.name}"
+                ):
                     continue
                 t, values = bus.signal(signal.name)
-                encoder_rpm = rpm_at(t)
-                ok = np.isfinite(encoder_rpm) & np.isfinite(values) & (encoder_rpm > 0)
+                reference_rpm = reference.rpm_at(t)
+                ok = np.isfinite(reference_rpm) & np.isfinite(values) & (reference_rpm > 0)
                 if ok.sum() >= 10:
-                    difference = float(np.median(np.abs(values[ok] / encoder_rpm[ok] - 1)))
+                    difference = float(np.median(np.abs(values[ok] / reference_rpm[ok] - 1)))
                     if difference > _SPEED_DISAGREEMENT:
                         warnings.append(
                             f"speed sources disagree: {bus.spec.name}/{signal.name} differs from "
-                            f"{reference.spec.name} by {100 * difference:.3g} % (median)"
+                            f"{reference.name} by {100 * difference:.3g} % (median)"
                         )
         for s in stations:
             s.peaks = find_resonances(s.rms.rpm, s.rms.rms, order=p.order)
@@ -297,12 +437,12 @@ def process_run(
             )
         return RunResults(
             source=source,
-            source_sha256=_sha256(source),
+            source_sha256=digest.result(),
             run_id=run.metadata.run_id,
             parameters=p,
-            reference=reference.spec.name,
-            speed_t=speed_t,
-            speed_rpm=speed_rpm,
+            reference=reference.name,
+            speed_t=reference.t,
+            speed_rpm=reference.rpm,
             stations=stations,
             warnings=warnings,
         )
@@ -381,6 +521,16 @@ def write_results(results: RunResults, out: str | os.PathLike[str], *, force: bo
                 cut.attrs["scaling"] = "rms"
                 _dataset(cut, "rpm", s.order_rpm, "rpm")
                 _dataset(cut, "magnitude", s.order_magnitude, s.unit)
+                if s.order_map is not None:
+                    rpm_order = group.create_group("rpm_order_map")
+                    rpm_order.attrs["unit"] = s.unit
+                    rpm_order.attrs["scaling"] = "rms"
+                    rpm_order.attrs["bin_rpm"] = s.order_map.bin_rpm
+                    rpm_order.attrs["average"] = "power (rms of the blocks' magnitudes)"
+                    _dataset(rpm_order, "rpm", s.order_map.rpm, "rpm")
+                    _dataset(rpm_order, "order", s.order_map.axis, "1")
+                    _dataset(rpm_order, "magnitude", s.order_map.magnitude, s.unit)
+                    _dataset(rpm_order, "count", s.order_map.count, "1")
                 for name, peaks in (("peaks", s.peaks), ("order_peaks", s.order_peaks)):
                     peak_group = group.create_group(name)
                     peak_group.attrs["unit"] = s.unit

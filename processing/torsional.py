@@ -56,14 +56,17 @@ def mean_rotation(shaft: ShaftAngle, *, revolutions: int = 4) -> tuple[np.ndarra
     """
     revolutions = positive_int("revolutions", revolutions)
     pitch = 2 * np.pi / shaft.ppr
-    grid = np.arange(shaft.angle[0], shaft.angle[-1] + pitch / 2, pitch)
+    # whole multiples of the pitch: pieces of one long record share one grid
+    first, last = np.ceil(shaft.angle[0] / pitch - 1e-6), np.floor(shaft.angle[-1] / pitch + 1e-6)
+    grid = np.arange(first, last + 1) * pitch
     n = revolutions * shaft.ppr + 1
     if grid.size < 4 * n:
         raise ProcessingError(
             f"need more than {4 * revolutions + 1} revolutions to separate vibration "
             f"from the mean rotation, got {grid.size / shaft.ppr:.3g}"
         )
-    times = np.interp(grid, shaft.angle, shaft.t)
+    origin = float(shaft.t[0])  # sums of small numbers keep their precision
+    times = np.interp(grid, shaft.angle, shaft.t) - origin
 
     def triangle(x: np.ndarray) -> np.ndarray:  # shortens by n - 1 at each end
         return _moving_average(_moving_average(x, n), n)
@@ -72,7 +75,7 @@ def mean_rotation(shaft: ShaftAngle, *, revolutions: int = 4) -> tuple[np.ndarra
     twice = triangle(once)
     trim = n - 1
     smooth = 2 * once[trim : once.size - trim] - twice  # twicing: no shift from acceleration
-    return grid[2 * trim : grid.size - 2 * trim], smooth
+    return grid[2 * trim : grid.size - 2 * trim], smooth + origin
 
 
 def torsional_vibration(
