@@ -295,12 +295,22 @@ def process(
     bin_rpm: Annotated[
         float, typer.Option("--bin-rpm", help="Width of the speed bins, rpm.")
     ] = 25.0,
+    config: Annotated[
+        Path | None,
+        typer.Option(
+            "--config",
+            help="Bench configuration whose [[gear]] stages (teeth, U-joints) label the "
+            "excitation lines; by default the one stored in the run.",
+        ),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the peaks as JSON.")] = False,
     force: Annotated[
         bool, typer.Option("--force", help="Overwrite an existing results file.")
     ] = False,
 ) -> None:
-    """Speed, torsional vibration, RMS per rpm, order cuts and resonances of a run."""
+    """Speed, torsional vibration, RMS per rpm, order cuts, maps, resonances and steady-speed
+    spectra of a run."""
+    from torsionlab.acquisition.benchconfig import load_bench_config
     from torsionlab.processing.runprocess import ProcessingParameters, process_run, write_results
 
     if not order > 0:
@@ -308,7 +318,10 @@ def process(
     if not bin_rpm > 0:
         raise TorsionlabError(f"must be positive, got {bin_rpm}", where="--bin-rpm")
     refuse_existing(out, force=force)  # before the work, not after it
-    results = process_run(run, ProcessingParameters(order=order, bin_rpm=bin_rpm))
+    driveline = load_bench_config(config).driveline if config is not None else None
+    results = process_run(
+        run, ProcessingParameters(order=order, bin_rpm=bin_rpm), driveline=driveline
+    )
     path = write_results(results, out, force=force)
     summary = results.summary()
     for warning in results.warnings:
@@ -333,6 +346,14 @@ def _print_peaks(summary: dict[str, Any], run: Path) -> None:
         print(
             f"  {peak['channel']:<28} {peak['rpm']:7.0f} rpm {peak['frequency_hz']:7.2f} Hz  "
             f"{peak['amplitude']:.4g} {peak['unit']}  zeta {damping}{edge}"
+        )
+    for steady in summary["steady"]:
+        lines = ", ".join(
+            f"{line['label']} {line['frequency_hz']:.2f} Hz" for line in steady["lines"]
+        )
+        print(
+            f"  steady {steady['rpm']:.0f} rpm "
+            f"({steady['t_start']:.1f} - {steady['t_stop']:.1f} s): lines {lines}"
         )
 
 

@@ -44,7 +44,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from torsionlab.acquisition.candecode import CanDecoder
 from torsionlab.acquisition.channels import (
     QUANTITIES,
     SAMPLE_DTYPES,
@@ -60,10 +59,12 @@ __all__ = [
     "SENSOR_KINDS",
     "BenchConfig",
     "Binding",
+    "Driveline",
     "SensorConfig",
     "SourceConfig",
     "load_bench_config",
     "parse_bench_config",
+    "parse_driveline",
 ]
 
 #: The kinds of sensor a bench configuration may declare.
@@ -72,7 +73,7 @@ SENSOR_KINDS: tuple[str, ...] = ("encoder", "tacho", "accelerometer", "analog", 
 INPUT_STATION = "input"
 
 _RUN_KEYS = {"operator", "notes", "title"}
-_GEAR_KEYS = {"input", "output", "ratio"}
+_GEAR_KEYS = {"input", "output", "ratio", "teeth", "u_joints"}
 _SOURCE_KEYS = {"name", "type"}  # plus options of the source type
 _BINDING_KEYS = {"source", "channel", "file"}
 _COMMON_KEYS = {"name", "kind", "station", "speed_ratio", "live", "replay"}
@@ -148,6 +149,8 @@ class BenchConfig:
         Name of the bench or run.
     station_ratios : dict of str to float
         Speed of each station's shaft divided by the input shaft's speed.
+    driveline : Driveline
+        The shaft layout with its meshes and U-joints.
     sensors : tuple of SensorConfig
     sources : dict of str to SourceConfig
     """
@@ -157,6 +160,7 @@ class BenchConfig:
     info: RunInfo
     title: str
     station_ratios: dict[str, float]
+    driveline: Driveline
     sensors: tuple[SensorConfig, ...]
     sources: dict[str, SourceConfig]
 
@@ -246,8 +250,29 @@ def _missing_teeth(value: object, ppr: int, check: _Checker, field_name: str) ->
     raise check.fail(field_name, f"must be a count or a list of positions, got {value!r}")
 
 
-def _station_ratios(gears: object, check: _Checker) -> dict[str, float]:
-    """Speed ratio of every station to the input, from the ``[[gear]]`` stages."""
+@dataclass(frozen=True)
+class Driveline:
+    """The shaft layout of a bench: speed ratios and where the excitation lines come from.
+
+    Attributes
+    ----------
+    station_ratios : dict of str to float
+        Speed of each station's shaft divided by the input shaft's speed.
+    meshes : dict of str to (int, float)
+        Gear meshes by the station of their driving gear: (its teeth, that shaft's
+        speed ratio); the mesh frequency is teeth times that shaft's speed.
+    u_joint_shafts : dict of str to float
+        Stations whose shaft runs through U-joints (speed ratio): a line at twice
+        its speed.
+    """
+
+    station_ratios: dict[str, float]
+    meshes: dict[str, tuple[int, float]]
+    u_joint_shafts: dict[str, float]
+
+
+def _driveline(gears: object, check: _Checker) -> Driveline:
+    """The ``[[gear]]`` stages: speed ratio of every station to the input, meshes, U-joints."""
     if not isinstance(gears, list):
         raise check.fail("gear", "must be an array of tables ([[gear]])")
     ratios = {INPUT_STATION: 1.0}
@@ -259,14 +284,16 @@ def _station_ratios(gears: object, check: _Checker) -> dict[str, float]:
         ratio = check.number(table, "ratio", where)
         if ratio is None:
             raise check.fail(f"{where}.ratio", "is required")
-        stages.append(
-            (check.string(table, "input", where), check.string(table, "output", where), ratio)
-        )
+        teeth = _optional_int(table, "teeth", where, check, minimum=1)
+        u_joints = _optional_int(table, "u_joints", where, check, minimum=0)
+        upstream = check.string(table, "input", where)
+        downstream = check.string(table, "output", where)
+        stages.append((upstream, downstream, ratio, teeth, u_joints))
     pending = list(stages)
     while pending:
         progressed = False
         for stage in list(pending):
-            upstream, downstream, ratio = stage
+            upstream, downstream, ratio = stage[:3]
             if upstream in ratios:
                 if downstream in ratios:
                     raise check.fail("gear", f"station {downstream!r} is reached twice")
@@ -276,7 +303,37 @@ def _station_ratios(gears: object, check: _Checker) -> dict[str, float]:
         if not progressed:
             names = ", ".join(repr(s[0]) for s in pending)
             raise check.fail("gear", f"stations {names} are not connected to {INPUT_STATION!r}")
-    return ratios
+    meshes = {up: (teeth, ratios[up]) for up, _, _, teeth, _ in stages if teeth}
+    u_joint_shafts = {down: ratios[down] for _, down, _, _, n in stages if n}
+    return Driveline(ratios, meshes, u_joint_shafts)
+
+
+def _optional_int(
+    table: dict[str, object], key: str, where: str, check: _Checker, *, minimum: int
+) -> int | None:
+    value = table.get(key)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise check.fail(f"{where}.{key}", f"must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
+def parse_driveline(text: str, *, path: str | os.PathLike[str] | None = None) -> Driveline:
+    """The shaft layout (``[[gear]]`` stages) of a bench configuration's text, without
+    checking its sources and sensors (as for the configuration stored in a run file).
+
+    Raises
+    ------
+    ConfigError
+        If the text is not TOML or a stage is invalid.
+    """
+    check = _Checker(str(path) if path is not None else "<bench config>")
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"invalid TOML: {exc}", where=check.where) from None
+    return _driveline(document.get("gear", []), check)
 
 
 def _binding(value: object, check: _Checker, field_name: str) -> Binding:
@@ -341,6 +398,9 @@ def _build_sensor(
         if not isinstance(fd, bool):
             raise check.fail(f"{where}.fd", f"must be true or false, got {fd!r}")
         bitrate = check.integer(table, "bitrate", where)
+        # imported here: cantools brings python-can's file formats (asammdf, ...) along
+        from torsionlab.acquisition.candecode import CanDecoder
+
         signals = CanDecoder(text, database_path.name).signals if database_path else ()
         spec: ChannelSpec = CanBus(
             name=name,
@@ -458,7 +518,8 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
         notes=check.string(run, "notes", "run", ""),
         bench_config=text,
     )
-    ratios = _station_ratios(document.get("gear", []), check)
+    driveline = _driveline(document.get("gear", []), check)
+    ratios = driveline.station_ratios
 
     sources: dict[str, SourceConfig] = {}
     raw_sources = document.get("source", [])
@@ -494,6 +555,7 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
         info=info,
         title=check.string(run, "title", "run", ""),
         station_ratios=ratios,
+        driveline=driveline,
         sensors=tuple(sensors),
         sources=sources,
     )

@@ -61,8 +61,8 @@ __all__ = [
     "with_margins",
 ]
 
-#: Edges per piece by default: about 5 minutes of a 60-tooth wheel at 3500 rpm.
-PIECE_EDGES = 1 << 20
+#: Edges per piece by default: about 75 s of a 60-tooth wheel at 3500 rpm.
+PIECE_EDGES = 1 << 18
 
 
 def shaft_pieces(

@@ -37,9 +37,10 @@ import numpy as np
 
 import torsionlab
 from torsionlab.acquisition import runformat as fmt
+from torsionlab.acquisition.benchconfig import Driveline, parse_driveline
 from torsionlab.acquisition.runreader import EncoderReader, RunReader, SampledReader, open_run
-from torsionlab.errors import ProcessingError, refuse_existing
-from torsionlab.processing.encoder import ShaftAngle
+from torsionlab.errors import ConfigError, ProcessingError, refuse_existing
+from torsionlab.processing.encoder import ShaftAngle, compensate_teeth, edge_angles
 from torsionlab.processing.orders import OrderSpectraStream, angle_from_rpm, angle_resample
 from torsionlab.processing.peaks import Resonance, find_resonances
 from torsionlab.processing.pieces import (
@@ -49,8 +50,24 @@ from torsionlab.processing.pieces import (
     torsional_pieces,
 )
 from torsionlab.processing.rpmbins import RpmBinner, RpmCurve, RpmMap, RpmMapResult
+from torsionlab.processing.spectra import (
+    Line,
+    SteadySegment,
+    amplitude_spectrum,
+    excitation_lines,
+    steady_segments,
+)
+from torsionlab.processing.torsional import torsional_vibration
 
-__all__ = ["ProcessingParameters", "RunResults", "StationResult", "process_run", "write_results"]
+__all__ = [
+    "ProcessingParameters",
+    "RunResults",
+    "SpeedReference",
+    "StationResult",
+    "SteadyResult",
+    "process_run",
+    "write_results",
+]
 
 RESULTS_FORMAT_VERSION = 1
 _SPEED_DISAGREEMENT = 0.01
@@ -61,7 +78,9 @@ class ProcessingParameters:
     """Choices of a processing run (stored with the results).
 
     ``order`` is relative to the input shaft; ``bin_rpm`` the width of the speed
-    bins; ``revolutions`` the block length of order spectra.
+    bins; ``revolutions`` the block length of order spectra. Stretches where the
+    speed stays within ``+- steady_tolerance`` for ``steady_min_s`` s or more get
+    fixed-speed spectra at ``resolution_hz``.
     """
 
     order: float = 2.0
@@ -69,6 +88,9 @@ class ProcessingParameters:
     revolutions: int = 8
     max_order: float = 20.0
     compensate_geometry: bool = True
+    steady_tolerance: float = 0.005
+    steady_min_s: float = 4.0
+    resolution_hz: float = 0.5
 
 
 @dataclass
@@ -90,6 +112,25 @@ class StationResult:
 
 
 @dataclass
+class SteadyResult:
+    """Fixed-speed spectra of one steady stretch of a run, with its excitation lines.
+
+    ``spectra`` maps each channel to its amplitude spectrum ``(f_hz, amplitude)``:
+    amplitudes of sines (peak), in the channel's unit (rad for an encoder station's
+    torsional displacement).
+    """
+
+    segment: SteadySegment
+    lines: list[Line]
+    spectra: dict[str, tuple[np.ndarray, np.ndarray]]
+
+    def strongest_hz(self, channel: str) -> float:
+        """Frequency (Hz) of a channel's largest spectral line (the mean left out)."""
+        f, amplitude = self.spectra[channel]
+        return float(f[1:][np.argmax(amplitude[1:])])
+
+
+@dataclass
 class RunResults:
     """Everything :func:`process_run` found in a run."""
 
@@ -102,6 +143,7 @@ class RunResults:
     speed_rpm: np.ndarray
     stations: list[StationResult]
     warnings: list[str]
+    steady: list[SteadyResult] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         """The JSON summary: peaks per station and order, and the speed range covered."""
@@ -128,6 +170,18 @@ class RunResults:
             "rpm_range": [float(finite.min()), float(finite.max())] if finite.size else None,
             "parameters": asdict(self.parameters),
             "peaks": peaks,
+            "steady": [
+                {
+                    "rpm": r.segment.rpm,
+                    "t_start": r.segment.t_start,
+                    "t_stop": r.segment.t_stop,
+                    "lines": [
+                        {"label": line.label, "frequency_hz": line.frequency_hz} for line in r.lines
+                    ],
+                    "strongest_hz": {channel: r.strongest_hz(channel) for channel in r.spectra},
+                }
+                for r in self.steady
+            ],
             "warnings": self.warnings,
         }
 
@@ -369,8 +423,99 @@ def _sampled_result(
     )
 
 
+#: At most this many steady stretches get spectra (the first ones of the run).
+MAX_STEADY_SEGMENTS = 20
+
+
+def _torsional_spectrum(
+    encoder: EncoderReader,
+    errors: np.ndarray | None,
+    segment: SteadySegment,
+    p: ProcessingParameters,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Amplitude spectrum of a station's torsional displacement over a steady stretch
+    (the edges resampled evenly in time, at one sample per pitch)."""
+    spec = encoder.spec
+    shaft_hz = segment.rpm * spec.speed_ratio / 60.0
+    pad = 3 * 4 / shaft_hz  # the smoothing's reach, revolutions
+    edges = encoder.read(segment.t_start - pad, segment.t_stop + pad)
+    if edges.size < 20 * spec.ppr:
+        return None
+    shaft = edge_angles(edges, ppr=spec.ppr, missing_teeth=spec.missing_teeth)
+    if errors is not None:
+        shaft = compensate_teeth(shaft, errors)
+    t, theta = torsional_vibration(shaft)
+    fs = spec.ppr * shaft_hz
+    grid = np.arange(max(t[0], segment.t_start), min(t[-1], segment.t_stop), 1 / fs)
+    if grid.size < fs / p.resolution_hz:
+        return None
+    return amplitude_spectrum(np.interp(grid, t, theta), fs, resolution_hz=p.resolution_hz)
+
+
+def _sampled_spectrum(
+    channel: SampledReader, segment: SteadySegment, p: ProcessingParameters
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Amplitude spectrum of a sampled channel over a steady stretch (its longest
+    contiguous part)."""
+    blocks = channel.segments(segment.t_start, segment.t_stop)
+    if not blocks:
+        return None
+    block = max(blocks, key=lambda b: b.samples.size)
+    if block.samples.size < block.fs / p.resolution_hz:
+        return None
+    return amplitude_spectrum(block.samples, block.fs, resolution_hz=p.resolution_hz)
+
+
+def _steady_results(
+    run: RunReader,
+    reference: SpeedReference,
+    errors: dict[str, np.ndarray | None],
+    driveline: Driveline | None,
+    p: ProcessingParameters,
+) -> list[SteadyResult]:
+    segments = steady_segments(
+        reference.t, reference.rpm, tolerance=p.steady_tolerance, min_duration=p.steady_min_s
+    )
+    results = []
+    for segment in segments[:MAX_STEADY_SEGMENTS]:
+        lines = excitation_lines(
+            segment.rpm,
+            orders={f"order {p.order:g}": p.order},
+            shafts=driveline.u_joint_shafts if driveline else None,
+            meshes=driveline.meshes if driveline else None,
+            sidebands=True,
+        )
+        spectra = {}
+        for name, encoder in run.encoders.items():
+            spectrum = _torsional_spectrum(encoder, errors[name], segment, p)
+            if spectrum is not None:
+                spectra[name] = spectrum
+        for name, channel in run.sampled.items():
+            spectrum = _sampled_spectrum(channel, segment, p)
+            if spectrum is not None:
+                spectra[name] = spectrum
+        if spectra:
+            results.append(SteadyResult(segment, lines, spectra))
+    return results
+
+
+def _stored_driveline(run: RunReader, warnings: list[str]) -> Driveline | None:
+    """The shaft layout of the bench configuration stored in the run, if any."""
+    text = run.metadata.info.bench_config
+    if not text:
+        return None
+    try:
+        return parse_driveline(text, path=f"{run.path} (stored bench configuration)")
+    except ConfigError as exc:
+        warnings.append(f"the stored bench configuration gives no shaft layout: {exc}")
+        return None
+
+
 def process_run(
-    path: str | os.PathLike[str], parameters: ProcessingParameters | None = None
+    path: str | os.PathLike[str],
+    parameters: ProcessingParameters | None = None,
+    *,
+    driveline: Driveline | None = None,
 ) -> RunResults:
     """Process a run file (see the module documentation).
 
@@ -381,6 +526,9 @@ def process_run(
     ProcessingError
         If the run has no speed reference (no encoder, tacho or CAN speed), or too
         few revolutions to process.
+
+    ``driveline`` (meshes and U-joints, for the excitation lines of fixed-speed
+    spectra) defaults to the bench configuration stored in the run.
     """
     p = parameters or ProcessingParameters()
     source = Path(path)
@@ -435,7 +583,14 @@ def process_run(
             s.order_peaks = find_resonances(
                 s.order_rpm[finite], s.order_magnitude[finite], order=p.order
             )
+        if driveline is None:
+            driveline = _stored_driveline(run, warnings)
+        errors = {
+            name: job.result().errors if compensate else None for name, job in surveys.items()
+        }
+        steady = _steady_results(run, reference, errors, driveline, p)
         return RunResults(
+            steady=steady,
             source=source,
             source_sha256=digest.result(),
             run_id=run.metadata.run_id,
@@ -535,6 +690,22 @@ def write_results(results: RunResults, out: str | os.PathLike[str], *, force: bo
                     peak_group = group.create_group(name)
                     peak_group.attrs["unit"] = s.unit
                     _peaks(peak_group, peaks)
+            steady = f.create_group("steady", track_order=True)
+            for k, r in enumerate(results.steady):
+                group = steady.create_group(str(k))
+                group.attrs.update(
+                    {"rpm": r.segment.rpm, "t_start": r.segment.t_start, "t_stop": r.segment.t_stop}
+                )
+                group.attrs["scaling"] = "peak"
+                group.attrs["line_labels"] = json.dumps([line.label for line in r.lines])
+                _dataset(group, "line_hz", np.array([line.frequency_hz for line in r.lines]), "Hz")
+                for channel, (f_hz, amplitude) in r.spectra.items():
+                    spectrum = group.create_group(channel)
+                    spectrum.attrs["unit"] = (
+                        stations[channel].attrs["unit"] if channel in stations else ""
+                    )
+                    _dataset(spectrum, "f_hz", f_hz, "Hz")
+                    _dataset(spectrum, "amplitude", amplitude, spectrum.attrs["unit"])
         os.replace(temporary, target)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)

@@ -27,7 +27,14 @@ import numpy as np
 from torsionlab._validate import one_of, positive_finite, positive_int
 from torsionlab.errors import ProcessingError
 
-__all__ = ["Line", "amplitude_spectrum", "excitation_lines", "rpm_frequency_map"]
+__all__ = [
+    "Line",
+    "SteadySegment",
+    "amplitude_spectrum",
+    "excitation_lines",
+    "rpm_frequency_map",
+    "steady_segments",
+]
 
 
 @dataclass(frozen=True)
@@ -148,3 +155,66 @@ def rpm_frequency_map(
     spectra = np.abs(np.fft.rfft((blocks - blocks.mean(axis=1, keepdims=True)) * window, axis=1))
     speeds = _segments(rpm, n).mean(axis=1)
     return speeds, np.fft.rfftfreq(n, 1 / fs), spectra * 2.0 / window.sum()
+
+
+@dataclass(frozen=True)
+class SteadySegment:
+    """A stretch of a run at steady speed.
+
+    Attributes
+    ----------
+    t_start, t_stop : float
+        Its time span, s.
+    rpm : float
+        Its mean input speed, rpm.
+    """
+
+    t_start: float
+    t_stop: float
+    rpm: float
+
+
+def steady_segments(
+    t: np.ndarray,
+    rpm: np.ndarray,
+    *,
+    tolerance: float = 0.005,
+    min_duration: float = 4.0,
+) -> list[SteadySegment]:
+    """Stretches where the speed stays within a band of ``+- tolerance`` about its middle.
+
+    The profile is looked at in steps of 0.1 s; a stretch ends where the band
+    would have to widen, and is kept when it lasts ``min_duration`` s or more.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0, 30, 3001)
+    >>> rpm = np.interp(t, [0, 10, 20, 30], [1500, 1500, 2500, 2500])  # steady, ramp, steady
+    >>> [(round(s.t_start), round(s.t_stop), round(s.rpm)) for s in steady_segments(t, rpm)]
+    [(0, 10, 1500), (20, 30, 2500)]
+    """
+    tolerance = positive_finite("tolerance", tolerance)
+    min_duration = positive_finite("min_duration", min_duration)
+    t = np.asarray(t, dtype=np.float64)
+    rpm = np.asarray(rpm, dtype=np.float64)
+    if t.size < 2:
+        return []
+    grid = np.arange(t[0], t[-1] + 1e-9, 0.1)
+    speed = np.interp(grid, t, rpm)
+    segments = []
+    start = 0
+    low = high = speed[0]
+    for i in range(1, grid.size + 1):
+        if i < grid.size:
+            new_low, new_high = min(low, speed[i]), max(high, speed[i])
+            if new_high - new_low <= tolerance * (new_high + new_low) and np.isfinite(speed[i]):
+                low, high = new_low, new_high
+                continue
+        if grid[i - 1] - grid[start] >= min_duration - 1e-9:
+            inside = (t >= grid[start]) & (t <= grid[i - 1])
+            mean = float(np.mean(rpm[inside])) if inside.any() else float(speed[start:i].mean())
+            segments.append(SteadySegment(float(grid[start]), float(grid[i - 1]), mean))
+        if i < grid.size:
+            start, low, high = i, speed[i], speed[i]
+    return segments

@@ -65,3 +65,129 @@ def test_process_refuses_bad_input(runup, tmp_path, capsys):
     capsys.readouterr()
     assert main(["inspect", str(results)]) == 2
     assert "results file, not a run file" in capsys.readouterr().err
+
+
+def test_a_run_without_encoders_takes_the_can_speed(tmp_path, capsys):
+    """The virtual bench's CAN speed (100 Hz, 0.25 rpm resolution) is the reference of a run with
+    an accelerometer and no encoder; the 2nd-order resonances are still found."""
+    from pathlib import Path
+
+    dbc = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"
+    config = tmp_path / "bench.toml"
+    config.write_text(
+        f"""
+[[source]]
+name = "bench"
+type = "virtual"
+duration = 30.0
+realtime = false
+modes = [{{ frequency_hz = 45.0, damping_ratio = 0.03 }}, {{ frequency_hz = 90.0, damping_ratio = 0.03 }}]
+[[sensor]]
+name = "acc"
+kind = "accelerometer"
+station = "input"
+fs = 10240.0
+live = {{ source = "bench" }}
+[[sensor]]
+name = "can0"
+kind = "can"
+database = "{dbc.as_posix()}"
+live = {{ source = "bench" }}
+"""
+    )
+    run = tmp_path / "run.h5"
+    assert main(["acquire", "--config", str(config), "--out", str(run)]) == 0, (
+        capsys.readouterr().err
+    )
+    capsys.readouterr()
+    code = main(["process", str(run), "--out", str(tmp_path / "results.h5"), "--json"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    summary = json.loads(captured.out)
+    assert summary["reference"] == "can0/BENCH_SPEED.InputSpeed"
+    assert any("CAN signal can0/BENCH_SPEED.InputSpeed" in w for w in summary["warnings"])
+    found = sorted(p["frequency_hz"] for p in summary["peaks"] if not p["at_edge"])
+    assert len(found) == 2
+    # the acceleration response peaks a little above each mode (at f / sqrt(1 - 2 zeta^2))
+    for f, mode in zip(found, (45.0, 90.0), strict=True):
+        assert f == pytest.approx(mode, rel=0.02)
+    with h5py.File(tmp_path / "results.h5") as f:
+        order_map = f["stations/acc/rpm_order_map"]
+        magnitude = order_map["magnitude"][:]
+        orders = order_map["order"][:]
+        assert magnitude.shape == (order_map["rpm"].shape[0], orders.size)
+        # the 2nd order stands out of the map
+        assert orders[np.argmax(magnitude.max(axis=0))] == pytest.approx(2.0)
+
+
+def test_steady_speed_spectra_with_the_driveline_lines(tmp_path, capsys):
+    """A steady 1500 rpm run through the paper's layout (1.35 gearbox, drive shaft with U-joints,
+    10-tooth pinion): the fixed-speed spectrum of Fig. 6 with its lines at 50, 37.04 and
+    185.19 Hz, and the 2nd order (50 Hz) as the strongest line of the torsional response."""
+    config = tmp_path / "bench.toml"
+    config.write_text(
+        """
+[[gear]]
+input = "input"
+output = "transmission_output"
+ratio = 1.35
+[[gear]]
+input = "transmission_output"
+output = "drive_shaft"
+ratio = 1.0
+u_joints = 3
+[[gear]]
+input = "drive_shaft"
+output = "half_shaft"
+ratio = 4.1
+teeth = 10
+[[source]]
+name = "bench"
+type = "virtual"
+profile = "steady"
+rpm = 1500
+duration = 12.0
+realtime = false
+tooth_error_deg = 0.05
+[[sensor]]
+name = "enc"
+kind = "encoder"
+station = "transmission_output"
+ppr = 60
+timebase_hz = 80e6
+live = { source = "bench" }
+[[sensor]]
+name = "acc"
+kind = "accelerometer"
+station = "transmission_output"
+fs = 5120.0
+live = { source = "bench" }
+"""
+    )
+    run = tmp_path / "run.h5"
+    assert main(["acquire", "--config", str(config), "--out", str(run)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "results.h5"
+    assert main(["process", str(run), "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    (steady,) = summary["steady"]
+    assert steady["rpm"] == pytest.approx(1500.0, rel=1e-3)
+    assert steady["t_stop"] - steady["t_start"] > 8.0
+    lines = {line["label"]: line["frequency_hz"] for line in steady["lines"]}
+    assert lines["order 2"] == pytest.approx(50.0, rel=1e-3)
+    assert lines["U-joint 2x drive_shaft"] == pytest.approx(37.04, abs=0.01)
+    assert lines["drive_shaft mesh"] == pytest.approx(185.19, abs=0.01)
+    assert lines["drive_shaft mesh - U-joint 2x drive_shaft"] == pytest.approx(148.15, abs=0.01)
+    assert steady["strongest_hz"]["enc"] == pytest.approx(50.0, abs=0.5)
+    assert steady["strongest_hz"]["acc"] == pytest.approx(50.0, abs=0.5)
+    with h5py.File(out) as f:
+        group = f["steady/0"]
+        assert group.attrs["scaling"] == "peak" and group["line_hz"].attrs["unit"] == "Hz"
+        assert json.loads(group.attrs["line_labels"])[0] == "U-joint 2x drive_shaft"
+        spectrum = group["enc"]
+        assert spectrum["amplitude"].attrs["unit"] == "rad"
+        f_hz, amplitude = spectrum["f_hz"][:], spectrum["amplitude"][:]
+        assert f_hz[1] - f_hz[0] == pytest.approx(0.5, rel=1e-3)
+        # the station's 2nd-order amplitude: far below resonance, the static amplitude seen at the
+        # transmission output (the virtual bench's stand-in modes); finite and positive
+        assert amplitude[np.argmin(np.abs(f_hz - 50.0))] > 10 * np.median(amplitude)
