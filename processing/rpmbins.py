@@ -30,7 +30,14 @@ import numpy as np
 from torsionlab._validate import one_of, positive_finite
 from torsionlab.errors import ProcessingError
 
-__all__ = ["RpmBinner", "RpmCurve", "RpmMap", "RpmMapResult", "rms_per_rpm"]
+__all__ = [
+    "RpmBinner",
+    "RpmCurve",
+    "RpmMap",
+    "RpmMapResult",
+    "rms_per_rpm",
+    "speed_rising",
+]
 
 _PARTS = 4  # parts of a bin whose RMS values give its spread
 
@@ -79,6 +86,13 @@ def _time_weights(t: np.ndarray) -> np.ndarray:
     return 0.5 * (np.concatenate([dt[:1], dt]) + np.concatenate([dt, dt[-1:]]))
 
 
+def speed_rising(t: np.ndarray, rpm: np.ndarray) -> np.ndarray:
+    """Where a speed profile rises: the sense of its change over about a second, s and
+    rpm in, bool per point out (vibration in the speed does not flip it)."""
+    span = max(1, int(np.searchsorted(t, t[0] + 1.0)))
+    return np.gradient(_centred_mean(rpm, span)) >= 0
+
+
 class RpmBinner:
     """Accumulates the RMS per speed bin over a signal read in pieces (memory stays flat).
 
@@ -93,6 +107,9 @@ class RpmBinner:
         Range of bins; the profile's range by default.
     direction : {"up", "down"}
         Keep the samples where the speed rises (run-up) or falls (coast-down).
+    rising : numpy.ndarray, optional
+        Where the speed profile rises (bool per profile point), when the caller
+        has it (:func:`speed_rising`); computed otherwise.
     """
 
     def __init__(
@@ -104,6 +121,7 @@ class RpmBinner:
         rpm_min: float | None = None,
         rpm_max: float | None = None,
         direction: str = "up",
+        rising: np.ndarray | None = None,
     ) -> None:
         self.t = np.asarray(speed_t, dtype=np.float64)
         self.rpm = np.asarray(speed_rpm, dtype=np.float64)
@@ -113,10 +131,9 @@ class RpmBinner:
             )
         self.width = positive_finite("bin_rpm", bin_rpm)
         self.direction = one_of("direction", direction, ("up", "down"))
-        # the sense of the speed change, over about a second, ignoring vibration in rpm
-        span = max(1, int(np.searchsorted(self.t, self.t[0] + 1.0)))
-        trend = np.gradient(_centred_mean(self.rpm, span))
-        self.rising = trend >= 0
+        self.rising = speed_rising(self.t, self.rpm) if rising is None else np.asarray(rising)
+        if self.rising.shape != self.t.shape:
+            raise ValueError(f"rising must have the profile's shape {self.t.shape}")
         wanted = self.rising if direction == "up" else ~self.rising
         self.low = float(np.nanmin(self.rpm)) if rpm_min is None else float(rpm_min)
         self.high = float(np.nanmax(self.rpm)) if rpm_max is None else float(rpm_max)
@@ -149,7 +166,8 @@ class RpmBinner:
             return
         weights = _time_weights(t)
         rpm = np.interp(t, self.t, self.rpm, left=np.nan, right=np.nan)
-        sense = np.interp(t, self.t, self.rising.astype(np.float64)) >= 0.5
+        nearest = np.clip(np.searchsorted(self.t, t), 0, self.t.size - 1)
+        sense = self.rising[nearest]
         keep = (sense if self.direction == "up" else ~sense) & np.isfinite(x) & np.isfinite(rpm)
         keep &= (rpm >= self.low) & (rpm < self.high)
         index = np.floor(rpm[keep] / self.width).astype(np.int64) - self.first

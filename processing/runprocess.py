@@ -49,7 +49,7 @@ from torsionlab.processing.pieces import (
     survey_record,
     torsional_pieces,
 )
-from torsionlab.processing.rpmbins import RpmBinner, RpmCurve, RpmMap, RpmMapResult
+from torsionlab.processing.rpmbins import RpmBinner, RpmCurve, RpmMap, RpmMapResult, speed_rising
 from torsionlab.processing.spectra import (
     Line,
     SteadySegment,
@@ -88,7 +88,7 @@ class ProcessingParameters:
     revolutions: int = 8
     max_order: float = 20.0
     compensate_geometry: bool = True
-    steady_tolerance: float = 0.005
+    steady_tolerance: float = 0.002
     steady_min_s: float = 4.0
     resolution_hz: float = 0.5
 
@@ -241,6 +241,14 @@ class SpeedReference:
     t: np.ndarray
     rpm: np.ndarray
     angle: np.ndarray
+    rising: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rising", speed_rising(self.t, self.rpm))
+
+    def binner(self, p: ProcessingParameters) -> RpmBinner:
+        """Speed bins for one channel's RMS per rpm (run-up)."""
+        return RpmBinner(speed_t=self.t, speed_rpm=self.rpm, bin_rpm=p.bin_rpm, rising=self.rising)
 
     def rpm_at(self, t: np.ndarray) -> np.ndarray:
         """Input speed (rpm) at times ``t`` (NaN outside the profile)."""
@@ -310,7 +318,7 @@ class _OrderTracks:
         spectra = self.stream.add(y, rpm)
         if spectra is not None:
             self.rpm.append(spectra.rpm)
-            self.cut.append(spectra.magnitude[:, self.line])
+            self.cut.append(spectra.magnitude[:, self.line].copy())  # not a view of it all
             self.map.add(spectra.rpm, spectra.magnitude)
 
     def result(self) -> tuple[np.ndarray, np.ndarray, RpmMapResult | None]:
@@ -327,7 +335,7 @@ def _torsional_result(
     """RMS per rpm, order cut and rpm-order map of an encoder station's torsional
     vibration, piece by piece."""
     spec = encoder.spec
-    binner = RpmBinner(speed_t=reference.t, speed_rpm=reference.rpm, bin_rpm=p.bin_rpm)
+    binner = reference.binner(p)
     # the edges are even in this shaft's angle: order spectra without resampling
     tracks = _OrderTracks(
         samples_per_rev=spec.ppr, ratio=spec.speed_ratio, reference=reference, p=p
@@ -377,7 +385,7 @@ def _sampled_result(
     and keeps the even angles of its own time span, so the angle-domain signal
     continues from chunk to chunk as if resampled whole (it restarts after a gap).
     """
-    binner = RpmBinner(speed_t=reference.t, speed_rpm=reference.rpm, bin_rpm=p.bin_rpm)
+    binner = reference.binner(p)
     spr = reference.samples_per_rev(p.max_order)
     tracks = _OrderTracks(samples_per_rev=spr, ratio=1.0, reference=reference, p=p)
     t_first, t_last = float(reference.t[0]), float(reference.t[-1])
@@ -401,13 +409,18 @@ def _sampled_result(
             tracks.stream.reset()
         stop = float(np.interp(t_stop, reference.t, reference.angle)) if t_stop < t_last else np.inf
         previous_stop = (t_stop, stop)
+        # the part of the profile around this chunk (no temporaries the size of the run)
+        near = slice(
+            max(0, int(np.searchsorted(reference.t, block.t0)) - 2),
+            int(np.searchsorted(reference.t, block.t_end)) + 2,
+        )
         theta, y = angle_resample(
-            x, fs, t0=block.t0, t_angle=reference.t, angle=reference.angle,
+            x, fs, t0=block.t0, t_angle=reference.t[near], angle=reference.angle[near],
             max_order=p.max_order, samples_per_rev=spr,
         )  # fmt: skip
         mine = (theta >= start) & (theta < stop)
         theta, y = theta[mine], y[mine]
-        tracks.add(y, np.interp(theta, reference.angle, reference.rpm))
+        tracks.add(y, np.interp(theta, reference.angle[near], reference.rpm[near]))
     order_rpm, order_cut, order_map = tracks.result()
     if order_map is None:
         return None

@@ -178,7 +178,7 @@ def steady_segments(
     t: np.ndarray,
     rpm: np.ndarray,
     *,
-    tolerance: float = 0.005,
+    tolerance: float = 0.002,
     min_duration: float = 4.0,
 ) -> list[SteadySegment]:
     """Stretches where the speed stays within a band of ``+- tolerance`` about its middle.
@@ -201,20 +201,23 @@ def steady_segments(
     if t.size < 2:
         return []
     grid = np.arange(t[0], t[-1] + 1e-9, 0.1)
-    speed = np.interp(grid, t, rpm)
-    segments = []
+    speed = np.interp(grid, t, rpm).tolist()  # plain floats: a fast scan
+    spans = []
     start = 0
     low = high = speed[0]
-    for i in range(1, grid.size + 1):
-        if i < grid.size:
+    for i in range(1, len(speed) + 1):
+        if i < len(speed):
             new_low, new_high = min(low, speed[i]), max(high, speed[i])
-            if new_high - new_low <= tolerance * (new_high + new_low) and np.isfinite(speed[i]):
+            if new_high - new_low <= tolerance * (new_high + new_low):  # False for NaN
                 low, high = new_low, new_high
                 continue
         if grid[i - 1] - grid[start] >= min_duration - 1e-9:
-            inside = (t >= grid[start]) & (t <= grid[i - 1])
-            mean = float(np.mean(rpm[inside])) if inside.any() else float(speed[start:i].mean())
-            segments.append(SteadySegment(float(grid[start]), float(grid[i - 1]), mean))
-        if i < grid.size:
+            spans.append((float(grid[start]), float(grid[i - 1])))
+        if i < len(speed):
             start, low, high = i, speed[i], speed[i]
+    segments = []
+    for t_start, t_stop in spans:
+        lo, hi = np.searchsorted(t, [t_start, t_stop], side="left")
+        hi = max(hi, lo + 1)
+        segments.append(SteadySegment(t_start, t_stop, float(np.mean(rpm[lo:hi]))))
     return segments
