@@ -36,7 +36,6 @@ Examples
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import tomllib
 from collections.abc import Mapping
@@ -44,6 +43,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from torsionlab._tablecheck import TableChecker as _Checker
 from torsionlab.acquisition.channels import (
     QUANTITIES,
     SAMPLE_DTYPES,
@@ -176,64 +176,6 @@ class BenchConfig:
         raise KeyError(name)
 
 
-class _Checker:
-    """Type checks that raise ConfigError naming the file and the field."""
-
-    def __init__(self, where: str) -> None:
-        self.where = where
-
-    def fail(self, field_name: str, message: str) -> ConfigError:
-        return ConfigError(message, where=f"{self.where}: {field_name}")
-
-    def table(self, value: object, field_name: str) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.fail(field_name, f"must be a table, got {type(value).__name__}")
-        return value
-
-    def keys(self, table: Mapping[str, Any], allowed: set[str], field_name: str) -> None:
-        unknown = sorted(set(table) - allowed)
-        if unknown:
-            raise self.fail(
-                field_name, f"unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})"
-            )
-
-    def string(
-        self, table: Mapping[str, Any], key: str, field_name: str, default: str | None = None
-    ) -> str:
-        if key not in table:
-            if default is None:
-                raise self.fail(f"{field_name}.{key}", "is required")
-            return default
-        value = table[key]
-        if not isinstance(value, str):
-            raise self.fail(f"{field_name}.{key}", f"must be a string, got {value!r}")
-        return value
-
-    def number(
-        self, table: Mapping[str, Any], key: str, field_name: str, *, positive: bool = True
-    ) -> float | None:
-        if key not in table:
-            return None
-        value = table[key]
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
-        ):
-            raise self.fail(f"{field_name}.{key}", f"must be a number, got {value!r}")
-        if positive and value <= 0:
-            raise self.fail(f"{field_name}.{key}", f"must be positive, got {value!r}")
-        return float(value)
-
-    def integer(self, table: Mapping[str, Any], key: str, field_name: str) -> int | None:
-        if key not in table:
-            return None
-        value = table[key]
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise self.fail(f"{field_name}.{key}", f"must be a positive integer, got {value!r}")
-        return value
-
-
 def _missing_teeth(value: object, ppr: int, check: _Checker, field_name: str) -> tuple[int, ...]:
     """``missing_teeth``: a count of consecutive missing teeth at the end of the
     wheel (``2`` for 60-2) or a list of positions."""
@@ -284,8 +226,8 @@ def _driveline(gears: object, check: _Checker) -> Driveline:
         ratio = check.number(table, "ratio", where)
         if ratio is None:
             raise check.fail(f"{where}.ratio", "is required")
-        teeth = _optional_int(table, "teeth", where, check, minimum=1)
-        u_joints = _optional_int(table, "u_joints", where, check, minimum=0)
+        teeth = check.integer(table, "teeth", where)
+        u_joints = check.integer(table, "u_joints", where, minimum=0)
         upstream = check.string(table, "input", where)
         downstream = check.string(table, "output", where)
         stages.append((upstream, downstream, ratio, teeth, u_joints))
@@ -306,17 +248,6 @@ def _driveline(gears: object, check: _Checker) -> Driveline:
     meshes = {up: (teeth, ratios[up]) for up, _, _, teeth, _ in stages if teeth}
     u_joint_shafts = {down: ratios[down] for _, down, _, _, n in stages if n}
     return Driveline(ratios, meshes, u_joint_shafts)
-
-
-def _optional_int(
-    table: dict[str, object], key: str, where: str, check: _Checker, *, minimum: int
-) -> int | None:
-    value = table.get(key)
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise check.fail(f"{where}.{key}", f"must be an integer >= {minimum}, got {value!r}")
-    return value
 
 
 def parse_driveline(text: str, *, path: str | os.PathLike[str] | None = None) -> Driveline:

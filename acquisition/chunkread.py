@@ -58,32 +58,32 @@ def _pipeline(dataset: h5py.Dataset) -> list[int] | None:
     return codes if set(codes) <= {_SHUFFLE, _DEFLATE} else None
 
 
-def _unshuffle(planes: np.ndarray, itemsize: int) -> np.ndarray:
-    """Interleave the byte planes of a shuffled chunk (little-endian machine order)."""
-    planes = planes.reshape(itemsize, -1)
+def _unshuffle(data: np.ndarray, itemsize: int) -> np.ndarray:
+    """Interleave the byte planes of a shuffled buffer (little-endian machine order);
+    bytes beyond whole items stay as they are, as HDF5's shuffle filter leaves them."""
+    whole = data.size // itemsize
+    planes = data[: whole * itemsize].reshape(itemsize, whole)
     kind = _UNSIGNED[itemsize]
     out = planes[0].astype(kind)
     for j in range(1, itemsize):
         out |= planes[j].astype(kind) << kind(8 * j)
-    return out
+    if whole * itemsize == data.size:
+        return out.view(np.uint8)
+    return np.concatenate([out.view(np.uint8), data[whole * itemsize :]])
 
 
 def _decode(data: bytes, mask: int, codes: list[int], dtype: np.dtype) -> np.ndarray:
     """The values of one stored chunk: filters undone in reverse order, skipped ones
     (set bits of ``mask``) left out."""
-    buffer: bytes | np.ndarray = data
-    shuffled = False
+    buffer = np.frombuffer(data, dtype=np.uint8)
     for index in reversed(range(len(codes))):
         if mask & (1 << index):
             continue
         if codes[index] == _DEFLATE:
-            buffer = _inflate(bytes(buffer))
-        else:
-            shuffled = True
-    raw = np.frombuffer(buffer, dtype=np.uint8)
-    if shuffled and dtype.itemsize > 1:
-        raw = _unshuffle(raw, dtype.itemsize).view(np.uint8)
-    return raw.view(dtype)
+            buffer = np.frombuffer(_inflate(buffer.tobytes()), dtype=np.uint8)
+        elif dtype.itemsize > 1:
+            buffer = _unshuffle(buffer, dtype.itemsize)
+    return buffer.view(dtype)
 
 
 def read_rows(dataset: h5py.Dataset, start: int, stop: int) -> np.ndarray:

@@ -82,7 +82,8 @@ def shaft_pieces(
     ppr, missing_teeth, window
         As for :func:`~torsionlab.processing.encoder.edge_angles`.
     piece_edges : int
-        Edges per piece (all but the last piece have at least this many).
+        Edges per piece (all but the last piece have at least this many; at least
+        20 revolutions).
 
     Yields
     ------
@@ -93,7 +94,8 @@ def shaft_pieces(
     ppr = positive_int("ppr", ppr)
     missing = tuple(sorted(int(m) for m in missing_teeth))
     window = positive_int("window", window) if window is not None else 2 * ppr + 1
-    piece_edges = max(positive_int("piece_edges", piece_edges), 2 * window)
+    # a piece holds at least the margins the smoothing needs (see torsional_pieces)
+    piece_edges = max(positive_int("piece_edges", piece_edges), 2 * window, 20 * ppr)
     context_t = np.empty(0)
     context_count = np.empty(0, dtype=np.int64)
     tooth_of_first = 0
@@ -325,6 +327,10 @@ class TorsionalPiece:
     t, theta : numpy.ndarray
         Edge times (s) and torsional angle at them (rad), as from
         :func:`~torsionlab.processing.torsional.torsional_vibration`.
+    theta_grid : numpy.ndarray
+        The torsional angle at every point of ``grid`` (rad), interpolated between
+        edges: even in angle whatever dropouts or missing teeth the wheel has, as
+        order analysis needs it.
     dropouts, double_triggers : int
         This piece's repairs.
     """
@@ -333,6 +339,7 @@ class TorsionalPiece:
     smooth_t: np.ndarray
     t: np.ndarray
     theta: np.ndarray
+    theta_grid: np.ndarray
     dropouts: int
     double_triggers: int
 
@@ -377,18 +384,27 @@ def torsional_pieces(
         if errors is not None:
             joined = compensate_teeth(joined, errors, zero_tooth=zero_tooth)
         mean = _own_mean_rotation(joined, own, revolutions, first_piece=not produced)
-        if mean is None:
+        if mean is None:  # a short last piece: only its repairs are left to count
+            empty = np.empty(0)
+            yield TorsionalPiece(
+                empty, empty, empty, empty, empty, piece.dropouts, piece.double_triggers
+            )
             continue
         grid, smooth_t, mine = mean
-        t, angle = joined.t[own], joined.angle[own]
-        inside = (t >= smooth_t[0]) & (t <= smooth_t[-1])
-        t, angle = t[inside], angle[inside]
+        # the vibration at every edge the smoothing covers, margins included
+        covered = (joined.t >= smooth_t[0]) & (joined.t <= smooth_t[-1])
+        edge_t, edge_angle = joined.t[covered], joined.angle[covered]
+        edge_theta = edge_angle - np.interp(edge_t, smooth_t, grid)
+        inside = np.zeros(joined.t.size, dtype=bool)
+        inside[own] = True
+        inside = inside[covered]
         produced = True
         yield TorsionalPiece(
             grid=grid[mine],
             smooth_t=smooth_t[mine],
-            t=t,
-            theta=angle - np.interp(t, smooth_t, grid),
+            t=edge_t[inside],
+            theta=edge_theta[inside],
+            theta_grid=np.interp(grid[mine], edge_angle, edge_theta),
             dropouts=piece.dropouts,
             double_triggers=piece.double_triggers,
         )

@@ -90,6 +90,11 @@ def speed_rising(t: np.ndarray, rpm: np.ndarray) -> np.ndarray:
     """Where a speed profile rises: the sense of its change over about a second, s and
     rpm in, bool per point out (vibration in the speed does not flip it)."""
     span = max(1, int(np.searchsorted(t, t[0] + 1.0)))
+    finite = np.isfinite(rpm)
+    if not finite.all() and finite.any():  # bridge unknown speeds
+        rpm = np.interp(t, t[finite], rpm[finite])
+    if rpm.size < 2:
+        return np.ones(rpm.shape, dtype=bool)
     return np.gradient(_centred_mean(rpm, span)) >= 0
 
 
@@ -137,7 +142,7 @@ class RpmBinner:
         wanted = self.rising if direction == "up" else ~self.rising
         self.low = float(np.nanmin(self.rpm)) if rpm_min is None else float(rpm_min)
         self.high = float(np.nanmax(self.rpm)) if rpm_max is None else float(rpm_max)
-        in_range = wanted & (self.rpm >= self.low) & (self.rpm < self.high)
+        in_range = wanted & (self.rpm >= self.low) & (self.rpm <= self.high)
         if not in_range.any():
             raise ProcessingError(
                 f"no speed going {direction} in {self.low:.6g} ... {self.high:.6g} rpm"
@@ -169,7 +174,7 @@ class RpmBinner:
         nearest = np.clip(np.searchsorted(self.t, t), 0, self.t.size - 1)
         sense = self.rising[nearest]
         keep = (sense if self.direction == "up" else ~sense) & np.isfinite(x) & np.isfinite(rpm)
-        keep &= (rpm >= self.low) & (rpm < self.high)
+        keep &= (rpm >= self.low) & (rpm <= self.high)
         index = np.floor(rpm[keep] / self.width).astype(np.int64) - self.first
         valid = (index >= 0) & (index < self.n_bins)
         index, tk = index[valid], t[keep][valid]
@@ -299,8 +304,8 @@ class RpmMap:
     ) -> None:
         self.axis = np.asarray(axis, dtype=np.float64)
         self.width = positive_finite("bin_rpm", bin_rpm)
-        if not rpm_max > rpm_min:
-            raise ValueError(f"{rpm_max=} must be above {rpm_min=}")
+        if not rpm_max >= rpm_min:
+            raise ValueError(f"{rpm_max=} must not be below {rpm_min=}")
         self.first = int(np.floor(rpm_min / self.width))
         self.n_bins = int(np.floor(rpm_max / self.width)) - self.first + 1
         self.power = np.zeros((self.n_bins, self.axis.size))

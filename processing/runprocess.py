@@ -40,7 +40,7 @@ from torsionlab.acquisition import runformat as fmt
 from torsionlab.acquisition.benchconfig import Driveline, parse_driveline
 from torsionlab.acquisition.runreader import EncoderReader, RunReader, SampledReader, open_run
 from torsionlab.errors import ConfigError, ProcessingError, refuse_existing
-from torsionlab.processing.encoder import ShaftAngle, compensate_teeth, edge_angles
+from torsionlab.processing.encoder import ShaftAngle
 from torsionlab.processing.orders import OrderSpectraStream, angle_from_rpm, angle_resample
 from torsionlab.processing.peaks import Resonance, find_resonances
 from torsionlab.processing.pieces import (
@@ -57,7 +57,6 @@ from torsionlab.processing.spectra import (
     excitation_lines,
     steady_segments,
 )
-from torsionlab.processing.torsional import torsional_vibration
 
 __all__ = [
     "ProcessingParameters",
@@ -105,6 +104,7 @@ class StationResult:
     order_rpm: np.ndarray
     order_magnitude: np.ndarray
     order_map: RpmMapResult | None = None
+    steady_spectra: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     peaks: list[Resonance] = field(default_factory=list)
     order_peaks: list[Resonance] = field(default_factory=list)
     dropouts: int = 0
@@ -196,6 +196,8 @@ MARGIN_SAMPLES = 1 << 13
 ENERGY_BLOCK = 64
 #: Points per revolution the input speed profile keeps (it is smooth over revolutions).
 PROFILE_POINTS_PER_REV = 8
+#: Largest ratio of top to bottom speed the angle-domain rate is sized for.
+MAX_SPEED_SPAN = 16.0
 
 
 def _sha256(path: Path) -> str:
@@ -260,9 +262,12 @@ class SpeedReference:
 
     def samples_per_rev(self, max_order: float) -> int:
         """Angle-domain rate for order tracking over the whole run (see
-        :func:`~torsionlab.processing.orders.angle_resample`)."""
-        low, high = self.rpm_range
-        return 1 << int(np.ceil(np.log2(2.5 * max_order * high / max(low, 1e-9))))
+        :func:`~torsionlab.processing.orders.angle_resample`): enough for ``max_order``
+        over the run's speed range, which counts from its 1st percentile and at most
+        ``MAX_SPEED_SPAN`` to one (slower stretches keep fewer orders)."""
+        low, high = float(np.nanpercentile(self.rpm, 1)), self.rpm_range[1]
+        span = min(high / max(low, 1e-9), MAX_SPEED_SPAN)
+        return 1 << int(np.ceil(np.log2(2.5 * max_order * span)))
 
 
 def _encoder_reference(encoder: EncoderReader, survey: RecordSurvey) -> SpeedReference:
@@ -330,25 +335,36 @@ class _OrderTracks:
 
 def _torsional_result(
     encoder: EncoderReader, errors: np.ndarray | None, reference: SpeedReference,
-    p: ProcessingParameters,
+    segments: list[SteadySegment], p: ProcessingParameters,
 ) -> StationResult:  # fmt: skip
-    """RMS per rpm, order cut and rpm-order map of an encoder station's torsional
-    vibration, piece by piece."""
+    """RMS per rpm, order cut, rpm-order map and steady-speed spectra of an encoder
+    station's torsional vibration, piece by piece."""
     spec = encoder.spec
     binner = reference.binner(p)
-    # the edges are even in this shaft's angle: order spectra without resampling
+    # the vibration at every pitch of the mean rotation: even in this shaft's angle
     tracks = _OrderTracks(
         samples_per_rev=spec.ppr, ratio=spec.speed_ratio, reference=reference, p=p
     )
+    windows = _SteadyWindows(segments)
     dropouts = double_triggers = 0
     for piece in torsional_pieces(_pieces(encoder), errors=errors):
+        dropouts += piece.dropouts
+        double_triggers += piece.double_triggers
+        if piece.t.size == 0:
+            continue
         rpm = reference.rpm_at(piece.t)
         ok = np.isfinite(rpm)
         binner.add(piece.theta[ok], piece.t[ok])
-        tracks.add(piece.theta, rpm)
-        dropouts += piece.dropouts
-        double_triggers += piece.double_triggers
+        tracks.add(piece.theta_grid, reference.rpm_at(piece.smooth_t))
+        windows.add(piece.smooth_t, piece.theta_grid)
     order_rpm, order_cut, order_map = tracks.result()
+    spectra = {}
+    for k, (t, theta) in windows.signals().items():
+        # resampled evenly in time at one sample per pitch
+        fs = spec.ppr * segments[k].rpm * spec.speed_ratio / 60.0
+        spectrum = _spectrum(t, theta, fs, p)
+        if spectrum is not None:
+            spectra[k] = spectrum
     return StationResult(
         name=spec.name,
         kind="torsional",
@@ -358,9 +374,52 @@ def _torsional_result(
         order_rpm=order_rpm,
         order_magnitude=order_cut,
         order_map=order_map,
+        steady_spectra=spectra,
         dropouts=dropouts,
         double_triggers=double_triggers,
     )
+
+
+#: At most this many steady stretches get spectra (the first ones of the run), each from
+#: at most its first STEADY_SPECTRUM_S seconds.
+MAX_STEADY_SEGMENTS = 20
+STEADY_SPECTRUM_S = 60.0
+
+
+class _SteadyWindows:
+    """Collects a signal's samples within the steady stretches, as pieces pass by."""
+
+    def __init__(self, segments: list[SteadySegment]) -> None:
+        self.spans = [(s.t_start, min(s.t_stop, s.t_start + STEADY_SPECTRUM_S)) for s in segments]
+        self.parts: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+
+    def add(self, t: np.ndarray, x: np.ndarray) -> None:
+        if t.size == 0:
+            return
+        for k, (start, stop) in enumerate(self.spans):
+            if t[-1] < start or t[0] > stop:
+                continue
+            inside = (t >= start) & (t <= stop)
+            self.parts.setdefault(k, []).append((t[inside], x[inside]))
+
+    def signals(self) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        return {
+            k: (np.concatenate([t for t, _ in parts]), np.concatenate([x for _, x in parts]))
+            for k, parts in self.parts.items()
+        }
+
+
+def _spectrum(
+    t: np.ndarray, x: np.ndarray, fs: float, p: ProcessingParameters
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Amplitude spectrum of samples at times ``t`` (s), resampled evenly at ``fs`` (Hz),
+    or None if too short for the resolution."""
+    if t.size < 2:
+        return None
+    grid = np.arange(t[0], t[-1], 1 / fs)
+    if grid.size < fs / p.resolution_hz:
+        return None
+    return amplitude_spectrum(np.interp(grid, t, x), fs, resolution_hz=p.resolution_hz)
 
 
 def _mean_square_blocks(x: np.ndarray, t0: float, fs: float) -> tuple[np.ndarray, np.ndarray]:
@@ -371,13 +430,20 @@ def _mean_square_blocks(x: np.ndarray, t0: float, fs: float) -> tuple[np.ndarray
     if n == 0:
         return np.abs(x), t0 + np.arange(x.size) / fs
     blocks = x[: n * ENERGY_BLOCK].reshape(n, ENERGY_BLOCK)
-    rms = np.sqrt(np.einsum("ij,ij->i", blocks, blocks) / ENERGY_BLOCK)
+    if np.isfinite(blocks).all():
+        rms = np.sqrt(np.einsum("ij,ij->i", blocks, blocks) / ENERGY_BLOCK)
+    else:  # lost samples (NaN) left out of their block
+        with np.errstate(invalid="ignore"):
+            rms = np.sqrt(np.nanmean(blocks**2, axis=1))
     middle = t0 + (np.arange(n) * ENERGY_BLOCK + (ENERGY_BLOCK - 1) / 2) / fs
     return rms, middle
 
 
 def _sampled_result(
-    channel: SampledReader, reference: SpeedReference, p: ProcessingParameters
+    channel: SampledReader,
+    reference: SpeedReference,
+    segments: list[SteadySegment],
+    p: ProcessingParameters,
 ) -> StationResult | None:
     """RMS per rpm, order cut and rpm-order map of a sampled channel, chunk by chunk.
 
@@ -400,7 +466,10 @@ def _sampled_result(
             previous_stop = None
             tracks.stream.reset()
             continue
-        binner.add(*_mean_square_blocks(x[lo:hi], block.t0 + lo / fs, fs))
+        binner.add(
+            *_mean_square_blocks(x[lo:hi], block.t0 + lo / fs, fs), samples_per_value=ENERGY_BLOCK
+        )
+        x = np.where(np.isfinite(x), x, 0.0)  # a lost sample must not spread through the filter
         t_start, t_stop = block.t0 + own.start / fs, block.t0 + own.stop / fs
         if previous_stop is not None and abs(previous_stop[0] - t_start) < 0.5 / fs:
             start = previous_stop[1]
@@ -414,17 +483,35 @@ def _sampled_result(
             max(0, int(np.searchsorted(reference.t, block.t0)) - 2),
             int(np.searchsorted(reference.t, block.t_end)) + 2,
         )
-        theta, y = angle_resample(
-            x, fs, t0=block.t0, t_angle=reference.t[near], angle=reference.angle[near],
-            max_order=p.max_order, samples_per_rev=spr,
-        )  # fmt: skip
+        # at the lowest speeds of a run (a start from rest) fewer orders are alias-free
+        profile_rpm = reference.rpm[near]
+        if profile_rpm.size < 2 or not np.all(profile_rpm > 0):
+            previous_stop = None
+            tracks.stream.reset()
+            continue
+        orders = min(p.max_order, 0.4 * spr * float(profile_rpm.min() / profile_rpm.max()))
+        try:
+            theta, y = angle_resample(
+                x, fs, t0=block.t0, t_angle=reference.t[near], angle=reference.angle[near],
+                max_order=orders, samples_per_rev=spr,
+            )  # fmt: skip
+        except ProcessingError:  # too short a stretch of the speed profile
+            previous_stop = None
+            tracks.stream.reset()
+            continue
         mine = (theta >= start) & (theta < stop)
         theta, y = theta[mine], y[mine]
         tracks.add(y, np.interp(theta, reference.angle[near], reference.rpm[near]))
     order_rpm, order_cut, order_map = tracks.result()
     if order_map is None:
         return None
+    spectra = {}
+    for k, segment in enumerate(segments):
+        spectrum = _sampled_spectrum(channel, segment, p)
+        if spectrum is not None:
+            spectra[k] = spectrum
     return StationResult(
+        steady_spectra=spectra,
         name=channel.spec.name,
         kind="sampled",
         station=channel.spec.station,
@@ -436,41 +523,14 @@ def _sampled_result(
     )
 
 
-#: At most this many steady stretches get spectra (the first ones of the run).
-MAX_STEADY_SEGMENTS = 20
-
-
-def _torsional_spectrum(
-    encoder: EncoderReader,
-    errors: np.ndarray | None,
-    segment: SteadySegment,
-    p: ProcessingParameters,
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """Amplitude spectrum of a station's torsional displacement over a steady stretch
-    (the edges resampled evenly in time, at one sample per pitch)."""
-    spec = encoder.spec
-    shaft_hz = segment.rpm * spec.speed_ratio / 60.0
-    pad = 3 * 4 / shaft_hz  # the smoothing's reach, revolutions
-    edges = encoder.read(segment.t_start - pad, segment.t_stop + pad)
-    if edges.size < 20 * spec.ppr:
-        return None
-    shaft = edge_angles(edges, ppr=spec.ppr, missing_teeth=spec.missing_teeth)
-    if errors is not None:
-        shaft = compensate_teeth(shaft, errors)
-    t, theta = torsional_vibration(shaft)
-    fs = spec.ppr * shaft_hz
-    grid = np.arange(max(t[0], segment.t_start), min(t[-1], segment.t_stop), 1 / fs)
-    if grid.size < fs / p.resolution_hz:
-        return None
-    return amplitude_spectrum(np.interp(grid, t, theta), fs, resolution_hz=p.resolution_hz)
-
-
 def _sampled_spectrum(
     channel: SampledReader, segment: SteadySegment, p: ProcessingParameters
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Amplitude spectrum of a sampled channel over a steady stretch (its longest
     contiguous part)."""
-    blocks = channel.segments(segment.t_start, segment.t_stop)
+    blocks = channel.segments(
+        segment.t_start, min(segment.t_stop, segment.t_start + STEADY_SPECTRUM_S)
+    )
     if not blocks:
         return None
     block = max(blocks, key=lambda b: b.samples.size)
@@ -480,17 +540,14 @@ def _sampled_spectrum(
 
 
 def _steady_results(
-    run: RunReader,
-    reference: SpeedReference,
-    errors: dict[str, np.ndarray | None],
+    segments: list[SteadySegment],
+    stations: list[StationResult],
     driveline: Driveline | None,
     p: ProcessingParameters,
 ) -> list[SteadyResult]:
-    segments = steady_segments(
-        reference.t, reference.rpm, tolerance=p.steady_tolerance, min_duration=p.steady_min_s
-    )
+    """Each steady stretch's spectra of every channel, with its excitation lines."""
     results = []
-    for segment in segments[:MAX_STEADY_SEGMENTS]:
+    for k, segment in enumerate(segments):
         lines = excitation_lines(
             segment.rpm,
             orders={f"order {p.order:g}": p.order},
@@ -498,15 +555,7 @@ def _steady_results(
             meshes=driveline.meshes if driveline else None,
             sidebands=True,
         )
-        spectra = {}
-        for name, encoder in run.encoders.items():
-            spectrum = _torsional_spectrum(encoder, errors[name], segment, p)
-            if spectrum is not None:
-                spectra[name] = spectrum
-        for name, channel in run.sampled.items():
-            spectrum = _sampled_spectrum(channel, segment, p)
-            if spectrum is not None:
-                spectra[name] = spectrum
+        spectra = {s.name: s.steady_spectra[k] for s in stations if k in s.steady_spectra}
         if spectra:
             results.append(SteadyResult(segment, lines, spectra))
     return results
@@ -563,21 +612,27 @@ def process_run(
             reference = can_reference
             warnings.append(f"no encoder: the speed reference is the CAN signal {reference.name}")
         compensate = p.compensate_geometry
+        segments = steady_segments(
+            reference.t, reference.rpm, tolerance=p.steady_tolerance, min_duration=p.steady_min_s
+        )[:MAX_STEADY_SEGMENTS]
 
         def torsional(e: EncoderReader) -> StationResult:
             errors = surveys[e.spec.name].result().errors if compensate else None
-            return _torsional_result(e, errors, reference, p)
+            return _torsional_result(e, errors, reference, segments, p)
 
         # channels in parallel: filtering, interpolation, inflating and FFTs release the GIL
         # the longest jobs first, so that neither thread is left with a long one at the end
-        sampled = [pool.submit(_sampled_result, c, reference, p) for c in run.sampled.values()]
+        sampled = [
+            pool.submit(_sampled_result, c, reference, segments, p) for c in run.sampled.values()
+        ]
         encoders = [pool.submit(torsional, e) for e in run.encoders.values()]
         stations = [job.result() for job in encoders]
         stations += [result for job in sampled if (result := job.result()) is not None]
         for bus in run.can.values():
             for signal in bus.spec.signals:
-                if signal.unit.strip().lower() != "rpm" or reference.name.startswith(
-                    f"{bus.spec.name}/{signal.name}"
+                if (
+                    signal.unit.strip().lower() != "rpm"
+                    or reference.name == f"{bus.spec.name}/{signal.name}"
                 ):
                     continue
                 t, values = bus.signal(signal.name)
@@ -598,10 +653,7 @@ def process_run(
             )
         if driveline is None:
             driveline = _stored_driveline(run, warnings)
-        errors = {
-            name: job.result().errors if compensate else None for name, job in surveys.items()
-        }
-        steady = _steady_results(run, reference, errors, driveline, p)
+        steady = _steady_results(segments, stations, driveline, p)
         return RunResults(
             steady=steady,
             source=source,

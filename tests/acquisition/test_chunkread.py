@@ -63,3 +63,18 @@ def test_unallocated_chunks_read_as_fill(tmp_path):
         got = read_rows(f["x"], 0, 2048)
         np.testing.assert_array_equal(got, f["x"][:])
         assert got[:256].tolist() == [1.0] * 256 and not got[256:].any()
+
+
+def test_filters_undone_in_their_own_order(tmp_path):
+    """A legal pipeline deflate-then-shuffle (written by hand) reads back too."""
+    values = np.arange(512, dtype="<i4") * 7
+    with h5py.File(tmp_path / "x.h5", "w") as f:
+        dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+        dcpl.set_chunk((256,))
+        dcpl.set_deflate(4)
+        dcpl.set_shuffle()
+        space = h5py.h5s.create_simple((512,))
+        h5py.h5d.create(f.id, b"x", h5py.h5t.STD_I32LE, space, dcpl=dcpl)
+        f["x"][:] = values
+    with h5py.File(tmp_path / "x.h5") as f:
+        np.testing.assert_array_equal(read_rows(f["x"], 0, 512), values)

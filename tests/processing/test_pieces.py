@@ -99,3 +99,11 @@ def test_too_few_edges_is_an_error():
         list(shaft_pieces([np.array([0.0, 1.0])], ppr=60))
     with pytest.raises(ProcessingError, match="revolutions"):
         list(torsional_pieces(shaft_pieces([np.arange(200) / 1000.0], ppr=60)))
+
+
+def test_repairs_of_a_short_last_piece_are_counted():
+    """A last piece too short to smooth still reports its dropouts (review finding)."""
+    edges = np.arange(60 * 100) / 60 / 25.0
+    edges = np.delete(edges, [100, edges.size - 20])  # a dropout early and one in the last piece
+    pieces = list(torsional_pieces(shaft_pieces([edges], ppr=60, piece_edges=60 * 90)))
+    assert sum(p.dropouts for p in pieces) == 2

@@ -190,4 +190,64 @@ live = { source = "bench" }
         assert f_hz[1] - f_hz[0] == pytest.approx(0.5, rel=1e-3)
         # the station's 2nd-order amplitude: far below resonance, the static amplitude seen at the
         # transmission output (the virtual bench's stand-in modes); finite and positive
-        assert amplitude[np.argmin(np.abs(f_hz - 50.0))] > 10 * np.median(amplitude)
+        line = amplitude[np.argmin(np.abs(f_hz - 50.0))]
+        assert line > 10 * np.median(amplitude)
+        # the wheel's spacing errors (0.05 degree) compensated: nothing left at the shaft's own
+        # orders (a misaligned compensation doubled them instead; review finding)
+        shaft_hz = 1500 / 60 / 1.35
+        for k in (1, 3, 5):
+            near = np.abs(f_hz - k * shaft_hz) < 0.6
+            assert amplitude[near].max() < 0.02 * line
+
+
+def _record(tmp_path, text, name="run.h5"):
+    config = tmp_path / f"{name}.toml"
+    config.write_text(text)
+    run = tmp_path / name
+    assert main(["acquire", "--config", str(config), "--out", str(run)]) == 0
+    return run
+
+
+ENCODER = """
+[[source]]
+name = "bench"
+type = "virtual"
+duration = 20.0
+realtime = false
+butt_joint_deg = 0.5
+modes = [{{ frequency_hz = 70.0, damping_ratio = 0.04 }}]
+[[sensor]]
+name = "enc"
+kind = "encoder"
+station = "input"
+ppr = 60
+missing_teeth = {missing}
+timebase_hz = 80e6
+live = {{ source = "bench" }}
+[[sensor]]
+name = "acc"
+kind = "accelerometer"
+station = "input"
+fs = 5120.0
+live = {{ source = "bench" }}
+"""
+
+
+def test_missing_tooth_wheel_gives_the_same_order_cut(tmp_path, capsys):
+    """A 60-2 wheel's edges are not even in angle: the order cut and map are computed on the
+    mean rotation's pitch grid, so they match a 60-tooth wheel's (review finding: the order
+    axis was scaled by 58/60)."""
+    from torsionlab.processing.runprocess import process_run
+
+    full = process_run(_record(tmp_path, ENCODER.format(missing=0), "full.h5"))
+    gap = process_run(_record(tmp_path, ENCODER.format(missing=2), "gap.h5"))
+    capsys.readouterr()
+    a, b = full.stations[0], gap.stations[0]
+    assert a.name == b.name == "enc"
+    k = int(np.argmax(a.order_magnitude))
+    assert b.order_magnitude[k] == pytest.approx(a.order_magnitude[k], rel=0.03)
+    assert b.order_map.axis[np.argmax(b.order_map.magnitude.max(axis=0))] == pytest.approx(2.0)
+    # the sampled channel's bins count samples (64 per mean-square value)
+    acc = next(s for s in full.stations if s.name == "acc")
+    covered = full.speed_t[-1] - full.speed_t[0]  # the speed profile's span, s
+    assert acc.rms.count.sum() == pytest.approx(covered * 5120.0, rel=0.01)
