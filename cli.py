@@ -35,7 +35,6 @@ DEMO_BENCH = "paper-2020-bench.toml"
 #: Commands of later stages: name -> (what it will do, the issue that builds it).
 RESERVED_COMMANDS: dict[str, tuple[str, int]] = {
     "simulate": ("Simulated sweep of a driveline model, written as a run file.", 5),
-    "modal": ("Natural frequencies and mode shapes of a driveline model.", 5),
     "compare": ("Match measured and simulated resonances and report the errors.", 6),
     "report": ("Self-contained HTML validation report.", 6),
     "view": ("Send a run or its results to the Rerun viewer.", 6),
@@ -331,6 +330,71 @@ def process(
         return
     _print_peaks(summary, run)
     print(f"results: {path}")
+
+
+def _rpm_range(text: str) -> tuple[float, float]:
+    try:
+        low, high = (float(v) for v in text.split(":")[:2])
+    except ValueError:
+        raise TorsionlabError(f"must be LOW:HIGH in rpm, got {text!r}", where="--rpm") from None
+    if not 0 < low < high:
+        raise TorsionlabError(f"must be 0 < LOW < HIGH, got {text!r}", where="--rpm")
+    return low, high
+
+
+@app.command()
+def modal(
+    model: Annotated[
+        str, typer.Option("--model", help="Built-in model name (paper-2020) or a model file.")
+    ] = "paper-2020",
+    rigid_mesh: Annotated[
+        bool, typer.Option("--rigid-mesh", help="Gear meshes rigid (the paper's chain checks).")
+    ] = False,
+    fix: Annotated[
+        list[str] | None, typer.Option("--fix", help="Hold a node at rest (repeatable).")
+    ] = None,
+    rpm: Annotated[
+        str, typer.Option("--rpm", help="Input speed range of the Campbell crossings, LOW:HIGH.")
+    ] = "1000:3500",
+    as_json: Annotated[bool, typer.Option("--json", help="Print the modes as JSON.")] = False,
+) -> None:
+    """Natural frequencies, damping ratios and mode shapes of a driveline model, with the
+    speeds where the excitation lines cross them (Campbell diagram)."""
+    from torsionlab.model.description import load_driveline
+    from torsionlab.model.modal import campbell, modes
+
+    rpm_range = _rpm_range(rpm)
+    driveline = load_driveline(model)
+    found = modes(driveline, rigid_meshes=rigid_mesh, fixed=fix or ())
+    crossings = campbell(driveline, found, rpm_range=rpm_range)
+    if as_json:
+        summary = {
+            "model": driveline.name,
+            "modes": [
+                {
+                    "frequency_hz": m.frequency_hz,
+                    "damping_ratio": m.damping_ratio,
+                    "dominant_stations": m.dominant_stations,
+                }
+                for m in found
+            ],
+            "crossings": [
+                {"line": c.line, "order": c.order, "frequency_hz": c.frequency_hz, "rpm": c.rpm}
+                for c in crossings
+            ],
+        }
+        print(json.dumps(summary, indent=2))
+        return
+    print(f"{driveline.name}: {len(found)} modes (linearized; U-joints at ratio 1)")
+    for m in found:
+        print(
+            f"  {m.frequency_hz:9.2f} Hz  zeta {m.damping_ratio:.4f}  "
+            f"{', '.join(m.dominant_stations)}"
+        )
+    low, high = rpm_range
+    print(f"excitation lines crossing them, {low:g} - {high:g} rpm:")
+    for c in crossings:
+        print(f"  {c.line:<32} x{c.order:<8.4g} {c.frequency_hz:8.2f} Hz at {c.rpm:6.0f} rpm")
 
 
 def _print_peaks(summary: dict[str, Any], run: Path) -> None:

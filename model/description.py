@@ -1,0 +1,515 @@
+"""Driveline model description: inertias, shafts, U-joints, gear meshes, torques (TOML).
+
+A driveline is a set of torsional inertias (nodes) joined by shafts (springs
+with dampers), U-joints (kinematic couplings with a joint angle) and gear
+meshes (a line-of-action spring with time-varying stiffness, transmission error
+and backlash), driven by an input torque with a harmonic fluctuation and held by
+load torques. ``docs/model.md`` documents the format; ``torsionlab/model/
+paper-2020.toml`` is the built-in description of the reference paper's
+powertrain.
+
+Values are SI: kg m^2, N m/rad, N m s/rad, N/m, m, N m; angles in degrees only
+where a key says ``_deg``. Inertias and stiffnesses may be given as *referred*
+values (an equivalent chain at one shaft's speed, as the paper's Table 1): each
+inertia's ``speed_ratio`` is then its physical speed divided by the speed of the
+frame the values are referred to. Physical torques are converted with it
+(virtual work: a torque T on a node of speed ratio r acts as r T in the frame).
+
+A shaft's stiffness is ``k``, or ``shear_modulus`` G with outer and inner
+diameters D, d and length L (paper eq. 12, k = G pi (D^4 - d^4) / (32 L)); its
+damping is ``c``, or a ``damping_ratio`` zeta turned into
+c = 2 zeta sqrt(k Ja Jb / (Ja + Jb)) with the end inertias (eq. 12). A
+``[damping]`` table may instead give modal damping (one ratio for every mode)
+or Rayleigh damping (C = alpha M + beta K) for the linear part.
+
+Examples
+--------
+A hollow shaft from its geometry (eq. 12) between a motor and a load:
+
+>>> line = parse_driveline('''
+... [[inertia]]
+... name = "motor"
+... inertia = 0.05
+... [[inertia]]
+... name = "load"
+... inertia = 0.2
+... [[shaft]]
+... between = ["motor", "load"]
+... shear_modulus = 79e9
+... outer_diameter = 0.03
+... length = 0.5
+... damping_ratio = 0.02
+... ''')
+>>> round(line.shafts[0].stiffness), round(line.shafts[0].damping, 3)
+(12564, 0.897)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from torsionlab._tablecheck import TableChecker
+from torsionlab.errors import ConfigError
+
+__all__ = [
+    "BUILT_IN",
+    "Damping",
+    "Driveline",
+    "Excitation",
+    "Inertia",
+    "Load",
+    "Mesh",
+    "Shaft",
+    "UJoint",
+    "load_driveline",
+    "parse_driveline",
+]
+
+#: Built-in descriptions, by name.
+BUILT_IN = {"paper-2020": Path(__file__).with_name("paper-2020.toml")}
+
+#: Couplings at least this stiff (N m/rad) are rigid unless the description says otherwise.
+RIGID_ABOVE = 1e11
+
+
+@dataclass(frozen=True)
+class Inertia:
+    """A torsional node: ``inertia`` in kg m^2 (referred to the frame), ``mass`` in kg
+    (informational), ``speed_ratio`` = physical speed / frame speed, and the
+    ``station`` a measurement of it is named after."""
+
+    name: str
+    inertia: float
+    mass: float | None = None
+    speed_ratio: float = 1.0
+    station: str = ""
+
+
+@dataclass(frozen=True)
+class Shaft:
+    """A torsional spring-damper between nodes ``a`` and ``b`` (N m/rad, N m s/rad)."""
+
+    name: str
+    a: str
+    b: str
+    stiffness: float
+    damping: float
+
+
+@dataclass(frozen=True)
+class UJoint:
+    """A U-joint: the ``output`` node's physical angle is the Cardan function of the
+    ``input`` node's, for joint angle ``angle`` (rad) and yoke ``phase`` (rad)."""
+
+    name: str
+    input: str
+    output: str
+    angle: float
+    phase: float = 0.0
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """A gear mesh along one line of action.
+
+    The relative displacement of the teeth is
+    ``x = lever * (theta_pinion - theta_gear_as_pinion) - e(t)`` (m), with the gear's
+    frame angle converted to the pinion's speed by the nodes' speed ratios; the
+    mesh force is ``k(t) f(x) + c dx/dt`` with the dead zone ``f`` of half the
+    backlash (paper eqs. 17-24).
+
+    Attributes
+    ----------
+    pinion, gear : str
+        The nodes of the driving and the driven gear.
+    pinion_teeth, gear_teeth : int
+        Teeth of the pinion (the mesh frequency is teeth x its physical speed) and of
+        the gear; the nodes' speed ratios must agree with them (rolling without slip).
+    stiffness, stiffness_amplitude : float
+        Mean mesh stiffness and the amplitude of its first harmonic, N/m.
+    error_mean, error_amplitude : float
+        Static transmission error: mean and first-harmonic amplitude, m.
+    backlash : float
+        Total backlash 2b, m.
+    damping_ratio : float
+        Mesh damping c = 2 zeta sqrt(k m_e) (eq. 21) with ``equivalent_mass`` m_e (kg).
+    lever : float
+        Pinion angle -> line-of-action displacement, m/rad (eps3 R_p for a hypoid pair).
+    phase : float
+        Phase of the stiffness and error harmonics, rad.
+    """
+
+    name: str
+    pinion: str
+    gear: str
+    pinion_teeth: int
+    gear_teeth: int
+    stiffness: float
+    stiffness_amplitude: float
+    error_mean: float
+    error_amplitude: float
+    backlash: float
+    damping_ratio: float
+    equivalent_mass: float
+    lever: float
+    phase: float = 0.0
+
+    @property
+    def damping(self) -> float:
+        """Mesh damping, N s/m (eq. 21)."""
+        return 2 * self.damping_ratio * math.sqrt(self.stiffness * self.equivalent_mass)
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """The input torque T = T_m + T_a cos(order * phi_input + phase) on ``node`` (physical
+    N m); ``order`` counts per revolution of that node."""
+
+    node: str
+    torque_mean: float
+    torque_amplitude: float
+    order: float = 2.0
+    phase: float = 0.0
+
+
+@dataclass(frozen=True)
+class Load:
+    """A load torque on ``node`` (physical N m, opposing the motion): the given value, or
+    with ``share`` its part of the torque that balances the mean input."""
+
+    node: str
+    torque: float | None = None
+    share: float | None = None
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Damping of the linear part: ``"shafts"`` (each shaft's c), ``"modal"`` (one
+    ``ratio`` in every mode) or ``"rayleigh"`` (C = alpha M + beta K)."""
+
+    model: str = "shafts"
+    ratio: float = 0.0
+    alpha: float = 0.0
+    beta: float = 0.0
+
+
+@dataclass(frozen=True)
+class Driveline:
+    """A validated driveline description (see the module documentation)."""
+
+    name: str
+    inertias: tuple[Inertia, ...]
+    shafts: tuple[Shaft, ...] = ()
+    u_joints: tuple[UJoint, ...] = ()
+    meshes: tuple[Mesh, ...] = ()
+    excitation: Excitation | None = None
+    loads: tuple[Load, ...] = ()
+    damping: Damping = field(default_factory=Damping)
+    rigid_above: float = RIGID_ABOVE
+    input_node: str = ""
+    frame: str = ""
+    assumptions: tuple[str, ...] = ()
+    source: str = ""
+
+    def node(self, name: str) -> Inertia:
+        """The inertia called ``name``."""
+        for inertia in self.inertias:
+            if inertia.name == name:
+                return inertia
+        raise KeyError(name)
+
+    @property
+    def input_speed_ratio(self) -> float:
+        """Physical speed of the input node / frame speed."""
+        return self.node(self.input_node).speed_ratio if self.input_node else 1.0
+
+
+_TOP = {"model", "inertia", "shaft", "u_joint", "mesh", "excitation", "load", "damping"}
+_MODEL = {"name", "frame", "input", "rigid_above", "assumptions"}
+_INERTIA = {"name", "inertia", "mass", "speed_ratio", "station", "note"}
+_SHAFT = {
+    "name", "between", "k", "shear_modulus", "outer_diameter", "inner_diameter", "length",
+    "c", "damping_ratio", "note",
+}  # fmt: skip
+_UJOINT = {"name", "input", "output", "angle_deg", "phase_deg", "note"}
+_MESH = {
+    "name", "pinion", "gear", "pinion_teeth", "gear_teeth", "stiffness", "stiffness_amplitude",
+    "error_mean", "error_amplitude", "backlash", "damping_ratio", "equivalent_mass",
+    "lever", "pressure_angle_deg", "spiral_angle_deg", "pitch_cone_deg", "pinion_radius",
+    "pinion_mass", "gear_mass", "phase_deg", "note",
+}  # fmt: skip
+_EXCITATION = {"node", "torque_mean", "torque_amplitude", "order", "phase_deg", "note"}
+_LOAD = {"node", "torque", "share", "note"}
+_DAMPING = {"model", "ratio", "alpha", "beta", "note"}
+
+
+def _number(check: TableChecker, table: dict[str, Any], key: str, where: str, **kw: Any) -> float:
+    value = check.number(table, key, where, **kw)
+    if value is None:
+        raise check.fail(f"{where}.{key}", "is required")
+    return value
+
+
+def _shaft(
+    table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str, Inertia]
+) -> Shaft:
+    where = f"shaft[{i}]"
+    check.keys(table, _SHAFT, where)
+    between = table.get("between")
+    if not (
+        isinstance(between, list) and len(between) == 2 and all(isinstance(n, str) for n in between)
+    ):
+        raise check.fail(f"{where}.between", "must be a list of two inertia names")
+    for node in between:
+        if node not in inertias:
+            raise check.fail(f"{where}.between", f"{node!r} is not a declared [[inertia]]")
+    name = check.string(table, "name", where, f"{between[0]}-{between[1]}")
+    where = f"shaft {name!r}"
+    geometric = [k for k in ("shear_modulus", "outer_diameter", "length") if k in table]
+    if "k" in table and geometric:
+        raise check.fail(where, "give k or shear_modulus, outer_diameter, length; not both")
+    if "k" in table:
+        k = _number(check, table, "k", where)
+    elif geometric:
+        g = _number(check, table, "shear_modulus", where)
+        outer = _number(check, table, "outer_diameter", where)
+        inner = check.number(table, "inner_diameter", where, positive=False) or 0.0
+        if not 0 <= inner < outer:
+            raise check.fail(
+                f"{where}.inner_diameter", f"must be in [0, outer_diameter), got {inner}"
+            )
+        length = _number(check, table, "length", where)
+        k = g * math.pi * (outer**4 - inner**4) / (32 * length)  # eq. (12)
+    else:
+        raise check.fail(where, "needs k, or shear_modulus, outer_diameter and length")
+    if "c" in table and "damping_ratio" in table:
+        raise check.fail(where, "give c or damping_ratio, not both")
+    if "c" in table:
+        c = check.number(table, "c", where, positive=False) or 0.0
+        if c < 0:
+            raise check.fail(f"{where}.c", f"must not be negative, got {c}")
+    else:
+        zeta = check.number(table, "damping_ratio", where, positive=False) or 0.0
+        if zeta < 0:
+            raise check.fail(f"{where}.damping_ratio", f"must not be negative, got {zeta}")
+        ja, jb = inertias[between[0]].inertia, inertias[between[1]].inertia
+        c = 2 * zeta * math.sqrt(k * ja * jb / (ja + jb))  # eq. (12)
+    return Shaft(name, between[0], between[1], k, c)
+
+
+def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str, Inertia]) -> Mesh:
+    where = f"mesh[{i}]"
+    check.keys(table, _MESH, where)
+    name = check.string(table, "name", where, f"mesh{i}")
+    where = f"mesh {name!r}"
+    pinion, gear = check.string(table, "pinion", where), check.string(table, "gear", where)
+    for key, node in (("pinion", pinion), ("gear", gear)):
+        if node not in inertias:
+            raise check.fail(f"{where}.{key}", f"{node!r} is not a declared [[inertia]]")
+    teeth = check.integer(table, "pinion_teeth", where)
+    if teeth is None:
+        raise check.fail(f"{where}.pinion_teeth", "is required")
+    gear_teeth = check.integer(table, "gear_teeth", where)
+    if gear_teeth is None:
+        raise check.fail(f"{where}.gear_teeth", "is required")
+    rp, rg = inertias[pinion].speed_ratio, inertias[gear].speed_ratio
+    if abs(rg * gear_teeth / (rp * teeth) - 1) > 1e-6:
+        raise check.fail(
+            where,
+            f"the speed ratios of {pinion!r} ({rp:.6g}) and {gear!r} ({rg:.6g}) disagree with "
+            f"{teeth}/{gear_teeth} teeth: the teeth could not roll without slip",
+        )
+    stiffness = _number(check, table, "stiffness", where)
+    if "lever" in table:
+        lever = _number(check, table, "lever", where)
+    else:  # a hypoid or bevel pair: eps3 * R_p (eq. 26), from the tooth geometry
+        alpha = math.radians(_number(check, table, "pressure_angle_deg", where))
+        beta = math.radians(_number(check, table, "spiral_angle_deg", where))
+        lever = math.cos(alpha) * math.cos(beta) * _number(check, table, "pinion_radius", where)
+    if "equivalent_mass" in table:
+        m_e = _number(check, table, "equivalent_mass", where)
+    elif "pinion_mass" in table and "gear_mass" in table:
+        mp, mg = (
+            _number(check, table, "pinion_mass", where),
+            _number(check, table, "gear_mass", where),
+        )
+        m_e = mp * mg / (mp + mg)  # eq. (19)
+    else:
+        m_e = 0.0
+    zeta = check.number(table, "damping_ratio", where, positive=False) or 0.0
+    if zeta > 0 and m_e == 0:
+        raise check.fail(
+            where, "damping_ratio needs equivalent_mass (or pinion_mass and gear_mass)"
+        )
+    return Mesh(
+        name=name,
+        pinion=pinion,
+        gear=gear,
+        pinion_teeth=teeth,
+        gear_teeth=gear_teeth,
+        stiffness=stiffness,
+        stiffness_amplitude=check.number(table, "stiffness_amplitude", where, positive=False)
+        or 0.0,
+        error_mean=check.number(table, "error_mean", where, positive=False) or 0.0,
+        error_amplitude=check.number(table, "error_amplitude", where, positive=False) or 0.0,
+        backlash=check.number(table, "backlash", where, positive=False) or 0.0,
+        damping_ratio=zeta,
+        equivalent_mass=m_e,
+        lever=lever,
+        phase=math.radians(check.number(table, "phase_deg", where, positive=False) or 0.0),
+    )
+
+
+def parse_driveline(
+    text: str, *, path: str | os.PathLike[str] | None = None, name: str = ""
+) -> Driveline:
+    """Validate the text of a driveline description (see the module documentation).
+
+    Raises
+    ------
+    ConfigError
+        On any invalid content, naming the file and the field.
+    """
+    check = TableChecker(str(path) if path is not None else "<model>")
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"invalid TOML: {exc}", where=check.where) from None
+    check.keys(document, _TOP, "top level")
+    model = check.table(document.get("model", {}), "model")
+    check.keys(model, _MODEL, "model")
+
+    def tables(key: str) -> list[dict[str, Any]]:
+        raw = document.get(key, [])
+        if not isinstance(raw, list):
+            raise check.fail(key, f"must be an array of tables ([[{key}]])")
+        return [check.table(t, f"{key}[{i}]") for i, t in enumerate(raw)]
+
+    inertias: dict[str, Inertia] = {}
+    for i, table in enumerate(tables("inertia")):
+        where = f"inertia[{i}]"
+        check.keys(table, _INERTIA, where)
+        node = check.string(table, "name", where)
+        if node in inertias:
+            raise check.fail(f"inertia {node!r}", "is declared twice")
+        where = f"inertia {node!r}"
+        inertias[node] = Inertia(
+            name=node,
+            inertia=_number(check, table, "inertia", where),
+            mass=check.number(table, "mass", where),
+            speed_ratio=check.number(table, "speed_ratio", where) or 1.0,
+            station=check.string(table, "station", where, ""),
+        )
+    if not inertias:
+        raise check.fail("inertia", "at least one [[inertia]] is required")
+    shafts = tuple(_shaft(t, i, check, inertias) for i, t in enumerate(tables("shaft")))
+    u_joints = []
+    for i, table in enumerate(tables("u_joint")):
+        where = f"u_joint[{i}]"
+        check.keys(table, _UJOINT, where)
+        joint = UJoint(
+            name=check.string(table, "name", where, f"u_joint{i}"),
+            input=check.string(table, "input", where),
+            output=check.string(table, "output", where),
+            angle=math.radians(check.number(table, "angle_deg", where, positive=False) or 0.0),
+            phase=math.radians(check.number(table, "phase_deg", where, positive=False) or 0.0),
+        )
+        for key in ("input", "output"):
+            if getattr(joint, key) not in inertias:
+                raise check.fail(
+                    f"{where}.{key}", f"{getattr(joint, key)!r} is not a declared [[inertia]]"
+                )
+        if not 0 <= joint.angle < math.radians(45):
+            raise check.fail(f"{where}.angle_deg", "must be in [0, 45) degrees")
+        u_joints.append(joint)
+    meshes = tuple(_mesh(t, i, check, inertias) for i, t in enumerate(tables("mesh")))
+    excitation = None
+    if "excitation" in document:
+        table = check.table(document["excitation"], "excitation")
+        check.keys(table, _EXCITATION, "excitation")
+        node = check.string(table, "node", "excitation")
+        if node not in inertias:
+            raise check.fail("excitation.node", f"{node!r} is not a declared [[inertia]]")
+        excitation = Excitation(
+            node=node,
+            torque_mean=check.number(table, "torque_mean", "excitation", positive=False) or 0.0,
+            torque_amplitude=check.number(table, "torque_amplitude", "excitation", positive=False)
+            or 0.0,
+            order=check.number(table, "order", "excitation") or 2.0,
+            phase=math.radians(
+                check.number(table, "phase_deg", "excitation", positive=False) or 0.0
+            ),
+        )
+    loads = []
+    for i, table in enumerate(tables("load")):
+        where = f"load[{i}]"
+        check.keys(table, _LOAD, where)
+        node = check.string(table, "node", where)
+        if node not in inertias:
+            raise check.fail(f"{where}.node", f"{node!r} is not a declared [[inertia]]")
+        if ("torque" in table) == ("share" in table):
+            raise check.fail(where, "give torque or share (of the balancing torque), one of them")
+        loads.append(
+            Load(
+                node=node,
+                torque=check.number(table, "torque", where, positive=False),
+                share=check.number(table, "share", where),
+            )
+        )
+    damping = Damping()
+    if "damping" in document:
+        table = check.table(document["damping"], "damping")
+        check.keys(table, _DAMPING, "damping")
+        kind = check.string(table, "model", "damping", "shafts")
+        if kind not in ("shafts", "modal", "rayleigh"):
+            raise check.fail("damping.model", f"must be shafts, modal or rayleigh, got {kind!r}")
+        damping = Damping(
+            model=kind,
+            ratio=check.number(table, "ratio", "damping", positive=False) or 0.0,
+            alpha=check.number(table, "alpha", "damping", positive=False) or 0.0,
+            beta=check.number(table, "beta", "damping", positive=False) or 0.0,
+        )
+    input_node = check.string(model, "input", "model", "")
+    if input_node and input_node not in inertias:
+        raise check.fail("model.input", f"{input_node!r} is not a declared [[inertia]]")
+    if not input_node:
+        input_node = excitation.node if excitation else next(iter(inertias))
+    assumptions = model.get("assumptions", [])
+    if not isinstance(assumptions, list) or not all(isinstance(a, str) for a in assumptions):
+        raise check.fail("model.assumptions", "must be a list of strings")
+    return Driveline(
+        name=check.string(model, "name", "model", name or (Path(path).stem if path else "model")),
+        inertias=tuple(inertias.values()),
+        shafts=shafts,
+        u_joints=tuple(u_joints),
+        meshes=meshes,
+        excitation=excitation,
+        loads=tuple(loads),
+        damping=damping,
+        rigid_above=check.number(model, "rigid_above", "model") or RIGID_ABOVE,
+        input_node=input_node,
+        frame=check.string(model, "frame", "model", ""),
+        assumptions=tuple(assumptions),
+        source=str(path) if path is not None else "",
+    )
+
+
+def load_driveline(model: str | os.PathLike[str]) -> Driveline:
+    """A built-in description by name (``"paper-2020"``) or a description file.
+
+    Raises
+    ------
+    ConfigError
+        If the file does not exist or is invalid.
+    """
+    name = os.fspath(model)
+    path = BUILT_IN.get(name, Path(name))
+    if not path.is_file():
+        known = ", ".join(BUILT_IN)
+        raise ConfigError(f"no such model file or built-in model (built-in: {known})", where=name)
+    return parse_driveline(path.read_text(encoding="utf-8"), path=path)

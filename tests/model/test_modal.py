@@ -1,0 +1,185 @@
+"""Modal analysis against published answers (../shared/known-answers.md)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from torsionlab.cli import main
+from torsionlab.model.description import load_driveline, parse_driveline
+from torsionlab.model.modal import campbell, excitation_orders, modes
+
+
+def chain(inertias, stiffnesses):
+    text = "".join(f'[[inertia]]\nname = "n{i}"\ninertia = {j!r}\n' for i, j in enumerate(inertias))
+    text += "".join(
+        f'[[shaft]]\nbetween = ["n{i}", "n{i + 1}"]\nk = {k!r}\n' for i, k in enumerate(stiffnesses)
+    )
+    return parse_driveline(text)
+
+
+@pytest.mark.parametrize(
+    ("inertias", "stiffnesses", "expected"),
+    [
+        ((211.4, 8.3), (9.775e6,), (0.0, 176.1)),
+        (
+            (3.5e-3, 3.5e-3, 3.5e-3, 0.15, 0.05),
+            (12e3, 12e3, 14e3, 10e3),
+            (0.0, 81.21, 141.21, 378.95, 536.36),
+        ),
+    ],
+    ids=["2-DOF", "5-DOF"],
+)
+def test_textbook_chains(inertias, stiffnesses, expected):
+    """Friswell et al., Dynamics of Rotating Machines (2010), ch. 9 examples, as reproduced in the
+    openTorsion tests: natural frequencies to the published digits (within 0.1 %)."""
+    found = [m.frequency_hz for m in modes(chain(inertias, stiffnesses))]
+    assert found[0] == pytest.approx(0.0, abs=1e-6)
+    np.testing.assert_allclose(found[1:], expected[1:], rtol=1e-3)
+
+
+def test_paper_chain_free_free_and_wheels_fixed():
+    """The paper's Table 1 as one chain (model notes 3(a), frame A): U-joints at ratio 1, mesh
+    rigid, undamped; the 1e11 couplings rigid. Free-free 0, 5.55, 8.36, 58.91, 110.92, 228.54,
+    515.91 Hz; wheels fixed 8.26, 58.91, 110.80 Hz (known-answers.md); within 0.5 %."""
+    paper = load_driveline("paper-2020")
+    free = [m.frequency_hz for m in modes(paper, rigid_meshes=True)]
+    assert free[0] == pytest.approx(0.0, abs=1e-6)
+    np.testing.assert_allclose(free[1:7], [5.55, 8.36, 58.91, 110.92, 228.54, 515.91], rtol=5e-3)
+    fixed = modes(paper, rigid_meshes=True, fixed=("wheel_left", "wheel_right"))
+    np.testing.assert_allclose(
+        [m.frequency_hz for m in fixed[:3]], [8.26, 58.91, 110.80], rtol=5e-3
+    )
+
+
+def test_the_rigid_couplings_change_no_mode():
+    """k4, k6, k10 = 1e11 kept as springs instead of rigid: no mode below 3 kHz moves by more
+    than 0.01 Hz (model notes 3(a))."""
+    paper = load_driveline("paper-2020")
+    rigid = [m.frequency_hz for m in modes(paper, rigid_meshes=True)]
+    kept = [m.frequency_hz for m in modes(_with_rigid_above(paper, 1e12), rigid_meshes=True)]
+    below = [f for f in kept if f < 3000]
+    assert len(below) == len([f for f in rigid if f < 3000])
+    np.testing.assert_allclose(below, [f for f in rigid if f < 3000], atol=0.01)
+
+
+def _with_rigid_above(driveline, threshold):
+    from dataclasses import replace
+
+    return replace(driveline, rigid_above=threshold)
+
+
+def test_mesh_as_a_spring_and_damping():
+    """With the mesh as its torsional spring k_m (eps3 R_p)^2 = 5.66e5 N m/rad the upper modes
+    drop to 110.73 and 226.61 Hz (model notes 3(a)); eq. (12) damping leaves the 8.4 Hz shuffle
+    mode almost undamped (modal zeta 0.0008) and the 5.55 Hz mode at 0.003 (model notes I-15)."""
+    paper = load_driveline("paper-2020")
+    assert paper.meshes[0].stiffness * paper.meshes[0].lever ** 2 == pytest.approx(5.66e5, rel=2e-3)
+    found = modes(paper)
+    freqs = [m.frequency_hz for m in found]
+    np.testing.assert_allclose(freqs[3:6], [58.91, 110.73, 226.61], rtol=2e-3)
+    assert found[1].damping_ratio == pytest.approx(0.003, rel=0.1)
+    assert found[2].damping_ratio == pytest.approx(0.0008, rel=0.1)
+    assert "input" in found[3].dominant_stations  # 58.9 Hz: J1 against J2 on k1
+
+
+def test_modal_damping_model_gives_every_mode_its_ratio():
+    text = load_driveline("paper-2020")
+    from dataclasses import replace
+
+    from torsionlab.model.description import Damping
+
+    damped = replace(text, damping=Damping(model="modal", ratio=0.03))
+    ratios = [m.damping_ratio for m in modes(damped)[1:8]]
+    np.testing.assert_allclose(ratios, 0.03, rtol=1e-6)
+
+
+def test_campbell_lines_of_the_paper():
+    """Excitation lines as input orders: 2nd order, U-joint 2/i1 (37.04 Hz at 1500 rpm), mesh
+    10/i1 (185.19 Hz at 1500 rpm); crossings where the line meets a mode."""
+    paper = load_driveline("paper-2020")
+    orders = excitation_orders(paper)
+    assert orders["order 2"] == pytest.approx(2.0)
+    assert 1500 / 60 * orders["U-joint 2x drive_shaft"] == pytest.approx(37.037, abs=1e-3)
+    assert 1500 / 60 * orders["hypoid mesh"] == pytest.approx(185.185, abs=1e-3)
+    found = modes(paper)
+    crossings = campbell(paper, found, rpm_range=(1000, 3500))
+    second = [c for c in crossings if c.line == "order 2"]
+    assert [round(c.rpm) for c in second] == [
+        round(60 * found[3].frequency_hz / 2),
+        round(60 * found[4].frequency_hz / 2),
+    ]
+
+
+def test_modal_command(capsys):
+    assert main(["modal", "--rigid-mesh", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["model"] == "paper-2020"
+    first = summary["modes"][1]
+    assert set(first) == {"frequency_hz", "damping_ratio", "dominant_stations"}
+    assert first["frequency_hz"] == pytest.approx(5.55, rel=5e-3)
+    assert main(["modal", "--model", "no-such-model"]) == 2
+    assert "no such model" in capsys.readouterr().err
+    assert main(["modal", "--fix", "bogus"]) == 2
+    assert "bogus" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "[[inertia]]\nname = 'a'\ninertia = -1\n",
+            "must be positive, got -1 (<model>: inertia 'a'.inertia)",
+        ),
+        (
+            "[[inertia]]\nname = 'a'\ninertia = 1\n[[shaft]]\nbetween = ['a', 'b']\nk = 1\n",
+            "'b' is not a declared",
+        ),
+        (
+            "[[inertia]]\nname = 'a'\ninertia = 1\n[[inertia]]\nname = 'b'\ninertia = 1\n[[shaft]]\nbetween = ['a', 'b']\n",
+            "needs k, or shear_modulus",
+        ),
+        ("[[inertia]]\nname = 'a'\ninertia = 1\nspeed = 3\n", "unknown key 'speed'"),
+        ("[model]\nname = 1\n[[inertia]]\nname = 'a'\ninertia = 1\n", "must be a string"),
+        ("", "at least one [[inertia]]"),
+        ("x = [", "invalid TOML"),
+    ],
+)
+def test_bad_descriptions_name_the_field(text, message):
+    from torsionlab.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        parse_driveline(text)
+    assert message in str(info.value)
+
+
+def test_shaft_from_geometry_and_eq12_damping():
+    """Eq. (12): k = G pi (D^4 - d^4) / (32 L) and c = 2 zeta sqrt(k Ja Jb / (Ja + Jb))."""
+    d = parse_driveline(
+        "[[inertia]]\nname = 'a'\ninertia = 0.002\n[[inertia]]\nname = 'b'\ninertia = 0.003\n"
+        "[[shaft]]\nbetween = ['a', 'b']\nshear_modulus = 79e9\nouter_diameter = 0.073\n"
+        "inner_diameter = 0.065\nlength = 0.6\ndamping_ratio = 0.05\n"
+    )
+    k = 79e9 * np.pi * (0.073**4 - 0.065**4) / (32 * 0.6)
+    assert d.shafts[0].stiffness == pytest.approx(k)
+    assert d.shafts[0].damping == pytest.approx(2 * 0.05 * np.sqrt(k * 0.002 * 0.003 / 0.005))
+
+
+def test_a_mesh_must_roll_without_slip():
+    from torsionlab.errors import ConfigError
+
+    text = (
+        "[[inertia]]\nname = 'p'\ninertia = 1\n[[inertia]]\nname = 'g'\ninertia = 1\n"
+        "[[mesh]]\npinion = 'p'\ngear = 'g'\npinion_teeth = 10\ngear_teeth = 41\n"
+        "stiffness = 1e8\nlever = 0.02\n"
+    )
+    with pytest.raises(ConfigError, match="roll without slip"):
+        parse_driveline(text)
+    ok = parse_driveline(
+        text.replace(
+            "name = 'g'\ninertia = 1", "name = 'g'\ninertia = 1\nspeed_ratio = 0.24390243902439024"
+        )
+    )
+    assert ok.meshes[0].gear_teeth == 41
