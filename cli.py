@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -34,7 +35,6 @@ DEMO_BENCH = "paper-2020-bench.toml"
 
 #: Commands of later stages: name -> (what it will do, the issue that builds it).
 RESERVED_COMMANDS: dict[str, tuple[str, int]] = {
-    "simulate": ("Simulated sweep of a driveline model, written as a run file.", 5),
     "compare": ("Match measured and simulated resonances and report the errors.", 6),
     "report": ("Self-contained HTML validation report.", 6),
     "view": ("Send a run or its results to the Rerun viewer.", 6),
@@ -395,6 +395,79 @@ def modal(
     print(f"excitation lines crossing them, {low:g} - {high:g} rpm:")
     for c in crossings:
         print(f"  {c.line:<32} x{c.order:<8.4g} {c.frequency_hz:8.2f} Hz at {c.rpm:6.0f} rpm")
+
+
+def _rpm_grid(text: str) -> np.ndarray:
+    parts = text.split(":")
+    try:
+        low, high, step = (float(v) for v in parts) if len(parts) == 3 else (0.0, 0.0, 0.0)
+    except ValueError:
+        low = high = step = 0.0
+    if len(parts) != 3 or not (0 < low <= high and step > 0):
+        raise TorsionlabError(f"must be START:STOP:STEP in rpm, got {text!r}", where="--rpm")
+    return np.arange(low, high + step / 2, step)
+
+
+@app.command()
+def simulate(
+    out: Annotated[Path, typer.Option("--out", help="File to write (.h5).")],
+    model: Annotated[
+        str, typer.Option("--model", help="Built-in model name (paper-2020) or a model file.")
+    ] = "paper-2020",
+    rpm: Annotated[
+        str, typer.Option("--rpm", help="Input speeds START:STOP:STEP, rpm.")
+    ] = "1000:3500:10",
+    td2: Annotated[
+        float | None,
+        typer.Option("--td2", help="Amplitude of the input torque's harmonic, N m (the model's)."),
+    ] = None,
+    mode: Annotated[
+        str, typer.Option("--mode", help="stepped (steady state per speed) or runup (a ramp).")
+    ] = "stepped",
+    duration: Annotated[float, typer.Option("--duration", help="Length of a run-up, s.")] = 60.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print peaks and cost as JSON.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
+) -> None:
+    """Simulated sweep of a driveline model: a results file (stepped) or a run file (runup)."""
+    from dataclasses import replace
+
+    from torsionlab.model.description import load_driveline
+    from torsionlab.model.output import write_runup, write_sweep
+    from torsionlab.model.simulate import runup, stepped_sweep
+    from torsionlab.processing.runprocess import process_run
+
+    if mode not in ("stepped", "runup"):
+        raise TorsionlabError(f"must be stepped or runup, got {mode!r}", where="--mode")
+    grid = _rpm_grid(rpm)
+    if not duration > 0:
+        raise TorsionlabError(f"must be positive, got {duration}", where="--duration")
+    refuse_existing(out, force=force)
+    driveline = load_driveline(model)
+    if td2 is not None:
+        if driveline.excitation is None or td2 < 0:
+            raise TorsionlabError("needs a model with an [excitation] and td2 >= 0", where="--td2")
+        driveline = replace(
+            driveline, excitation=replace(driveline.excitation, torque_amplitude=td2)
+        )
+    if mode == "stepped":
+        sweep = stepped_sweep(driveline, grid)
+        _, results = write_sweep(sweep, driveline, out, force=force)
+        cost = {"wall_s": sweep.wall_s, "rhs_evaluations": sweep.rhs_evaluations,
+                "points": int(grid.size), "settled": int(sweep.settled.sum())}  # fmt: skip
+    else:
+        simulated = runup(
+            driveline, rpm_start=float(grid[0]), rpm_stop=float(grid[-1]), duration_s=duration
+        )
+        write_runup(simulated, driveline, out, force=force)
+        results = process_run(out)
+        cost = {"wall_s": simulated.wall_s, "rhs_evaluations": simulated.rhs_evaluations}
+    summary = results.summary() | {"cost": cost, "mode": mode, "model": driveline.name}
+    if as_json:
+        print(json.dumps(summary, indent=2))
+        return
+    _print_peaks(summary, out)
+    print(f"cost: {cost['wall_s']:.1f} s, {cost['rhs_evaluations']:,} RHS evaluations")
+    print(f"written: {out}")
 
 
 def _print_peaks(summary: dict[str, Any], run: Path) -> None:

@@ -75,6 +75,10 @@ def _crossing(
     return None
 
 
+#: Prominences below this share of a curve's largest value are never resonances.
+MIN_SHARE_OF_LARGEST = 0.02
+
+
 def find_resonances(
     rpm: np.ndarray,
     amplitude: np.ndarray,
@@ -94,8 +98,10 @@ def find_resonances(
     order : float
         Excitation order relative to the speed axis; sets ``frequency_hz``.
     min_prominence : float
-        Smallest prominence that counts, as a fraction of the curve's largest value
-        (noise bumps below it are ignored).
+        Smallest prominence that counts, as a fraction of the peak's own value (a
+        small resonance beside a large one still counts; noise bumps on a curve do
+        not); prominences below ``MIN_SHARE_OF_LARGEST`` of the curve's largest value
+        never count.
     edges : bool
         Report a maximum at the first or last point as an edge resonance.
 
@@ -112,7 +118,7 @@ def find_resonances(
     order = positive_finite("order", order)
     if amplitude.size < 3 or not np.isfinite(amplitude).any():
         return []
-    threshold = min_prominence * float(np.nanmax(amplitude))
+    threshold = MIN_SHARE_OF_LARGEST * float(np.nanmax(amplitude))
     # pad with the curve's minimum so that maxima at either end are found too
     floor = float(np.nanmin(amplitude))
     padded = np.concatenate([[floor], amplitude, [floor]])
@@ -120,7 +126,7 @@ def find_resonances(
     found = []
     for k, prominence in zip(index - 1, properties["prominences"], strict=True):
         at_edge = k in (0, amplitude.size - 1)
-        if at_edge and not edges:
+        if (at_edge and not edges) or prominence < min_prominence * amplitude[k]:
             continue
         peak_rpm, peak = float(rpm[k]), float(amplitude[k])
         damping = None

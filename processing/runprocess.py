@@ -144,6 +144,7 @@ class RunResults:
     stations: list[StationResult]
     warnings: list[str]
     steady: list[SteadyResult] = field(default_factory=list)
+    provenance: dict[str, str] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
         """The JSON summary: peaks per station and order, and the speed range covered."""
@@ -713,6 +714,8 @@ def write_results(results: RunResults, out: str | os.PathLike[str], *, force: bo
             f.attrs["parameters"] = json.dumps(asdict(results.parameters))
             f.attrs["reference"] = results.reference
             f.attrs["warnings"] = json.dumps(results.warnings)
+            for key, value in results.provenance.items():
+                f.attrs[key] = value
             speed = f.create_group("speed")
             _dataset(speed, "t", results.speed_t, "s")
             _dataset(speed, "rpm", results.speed_rpm, "rpm")

@@ -1,0 +1,139 @@
+"""What a simulation writes: a run file (run-up) or a results file (stepped sweep).
+
+A run-up becomes a run file like a measurement: every station of the model is a
+virtual encoder (edge times where its physical angle passes each of ``ppr``
+even positions, float seconds) and the input torque a sampled channel, so
+``torsionlab process`` treats it as it treats the bench. A stepped sweep
+becomes a results file (``docs/results-format.md``) with each station's RMS per
+speed point and its resonances, its provenance the model.
+
+Both carry the model's name, the SHA-256 of its text and its assumptions.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from torsionlab.acquisition.channels import EncoderChannel, RunInfo, SampledChannel
+from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.model.description import Driveline
+from torsionlab.model.simulate import RunupResult, SweepResult
+from torsionlab.processing.peaks import find_resonances
+from torsionlab.processing.rpmbins import RpmCurve
+from torsionlab.processing.runprocess import (
+    ProcessingParameters,
+    RunResults,
+    StationResult,
+    write_results,
+)
+
+__all__ = ["model_provenance", "write_runup", "write_sweep"]
+
+
+def model_provenance(driveline: Driveline) -> dict[str, str]:
+    """Name, source, SHA-256 of the description's text and the assumptions (JSON)."""
+    text = Path(driveline.source).read_bytes() if driveline.source else b""
+    return {
+        "model": driveline.name,
+        "model_source": driveline.source,
+        "model_sha256": hashlib.sha256(text).hexdigest(),
+        "model_assumptions": json.dumps(list(driveline.assumptions)),
+    }
+
+
+def _station_ratio(driveline: Driveline, station: str) -> float:
+    node = next(n for n in driveline.inertias if n.station == station)
+    return node.speed_ratio / driveline.input_speed_ratio
+
+
+def write_runup(
+    result: RunupResult,
+    driveline: Driveline,
+    out: str | os.PathLike[str],
+    *,
+    ppr: int = 60,
+    force: bool = False,
+) -> Path:
+    """A run file of a simulated run-up: virtual encoders at every station (``ppr`` edges
+    per revolution of its shaft) and the input torque."""
+    fs = 1.0 / float(result.t[1] - result.t[0])
+    channels: list[EncoderChannel | SampledChannel] = [
+        EncoderChannel(
+            name=f"enc_{station}",
+            ppr=ppr,
+            station=station,
+            speed_ratio=_station_ratio(driveline, station),
+        )
+        for station in result.angles
+    ]
+    channels.append(
+        SampledChannel(name="input_torque", fs=fs, unit="N m", quantity="torque", station="input")
+    )
+    info = RunInfo(
+        operator="torsionlab simulate",
+        notes=json.dumps(model_provenance(driveline)),
+        bench_config="",
+    )
+    with RunWriter(out, channels, info=info, force=force, background_flush=False) as writer:
+        for station, angle in result.angles.items():
+            unwrapped = angle - angle[0]
+            positions = np.arange(0, unwrapped[-1], 2 * np.pi / ppr)
+            writer.append_edges(f"enc_{station}", np.interp(positions, unwrapped, result.t))
+        writer.append_samples("input_torque", 0.0, result.input_torque.astype(np.float32))
+    return Path(out)
+
+
+def write_sweep(
+    result: SweepResult,
+    driveline: Driveline,
+    out: str | os.PathLike[str],
+    *,
+    force: bool = False,
+) -> tuple[Path, RunResults]:
+    """A results file of a stepped sweep: RMS per speed point and resonances per station."""
+    order = driveline.excitation.order if driveline.excitation else 2.0
+    step = float(np.median(np.diff(result.rpm))) if result.rpm.size > 1 else 0.0
+    stations = []
+    for k, station in enumerate(result.stations):
+        rms = result.rms[:, k]
+        curve = RpmCurve(
+            rpm=result.rpm,
+            rms=rms,
+            count=result.windows,
+            spread=np.full(rms.size, np.nan),
+            bin_rpm=step,
+            direction="up",
+        )
+        stations.append(
+            StationResult(
+                name=station,
+                kind="simulated",
+                station=station,
+                unit="rad",
+                rms=curve,
+                order_rpm=np.empty(0),
+                order_magnitude=np.empty(0),
+                peaks=find_resonances(result.rpm, rms, order=order),
+            )
+        )
+    provenance = model_provenance(driveline)
+    results = RunResults(
+        source=Path(driveline.source or driveline.name),
+        source_sha256=provenance["model_sha256"],
+        run_id="simulated",
+        parameters=ProcessingParameters(order=order, bin_rpm=step or 25.0),
+        reference="model",
+        speed_t=np.arange(result.rpm.size, dtype=np.float64),
+        speed_rpm=result.rpm,
+        stations=stations,
+        warnings=[f"{int(np.sum(~result.settled))} speed points did not settle within the windows"]
+        if not result.settled.all()
+        else [],
+        provenance=provenance | {"simulation": "stepped sweep"},
+    )
+    return write_results(results, out, force=force), results

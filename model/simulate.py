@@ -1,0 +1,414 @@
+"""Simulated sweeps of a driveline: stepped (steady state at each speed) and run-up.
+
+**Stepped** (:func:`stepped_sweep`): every speed point starts from the static
+wind-up at the nominal speed, the excitations (input torque harmonic, mesh
+stiffness and error harmonics) ramp in smoothly over ``ramp_s``, and the RMS of
+each station's torsional angle (physical angle about its nominal rotation,
+linear trend removed) is taken over whole common periods of the excitations
+(model notes I-27: T0 = 27 input revolutions for the paper's ratios), window
+after window until two consecutive ones agree within ``tolerance``. All points
+are integrated at once by a compiled fixed-step RK4 (numba, in parallel over
+the points); the step is the smaller of ``2 / omega_max`` of the linearization
+(RK4 stays stable below 2.8) and 40 steps per period of the fastest excitation
+line. :func:`reference_point` integrates one point with scipy's adaptive RK45
+on the same equations (the paper's method), for checks.
+
+**Run-up** (:func:`runup`): one continuous ramp of the nominal speed, the
+station angles sampled evenly in time (for virtual encoders).
+
+Speeds are input rpm at the edges, rad/s inside.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+from numba import njit, prange
+
+from torsionlab.model.description import Driveline
+from torsionlab.model.equations import Equations, compile_equations, node_state, rhs
+from torsionlab.model.modal import excitation_orders
+
+__all__ = [
+    "RunupResult",
+    "SweepResult",
+    "common_period_revolutions",
+    "reference_point",
+    "runup",
+    "stepped_sweep",
+]
+
+#: Steps per period of twice the fastest excitation line (its first harmonic resolved).
+STEPS_PER_PERIOD = 20
+
+
+def common_period_revolutions(orders: list[float], *, max_denominator: int = 100) -> int:
+    """Input revolutions after which all excitation lines repeat (the orders as fractions
+    of small denominators; their common denominator).
+
+    >>> common_period_revolutions([2.0, 2 / 1.35, 10 / 1.35])
+    27
+    """
+    denominator = 1
+    for order in orders:
+        fraction = Fraction(order).limit_denominator(max_denominator)
+        denominator = (
+            denominator * fraction.denominator // math.gcd(denominator, fraction.denominator)
+        )
+    return denominator
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """RMS per station over a stepped sweep.
+
+    Attributes
+    ----------
+    rpm : numpy.ndarray
+        Input speeds, rpm.
+    stations : list of str
+    rms : numpy.ndarray
+        (points, stations) RMS torsional angle, rad (physical angle of each station).
+    windows : numpy.ndarray
+        Common periods integrated per point before the RMS settled.
+    settled : numpy.ndarray
+        Whether two consecutive windows agreed within the tolerance.
+    rhs_evaluations : int
+        Right-hand-side evaluations, all points.
+    wall_s : float
+        Wall time of the integration, s.
+    step_s : numpy.ndarray
+        Time step per point, s.
+    """
+
+    rpm: np.ndarray
+    stations: list[str]
+    rms: np.ndarray
+    windows: np.ndarray
+    settled: np.ndarray
+    rhs_evaluations: int
+    wall_s: float
+    step_s: np.ndarray
+
+
+@njit(cache=True)
+def _window_rms(sums: np.ndarray) -> float:
+    """RMS about the least-squares line of samples summed as (N, St, Stt, Sx, Sxt, Sxx)."""
+    n, st, stt, sx, sxt, sxx = sums[0], sums[1], sums[2], sums[3], sums[4], sums[5]
+    var_t = stt - st * st / n
+    cov = sxt - sx * st / n
+    var_x = sxx - sx * sx / n
+    residual = var_x - (cov * cov / var_t if var_t > 0 else 0.0)
+    return math.sqrt(max(residual, 0.0) / n)
+
+
+@njit(cache=True)
+def _rk4_step(t, y, h, k1, k2, k3, k4, tmp, work, params):
+    (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run) = params
+    rhs(t, y, k1, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+    for i in range(y.size):
+        tmp[i] = y[i] + 0.5 * h * k1[i]
+    rhs(t + 0.5 * h, tmp, k2, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+    for i in range(y.size):
+        tmp[i] = y[i] + 0.5 * h * k2[i]
+    rhs(t + 0.5 * h, tmp, k3, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+    for i in range(y.size):
+        tmp[i] = y[i] + h * k3[i]
+    rhs(t + h, tmp, k4, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+    for i in range(y.size):
+        y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True, parallel=True)
+def _sweep_kernel(
+    y0, steps_settle, steps_window, h, runs, max_windows, tolerance, station_nodes,
+    station_ratio, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm,
+):  # fmt: skip
+    points = y0.shape[0]
+    stations = station_nodes.size
+    rms = np.zeros((points, stations))
+    windows = np.zeros(points, dtype=np.int64)
+    settled = np.zeros(points, dtype=np.bool_)
+    for p in prange(points):
+        y = y0[p].copy()
+        n = y.size
+        k1 = np.empty(n)
+        k2 = np.empty(n)
+        k3 = np.empty(n)
+        k4 = np.empty(n)
+        tmp = np.empty(n)
+        work = np.empty(5 * ng.size + 3 * (n // 2))
+        theta = np.empty(ng.size)
+        rate = np.empty(ng.size)
+        d1 = np.empty(ng.size)
+        d2 = np.empty(ng.size)
+        run = runs[p]
+        params = (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+        t = 0.0
+        for _ in range(steps_settle[p]):
+            _rk4_step(t, y, h[p], k1, k2, k3, k4, tmp, work, params)
+            t += h[p]
+        previous = np.full(stations, -1.0)
+        current = np.zeros(stations)
+        for w in range(max_windows):
+            sums = np.zeros((stations, 6))
+            t_start = t
+            for _ in range(steps_window[p]):
+                _rk4_step(t, y, h[p], k1, k2, k3, k4, tmp, work, params)
+                t += h[p]
+                node_state(y, ng, cl, ch, theta, rate, d1, d2, run[4])
+                nominal = run[0] * t + 0.5 * run[1] * t * t
+                tau = t - t_start
+                for s in range(stations):
+                    x = station_ratio[s] * (theta[station_nodes[s]] - nominal)
+                    sums[s, 0] += 1.0
+                    sums[s, 1] += tau
+                    sums[s, 2] += tau * tau
+                    sums[s, 3] += x
+                    sums[s, 4] += x * tau
+                    sums[s, 5] += x * x
+            for s in range(stations):
+                current[s] = _window_rms(sums[s])
+            windows[p] = w + 1
+            done = w > 0
+            largest = 0.0
+            for s in range(stations):
+                largest = max(largest, current[s])
+            for s in range(stations):
+                # a station far below the largest is judged against a thousandth of it
+                scale = max(current[s], 1e-3 * largest, 1e-300)
+                if abs(current[s] - previous[s]) > tolerance * scale:
+                    done = False
+                previous[s] = current[s]
+            if done:
+                settled[p] = True
+                break
+        for s in range(stations):
+            rms[p, s] = current[s]
+    return rms, windows, settled
+
+
+def _frame_speed(equations: Equations, rpm: float) -> float:
+    """Nominal frame speed (rad/s) at input speed ``rpm``."""
+    return rpm * 2 * math.pi / 60.0 / equations.node_ratio[equations.input_node]
+
+
+def _initial_state(equations: Equations, omega: float) -> np.ndarray:
+    return np.concatenate([equations.static_q, np.full(equations.n, omega)])
+
+
+def _step(equations: Equations, driveline: Driveline, rpm: float) -> float:
+    fastest = max(excitation_orders(driveline).values(), default=1.0) * rpm / 60.0
+    by_accuracy = 1.0 / (STEPS_PER_PERIOD * 2 * fastest)  # 2x the fastest line resolved
+    by_stability = 2.0 / max(equations.omega_max, 1e-9)
+    return min(by_accuracy, by_stability)
+
+
+def stepped_sweep(
+    driveline: Driveline,
+    rpm: np.ndarray,
+    *,
+    ramp_s: float = 0.5,
+    settle_s: float = 1.0,
+    tolerance: float = 0.005,
+    max_windows: int = 6,
+    equations: Equations | None = None,
+) -> SweepResult:
+    """RMS torsional angle of every station at each input speed, at steady state.
+
+    Parameters
+    ----------
+    driveline : Driveline
+    rpm : numpy.ndarray
+        Input speeds, rpm.
+    ramp_s : float
+        Time over which the excitations ramp in, s.
+    settle_s : float
+        Time integrated before the first window (at least ``ramp_s``), s.
+    tolerance : float
+        Two consecutive windows' RMS agreeing this closely (relative) end a point;
+        a station below a thousandth of the largest station's RMS is judged against
+        that thousandth (its own changes are then negligible for the sweep).
+    max_windows : int
+        Windows at most per point.
+    """
+    equations = equations or compile_equations(driveline)
+    rpm = np.atleast_1d(np.asarray(rpm, dtype=np.float64))
+    revolutions = common_period_revolutions(list(excitation_orders(driveline).values()))
+    stations = sorted(equations.station_nodes)
+    station_nodes = np.array([equations.station_nodes[s] for s in stations], dtype=np.int64)
+    station_ratio = equations.node_ratio[station_nodes]
+    y0 = np.array([_initial_state(equations, _frame_speed(equations, r)) for r in rpm])
+    h = np.array([_step(equations, driveline, r) for r in rpm])
+    period = revolutions * 60.0 / rpm
+    # a window of whole common periods, at least 0.2 s
+    window_s = period * np.maximum(1, np.ceil(0.2 / period))
+    steps_window = np.ceil(window_s / h).astype(np.int64)
+    h = window_s / steps_window  # whole periods exactly
+    steps_settle = np.ceil(max(settle_s, ramp_s) / h).astype(np.int64)
+    runs = np.array([equations.run_vector(_frame_speed(equations, r), 0.0, ramp_s) for r in rpm])
+    start = time.perf_counter()
+    rms, windows, settled = _sweep_kernel(
+        y0, steps_settle, steps_window, h, runs, max_windows, tolerance, station_nodes,
+        station_ratio, *equations.params,
+    )  # fmt: skip
+    wall = time.perf_counter() - start
+    evaluations = int(4 * np.sum(steps_settle + windows * steps_window))
+    return SweepResult(rpm, stations, rms, windows, settled, evaluations, wall, h)
+
+
+def reference_point(
+    driveline: Driveline,
+    rpm: float,
+    *,
+    duration_s: float,
+    window_s: float,
+    ramp_s: float = 0.5,
+    rtol: float = 1e-8,
+    equations: Equations | None = None,
+) -> tuple[dict[str, float], int, float]:
+    """One speed point with scipy's adaptive RK45 on the same equations (the paper's
+    method): RMS per station over the last ``window_s`` of ``duration_s`` (detrended as
+    :func:`stepped_sweep` does), the RHS evaluations and the wall time (s)."""
+    from scipy.integrate import solve_ivp
+
+    equations = equations or compile_equations(driveline)
+    omega = _frame_speed(equations, rpm)
+    run = equations.run_vector(omega, 0.0, ramp_s)
+    out = np.empty(2 * equations.n)
+    work = np.empty(equations.work_size())
+
+    def f(t: float, y: np.ndarray) -> np.ndarray:
+        rhs(t, y, out, work, *equations.params, run)  # type: ignore[call-arg]
+        return out.copy()
+
+    h = _step(equations, driveline, rpm)
+    t_eval = np.arange(duration_s - window_s, duration_s + h / 2, h)
+    t_eval = t_eval[t_eval <= duration_s]
+    start = time.perf_counter()
+    solution = solve_ivp(
+        f, (0.0, duration_s), _initial_state(equations, omega), method="RK45", rtol=rtol,
+        atol=1e-12, t_eval=t_eval,
+    )  # fmt: skip
+    wall = time.perf_counter() - start
+    nodes = len(equations.node_names)
+    theta, rate, d1, d2 = (np.empty(nodes) for _ in range(4))
+    group, chain_len, chain = equations.params[0], equations.params[2], equations.params[3]
+    angles = np.empty((t_eval.size, nodes))
+    for k in range(t_eval.size):
+        node_state(solution.y[:, k], group, chain_len, chain, theta, rate, d1, d2)
+        angles[k] = theta
+    result = {}
+    for station, node in sorted(equations.station_nodes.items()):
+        x = equations.node_ratio[node] * (angles[:, node] - omega * t_eval)
+        trend = np.polyval(np.polyfit(t_eval - t_eval[0], x, 1), t_eval - t_eval[0])
+        result[station] = float(np.sqrt(np.mean((x - trend) ** 2)))
+    return result, int(solution.nfev), wall
+
+
+@dataclass(frozen=True)
+class RunupResult:
+    """A simulated run-up: station angles sampled evenly in time.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Times, s.
+    rpm : numpy.ndarray
+        Nominal input speed at those times, rpm.
+    angles : dict of str to numpy.ndarray
+        Physical angle of each station, rad (from 0 at t = 0).
+    input_torque : numpy.ndarray
+        The input torque, N m (physical).
+    rhs_evaluations : int
+    wall_s : float
+    """
+
+    t: np.ndarray
+    rpm: np.ndarray
+    angles: dict[str, np.ndarray]
+    input_torque: np.ndarray
+    rhs_evaluations: int
+    wall_s: float
+
+
+@njit(cache=True)
+def _runup_kernel(
+    y, h, steps, every, run, station_nodes, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm
+):
+    n = y.size
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    tmp = np.empty(n)
+    work = np.empty(5 * ng.size + 3 * (n // 2))
+    theta = np.empty(ng.size)
+    rate = np.empty(ng.size)
+    d1 = np.empty(ng.size)
+    d2 = np.empty(ng.size)
+    params = (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+    samples = steps // every + 1
+    out = np.empty((samples, station_nodes.size))
+    node_state(y, ng, cl, ch, theta, rate, d1, d2, 0.0)
+    for s in range(station_nodes.size):
+        out[0, s] = theta[station_nodes[s]]
+    t = 0.0
+    k = 1
+    for step in range(1, steps + 1):
+        _rk4_step(t, y, h, k1, k2, k3, k4, tmp, work, params)
+        t += h
+        if step % every == 0:
+            node_state(y, ng, cl, ch, theta, rate, d1, d2, run[4])
+            for s in range(station_nodes.size):
+                out[k, s] = theta[station_nodes[s]]
+            k += 1
+    return out[:k]
+
+
+def runup(
+    driveline: Driveline,
+    *,
+    rpm_start: float,
+    rpm_stop: float,
+    duration_s: float,
+    sample_rate: float = 10_000.0,
+    ramp_s: float = 0.5,
+    equations: Equations | None = None,
+) -> RunupResult:
+    """A continuous run-up (or coast-down) of the nominal input speed from ``rpm_start``
+    to ``rpm_stop`` over ``duration_s``, station angles at ``sample_rate`` Hz."""
+    equations = equations or compile_equations(driveline)
+    omega0 = _frame_speed(equations, rpm_start)
+    alpha = (_frame_speed(equations, rpm_stop) - omega0) / duration_s
+    h_needed = min(_step(equations, driveline, max(rpm_start, rpm_stop)), 1.0 / sample_rate)
+    every = max(1, math.ceil(1.0 / sample_rate / h_needed))
+    h = 1.0 / sample_rate / every
+    steps = round(duration_s / h)
+    stations = sorted(equations.station_nodes)
+    station_nodes = np.array([equations.station_nodes[s] for s in stations], dtype=np.int64)
+    run = equations.run_vector(omega0, alpha, ramp_s)
+    start = time.perf_counter()
+    frames = _runup_kernel(
+        _initial_state(equations, omega0), h, steps, every, run, station_nodes,
+        *equations.params,
+    )  # fmt: skip
+    wall = time.perf_counter() - start
+    t = np.arange(frames.shape[0]) * every * h
+    input_rpm = rpm_start + (rpm_stop - rpm_start) * t / duration_s
+    angles = {
+        s: equations.node_ratio[node] * frames[:, k]
+        for k, (s, node) in enumerate(zip(stations, station_nodes, strict=True))
+    }
+    torque = np.zeros(t.size)
+    if driveline.excitation is not None:
+        e = driveline.excitation
+        ramp_share = np.where(t < ramp_s, 0.5 * (1 - np.cos(np.pi * t / max(ramp_s, 1e-12))), 1.0)
+        nominal = omega0 * t + 0.5 * alpha * t**2
+        order = e.order * equations.node_ratio[equations.node_names.index(e.node)]
+        torque = e.torque_mean + ramp_share * e.torque_amplitude * np.cos(order * nominal + e.phase)
+    return RunupResult(t, input_rpm, angles, torque, 4 * steps, wall)
