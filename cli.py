@@ -425,6 +425,12 @@ def simulate(
         str, typer.Option("--mode", help="stepped (steady state per speed) or runup (a ramp).")
     ] = "stepped",
     duration: Annotated[float, typer.Option("--duration", help="Length of a run-up, s.")] = 60.0,
+    spectrum_rpm: Annotated[
+        float | None,
+        typer.Option(
+            "--spectrum-rpm", help="Also the stations' spectra at this speed (stepped), rpm."
+        ),
+    ] = 1500.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print peaks and cost as JSON.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
 ) -> None:
@@ -433,7 +439,7 @@ def simulate(
 
     from torsionlab.model.description import load_driveline
     from torsionlab.model.output import write_runup, write_sweep
-    from torsionlab.model.simulate import runup, stepped_sweep
+    from torsionlab.model.simulate import runup, steady_spectra, stepped_sweep
     from torsionlab.processing.runprocess import process_run
 
     if mode not in ("stepped", "runup"):
@@ -449,9 +455,15 @@ def simulate(
         driveline = replace(
             driveline, excitation=replace(driveline.excitation, torque_amplitude=td2)
         )
+    if spectrum_rpm is not None and not spectrum_rpm > 0:
+        raise TorsionlabError(f"must be positive, got {spectrum_rpm}", where="--spectrum-rpm")
     if mode == "stepped":
         sweep = stepped_sweep(driveline, grid)
-        _, results = write_sweep(sweep, driveline, out, force=force)
+        spectra = None
+        if spectrum_rpm is not None:
+            found, window = steady_spectra(driveline, spectrum_rpm)
+            spectra = (spectrum_rpm, window, found)
+        _, results = write_sweep(sweep, driveline, out, spectra=spectra, force=force)
         cost = {"wall_s": sweep.wall_s, "rhs_evaluations": sweep.rhs_evaluations,
                 "points": int(grid.size), "settled": int(sweep.settled.sum())}  # fmt: skip
     else:

@@ -22,6 +22,7 @@ import numpy as np
 from torsionlab.acquisition.channels import EncoderChannel, RunInfo, SampledChannel
 from torsionlab.acquisition.runwriter import RunWriter
 from torsionlab.model.description import Driveline
+from torsionlab.model.modal import excitation_orders
 from torsionlab.model.simulate import RunupResult, SweepResult
 from torsionlab.processing.peaks import find_resonances
 from torsionlab.processing.rpmbins import RpmCurve
@@ -29,8 +30,10 @@ from torsionlab.processing.runprocess import (
     ProcessingParameters,
     RunResults,
     StationResult,
+    SteadyResult,
     write_results,
 )
+from torsionlab.processing.spectra import Line, SteadySegment
 
 __all__ = ["model_provenance", "write_runup", "write_sweep"]
 
@@ -93,9 +96,12 @@ def write_sweep(
     driveline: Driveline,
     out: str | os.PathLike[str],
     *,
+    spectra: tuple[float, float, dict[str, tuple[np.ndarray, np.ndarray]]] | None = None,
     force: bool = False,
 ) -> tuple[Path, RunResults]:
-    """A results file of a stepped sweep: RMS per speed point and resonances per station."""
+    """A results file of a stepped sweep: RMS per speed point and resonances per station,
+    and with ``spectra = (rpm, window_s, {station: (f_hz, amplitude)})`` the fixed-speed
+    spectra at that speed with the model's excitation lines."""
     order = driveline.excitation.order if driveline.excitation else 2.0
     step = float(np.median(np.diff(result.rpm))) if result.rpm.size > 1 else 0.0
     stations = []
@@ -135,5 +141,20 @@ def write_sweep(
         if not result.settled.all()
         else [],
         provenance=provenance | {"simulation": "stepped sweep"},
+        steady=[] if spectra is None else [_steady(driveline, *spectra)],
     )
     return write_results(results, out, force=force), results
+
+
+def _steady(
+    driveline: Driveline,
+    rpm: float,
+    window_s: float,
+    spectra: dict[str, tuple[np.ndarray, np.ndarray]],
+) -> SteadyResult:
+    lines = [
+        Line(label, order * rpm / 60.0) for label, order in excitation_orders(driveline).items()
+    ]
+    return SteadyResult(
+        SteadySegment(0.0, window_s, rpm), sorted(lines, key=lambda x: x.frequency_hz), spectra
+    )

@@ -39,6 +39,7 @@ __all__ = [
     "common_period_revolutions",
     "reference_point",
     "runup",
+    "steady_spectra",
     "stepped_sweep",
 ]
 
@@ -412,3 +413,39 @@ def runup(
         order = e.order * equations.node_ratio[equations.node_names.index(e.node)]
         torque = e.torque_mean + ramp_share * e.torque_amplitude * np.cos(order * nominal + e.phase)
     return RunupResult(t, input_rpm, angles, torque, 4 * steps, wall)
+
+
+def steady_spectra(
+    driveline: Driveline,
+    rpm: float,
+    *,
+    periods: int = 3,
+    sample_rate: float | None = None,
+    settle_s: float = 1.0,
+    equations: Equations | None = None,
+) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], float]:
+    """Amplitude spectra (peak, rad) of every station's torsional angle at a steady input
+    speed, over ``periods`` common periods after ``settle_s``: resolution 1 / period, so
+    that every excitation line falls on a bin (model notes, 4). Also returns the window
+    length, s."""
+    from torsionlab.processing.spectra import amplitude_spectrum
+
+    orders = excitation_orders(driveline)
+    period = common_period_revolutions(list(orders.values())) * 60.0 / rpm
+    fastest = max(orders.values(), default=2.0) * rpm / 60.0
+    # a whole number of samples per common period: every line exactly on a bin
+    rate = sample_rate or math.ceil(8 * fastest * period) / period
+    window = periods * period
+    result = runup(
+        driveline, rpm_start=rpm, rpm_stop=rpm, duration_s=settle_s + window,
+        sample_rate=rate, equations=equations,
+    )  # fmt: skip
+    keep = result.t >= result.t[-1] - window
+    t = result.t[keep] - result.t[keep][0]
+    spectra = {}
+    equations = equations or compile_equations(driveline)
+    for station, angle in result.angles.items():
+        vibration = angle[keep]
+        vibration = vibration - np.polyval(np.polyfit(t, vibration, 1), t)
+        spectra[station] = amplitude_spectrum(vibration, rate, resolution_hz=1.0 / period)
+    return spectra, window
