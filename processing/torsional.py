@@ -10,6 +10,8 @@ while the speed changes of a run-up pass into it. Averaging a curved t(angle)
 (an accelerating shaft) shifts it; "twicing", ``2 S(t) - S(S(t))``, removes that
 shift exactly for a constant acceleration and keeps the zeros of S.
 
+:func:`velocity_fluctuation` gives the angular velocity about the mean rotation's.
+
 Angles are in rad (degrees only at the edges, by the caller), times in s.
 
 Examples
@@ -32,7 +34,7 @@ from torsionlab._validate import positive_finite, positive_int
 from torsionlab.errors import ProcessingError
 from torsionlab.processing.encoder import ShaftAngle
 
-__all__ = ["mean_rotation", "torsional_vibration", "twist"]
+__all__ = ["mean_rotation", "torsional_vibration", "twist", "velocity_fluctuation"]
 
 
 def _moving_average(x: np.ndarray, n: int) -> np.ndarray:
@@ -102,6 +104,48 @@ def torsional_vibration(
     inside = (shaft.t >= smooth_t[0]) & (shaft.t <= smooth_t[-1])
     t = shaft.t[inside]
     return t, shaft.angle[inside] - np.interp(t, smooth_t, angle_grid)
+
+
+def velocity_fluctuation(
+    shaft: ShaftAngle, *, revolutions: int = 4
+) -> tuple[np.ndarray, np.ndarray]:
+    """Angular velocity of a shaft about its mean rotation's, between consecutive edges.
+
+    The speed over each edge interval (the pitch over its time) minus the mean
+    rotation's speed at the interval's middle: the torsional velocity, rad/s. The
+    speed over an interval is its mean over the pitch, so a line of order o is seen
+    smaller by sinc(o / ppr): 0.4 % at order 3 on 60 teeth.
+
+    Parameters
+    ----------
+    shaft : ShaftAngle
+    revolutions : int
+        Smoothing window of the mean rotation, revolutions.
+
+    Returns
+    -------
+    t_mid : numpy.ndarray
+        Middle of each interval, s (the record less its first and last ``2 * revolutions``
+        revolutions).
+    omega : numpy.ndarray
+        Velocity fluctuation, rad/s: positive when the shaft turns faster than its mean.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from torsionlab.processing.encoder import edge_angles
+    >>> revs = np.arange(60 * 60) / 60  # 60 revolutions at 25 rev/s, 1 mrad at the 2nd order
+    >>> edges = (revs - 1e-3 * np.sin(2 * 2 * np.pi * revs) / (2 * np.pi)) / 25.0
+    >>> t, omega = velocity_fluctuation(edge_angles(edges, ppr=60))
+    >>> round(float(np.max(np.abs(omega))), 2)  # 1 mrad x 2 pi x 50 Hz
+    0.31
+    """
+    grid, smooth_t = mean_rotation(shaft, revolutions=revolutions)
+    mean_speed = np.gradient(grid, smooth_t)
+    middle = 0.5 * (shaft.t[1:] + shaft.t[:-1])
+    speed = np.diff(shaft.angle) / np.diff(shaft.t)
+    inside = (middle >= smooth_t[0]) & (middle <= smooth_t[-1])
+    return middle[inside], speed[inside] - np.interp(middle[inside], smooth_t, mean_speed)
 
 
 def twist(

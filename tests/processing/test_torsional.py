@@ -7,7 +7,7 @@ import pytest
 
 from torsionlab.errors import ProcessingError
 from torsionlab.processing.encoder import edge_angles
-from torsionlab.processing.torsional import torsional_vibration, twist
+from torsionlab.processing.torsional import torsional_vibration, twist, velocity_fluctuation
 
 
 def shaft_edges(
@@ -48,3 +48,17 @@ def test_twist_refers_both_stations_to_the_input():
 def test_too_short_a_record():
     with pytest.raises(ProcessingError, match="revolutions"):
         torsional_vibration(edge_angles(shaft_edges(25.0, 0.0, 2.0, revolutions=10), ppr=60))
+
+
+def test_velocity_fluctuation_of_a_known_order():
+    """theta = A sin(2 pi * order * revs) at n rev/s has velocity A * 2 pi order n cos(...).
+    The speed over an edge interval is its mean over the pitch: the line is seen smaller by
+    sinc(order / ppr) (0.41 % at order 3 on 60 teeth), and otherwise exactly."""
+    amplitude, order, rev_per_s = 1e-3, 3.0, 30.0
+    edges = shaft_edges(rev_per_s, amplitude, order)
+    t, omega = velocity_fluctuation(edge_angles(edges, ppr=60))
+    phase = order * 2 * np.pi * np.interp(t, edges, np.arange(edges.size) / 60)
+    truth = amplitude * order * 2 * np.pi * rev_per_s * np.cos(phase) * np.sinc(order / 60)
+    rms = np.sqrt(np.mean(omega**2))
+    assert rms == pytest.approx(np.sqrt(np.mean(truth**2)), rel=1e-3)
+    np.testing.assert_allclose(omega, truth, atol=0.005 * np.abs(truth).max())
