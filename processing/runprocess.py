@@ -196,7 +196,7 @@ MARGIN_SAMPLES = 1 << 13
 #: Samples whose mean square enters the speed bins as one value (1.25 ms at 51.2 kHz).
 ENERGY_BLOCK = 64
 #: Points per revolution the input speed profile keeps (it is smooth over revolutions).
-PROFILE_POINTS_PER_REV = 8
+PROFILE_POINTS_PER_REV = 4
 #: Largest ratio of top to bottom speed the angle-domain rate is sized for.
 MAX_SPEED_SPAN = 16.0
 
