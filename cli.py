@@ -471,7 +471,11 @@ def simulate(
             driveline, rpm_start=float(grid[0]), rpm_stop=float(grid[-1]), duration_s=duration
         )
         write_runup(simulated, driveline, out, force=force)
-        results = process_run(out)
+        try:
+            results = process_run(out)
+        except BaseException:
+            out.unlink(missing_ok=True)  # our own new file: nothing of the user's is lost
+            raise
         cost = {"wall_s": simulated.wall_s, "rhs_evaluations": simulated.rhs_evaluations}
     summary = results.summary() | {"cost": cost, "mode": mode, "model": driveline.name}
     if as_json:

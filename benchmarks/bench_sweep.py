@@ -1,6 +1,7 @@
 """Full nonlinear sweep of the built-in paper-2020 model, 1000-3500 rpm in 10 rpm steps
 (251 points) to steady state, and the speed-up over the reference path (scipy's adaptive RK45
-on the same equations) measured on the same points (a subset of --reference-points, both paths
+at rtol 1e-6 on the same equations; tighter changes the RMS by nothing but costs more) measured
+on the same points (a subset of --reference-points, both paths
 from the same start over the same simulated time).
 
 Targets: sweep <= 60 s wall on this 2-core machine; speed-up >= 50x.
@@ -42,7 +43,7 @@ def main() -> None:
         period = 27 * 60 / r
         duration = np.ceil(1.0 / fast.step_s[i]) * fast.step_s[i] + 2 * period
         result, nfev, wall = reference_point(
-            paper, r, duration_s=duration, window_s=period, equations=equations
+            paper, r, duration_s=duration, window_s=period, equations=equations, rtol=1e-6
         )
         reference_s += wall
         reference_nfev += nfev

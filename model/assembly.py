@@ -47,17 +47,18 @@ import numpy as np
 from torsionlab.errors import ConfigError
 from torsionlab.model.description import Driveline
 
-__all__ = ["Coupling", "LinearModel", "assemble", "group_nodes"]
+__all__ = ["BodyBlock", "Coupling", "LinearModel", "assemble", "body_block", "group_nodes"]
 
 
 @dataclass(frozen=True)
 class Coupling:
     """How a node follows its group's first node: ``chain`` lists the U-joints on the
-    way, each as (joint angle in rad, yoke phase in rad, forward) - backward when the
-    path runs from a joint's output to its input (the inverse Cardan function)."""
+    way, each as (joint angle in rad, yoke phase in rad, forward, speed ratio of the
+    joint's shafts) - backward when the path runs from a joint's output to its input
+    (the inverse Cardan function)."""
 
     group: int
-    chain: tuple[tuple[float, float, bool], ...] = ()
+    chain: tuple[tuple[float, float, bool, float], ...] = ()
 
 
 def group_nodes(
@@ -72,7 +73,9 @@ def group_nodes(
     """
     names = [n.name for n in driveline.inertias]
     ratio = {n.name: n.speed_ratio for n in driveline.inertias}
-    edges: dict[str, list[tuple[str, tuple[float, float, bool] | None]]] = {n: [] for n in names}
+    edges: dict[str, list[tuple[str, tuple[float, float, bool, float] | None]]] = {
+        n: [] for n in names
+    }
     for shaft in driveline.shafts:
         if shaft.stiffness >= driveline.rigid_above:
             edges[shaft.a].append((shaft.b, None))
@@ -85,8 +88,9 @@ def group_nodes(
                 f"{ratio[joint.output]:g}",
                 where=f"{driveline.source or driveline.name}: u_joint {joint.name!r}",
             )
-        edges[joint.input].append((joint.output, (joint.angle, joint.phase, True)))
-        edges[joint.output].append((joint.input, (joint.angle, joint.phase, False)))
+        r = ratio[joint.input]
+        edges[joint.input].append((joint.output, (joint.angle, joint.phase, True, r)))
+        edges[joint.output].append((joint.input, (joint.angle, joint.phase, False, r)))
     if rigid_meshes:
         for mesh in driveline.meshes:
             edges[mesh.pinion].append((mesh.gear, None))
@@ -109,7 +113,71 @@ def group_nodes(
                 coupling[other] = Coupling(index, chain)
                 groups[index].append(other)
                 frontier.append(other)
+    for index, members in enumerate(groups):
+        links = sum(len(edges[node]) for node in members) // 2  # each link seen from both ends
+        joints = [j for j in driveline.u_joints if coupling[j.input].group == index]
+        if links > len(members) - 1 and joints:
+            raise ConfigError(
+                f"U-joint {joints[0].name!r} closes a loop of couplings: the nodes' angles "
+                "would be over-determined",
+                where=driveline.source or driveline.name,
+            )
+    for shaft in driveline.shafts:
+        if (
+            shaft.stiffness < driveline.rigid_above
+            and coupling[shaft.a].group == coupling[shaft.b].group
+        ):
+            raise ConfigError(
+                f"shaft {shaft.name!r} joins nodes that already move together (through rigid "
+                "couplings or U-joints): a loop the model cannot take",
+                where=driveline.source or driveline.name,
+            )
     return groups, coupling
+
+
+@dataclass(frozen=True)
+class BodyBlock:
+    """The gear bodies' translations and rocking as linear coordinates.
+
+    Attributes
+    ----------
+    names : list of str
+        ``"body.dof"`` of each coordinate (m or rad).
+    mass : numpy.ndarray
+        Mass or rocking inertia of each, kg or kg m^2.
+    stiffness, damping : numpy.ndarray
+        (n, n) matrices of the bodies' springs (bearings).
+    mesh_coefficients : numpy.ndarray
+        (meshes, n): how each coordinate moves each mesh's line of action.
+    """
+
+    names: list[str]
+    mass: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+    mesh_coefficients: np.ndarray
+
+
+def body_block(driveline: Driveline) -> BodyBlock:
+    """The linear block of the gear bodies (empty without ``[[body]]`` tables)."""
+    names = [f"{b.name}.{dof}" for b in driveline.bodies for dof in b.dofs]
+    index = {name: i for i, name in enumerate(names)}
+    n = len(names)
+    mass = np.array([b.dof_mass(dof) for b in driveline.bodies for dof in b.dofs])
+    stiffness = np.zeros((n, n))
+    damping = np.zeros((n, n))
+    meshes = [m.name for m in driveline.meshes]
+    coefficients = np.zeros((len(meshes), n))
+    for body in driveline.bodies:
+        for spring in body.springs:
+            d = np.zeros(n)
+            for dof, value in spring.deflection.items():
+                d[index[f"{body.name}.{dof}"]] += value
+            stiffness += spring.k * np.outer(d, d)  # U = k (d . u)^2 / 2
+            damping += spring.c * np.outer(d, d)
+        for dof, value in body.mesh_coefficients.items():
+            coefficients[meshes.index(body.mesh), index[f"{body.name}.{dof}"]] += value
+    return BodyBlock(names, mass, stiffness, damping, coefficients)
 
 
 @dataclass(frozen=True)
@@ -161,9 +229,11 @@ def assemble(
     ----------
     driveline : Driveline
     rigid_meshes : bool
-        Treat gear meshes as rigid (one coordinate for pinion and gear), as the
-        paper's torsional chain checks do; otherwise a mesh is a spring of
-        ``k_m * lever**2`` (N m/rad) between them.
+        Treat gear meshes as rigid (one coordinate for pinion and gear, the gear
+        bodies left out), as the paper's torsional chain checks do; otherwise a
+        mesh is a spring ``k_m`` on its line-of-action displacement, a linear form
+        of the pinion and gear angles (``lever * r_p`` each) and of the gear bodies'
+        translations and rocking (their mesh coefficients, eq. 22).
     fixed : sequence of str
         Nodes held at rest (their coordinates are removed), e.g. the wheels.
 
@@ -184,13 +254,19 @@ def assemble(
     def at(node: str) -> int:
         return position.get(coupling[node].group, -1)
 
-    n = len(keep)
+    bodies = body_block(driveline) if not rigid_meshes else body_block(_without_bodies(driveline))
+    torsional = len(keep)
+    n = torsional + len(bodies.names)
     mass = np.zeros((n, n))
     stiffness = np.zeros((n, n))
     damping = np.zeros((n, n))
     for node, j in inertia.items():
         if at(node) >= 0:
             mass[at(node), at(node)] += j
+    lateral = slice(torsional, n)
+    mass[lateral, lateral] = np.diag(bodies.mass)
+    stiffness[lateral, lateral] = bodies.stiffness
+    damping[lateral, lateral] = bodies.damping
     for shaft in driveline.shafts:
         i, j = at(shaft.a), at(shaft.b)
         if coupling[shaft.a].group == coupling[shaft.b].group or (i < 0 and j < 0):
@@ -200,26 +276,36 @@ def assemble(
         _add(stiffness, i, j, shaft.stiffness)
         _add(damping, i, j, shaft.damping)
     if not rigid_meshes:
-        for mesh in driveline.meshes:
-            i, j = at(mesh.pinion), at(mesh.gear)
-            if coupling[mesh.pinion].group == coupling[mesh.gear].group or (i < 0 and j < 0):
-                continue
-            if i < 0:
-                i, j = j, i
-            _add(stiffness, i, j, mesh.stiffness * mesh.lever**2)
-            _add(damping, i, j, mesh.damping * mesh.lever**2)
+        ratio = {node.name: node.speed_ratio for node in driveline.inertias}
+        for m, mesh in enumerate(driveline.meshes):
+            # the mesh's line-of-action displacement as a linear form of the coordinates
+            a = np.zeros(n)
+            lever = mesh.lever * ratio[mesh.pinion]
+            if at(mesh.pinion) >= 0:
+                a[at(mesh.pinion)] += lever
+            if at(mesh.gear) >= 0:
+                a[at(mesh.gear)] -= lever
+            a[lateral] += bodies.mesh_coefficients[m]
+            stiffness += mesh.stiffness * np.outer(a, a)
+            damping += mesh.damping * np.outer(a, a)
     if driveline.damping.model == "rayleigh":
         damping = driveline.damping.alpha * mass + driveline.damping.beta * stiffness
     elif driveline.damping.model == "modal":
         damping = _modal_damping(mass, stiffness, driveline.damping.ratio)
     return LinearModel(
-        group_names=[groups[g][0] for g in keep],
-        groups=[groups[g] for g in keep],
+        group_names=[groups[g][0] for g in keep] + bodies.names,
+        groups=[groups[g] for g in keep] + [[name] for name in bodies.names],
         mass=mass,
         stiffness=stiffness,
         damping=damping,
-        node_inertia=inertia,
+        node_inertia=inertia | dict(zip(bodies.names, bodies.mass.tolist(), strict=True)),
     )
+
+
+def _without_bodies(driveline: Driveline) -> Driveline:
+    from dataclasses import replace
+
+    return replace(driveline, bodies=())
 
 
 def _modal_damping(mass: np.ndarray, stiffness: np.ndarray, ratio: float) -> np.ndarray:

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,6 +59,7 @@ from torsionlab.errors import ConfigError
 
 __all__ = [
     "BUILT_IN",
+    "Body",
     "Damping",
     "Driveline",
     "Excitation",
@@ -65,6 +67,7 @@ __all__ = [
     "Load",
     "Mesh",
     "Shaft",
+    "Spring",
     "UJoint",
     "load_driveline",
     "parse_driveline",
@@ -166,6 +169,40 @@ class Mesh:
 
 
 @dataclass(frozen=True)
+class Spring:
+    """A bearing (or any support) of a body: stiffness ``k`` (N/m) and damping ``c``
+    (N s/m) on the deflection ``sum(coefficient * dof)`` (m), e.g. ``{y = 1, rz = -0.1}``
+    for a radial bearing 0.1 m behind the body's reference point."""
+
+    k: float
+    c: float
+    deflection: dict[str, float]
+
+
+@dataclass(frozen=True)
+class Body:
+    """A gear body's translations (x, y, z; ``mass`` in kg) and rocking (rx, ry, rz;
+    ``rocking_inertia`` in kg m^2), held by springs and moved by its mesh: the mesh's
+    relative displacement gains ``sum(mesh_coefficients[dof] * dof)`` (paper eq. 22,
+    m/m and m/rad; a gear's coefficients carry the opposite sign of its pinion's)."""
+
+    name: str
+    mesh: str
+    mass: float
+    rocking_inertia: dict[str, float]
+    mesh_coefficients: dict[str, float]
+    springs: tuple[Spring, ...]
+
+    @property
+    def dofs(self) -> list[str]:
+        """Its coordinates: the translations, then the rocking axes it has."""
+        return ["x", "y", "z"] + [a for a in ("rx", "ry", "rz") if a in self.rocking_inertia]
+
+    def dof_mass(self, dof: str) -> float:
+        return self.mass if dof in ("x", "y", "z") else self.rocking_inertia[dof]
+
+
+@dataclass(frozen=True)
 class Excitation:
     """The input torque T = T_m + T_a cos(order * phi_input + phase) on ``node`` (physical
     N m); ``order`` counts per revolution of that node."""
@@ -207,6 +244,7 @@ class Driveline:
     shafts: tuple[Shaft, ...] = ()
     u_joints: tuple[UJoint, ...] = ()
     meshes: tuple[Mesh, ...] = ()
+    bodies: tuple[Body, ...] = ()
     excitation: Excitation | None = None
     loads: tuple[Load, ...] = ()
     damping: Damping = field(default_factory=Damping)
@@ -229,7 +267,11 @@ class Driveline:
         return self.node(self.input_node).speed_ratio if self.input_node else 1.0
 
 
-_TOP = {"model", "inertia", "shaft", "u_joint", "mesh", "excitation", "load", "damping"}
+_TOP = {"model", "inertia", "shaft", "u_joint", "mesh", "body", "excitation", "load", "damping"}
+_BODY = {"name", "mesh", "mass", "rocking_inertia", "mesh_coefficients", "spring", "note"}
+_SPRING = {"k", "c", "damping_ratio", "deflection", "note"}
+_DOFS = ("x", "y", "z", "rx", "ry", "rz")
+_STATION = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")
 _MODEL = {"name", "frame", "input", "rigid_above", "assumptions"}
 _INERTIA = {"name", "inertia", "mass", "speed_ratio", "station", "note"}
 _SHAFT = {
@@ -255,6 +297,13 @@ def _number(check: TableChecker, table: dict[str, Any], key: str, where: str, **
     return value
 
 
+def _nonnegative(check: TableChecker, table: dict[str, Any], key: str, where: str) -> float:
+    value = check.number(table, key, where, positive=False) or 0.0
+    if value < 0:
+        raise check.fail(f"{where}.{key}", f"must not be negative, got {value}")
+    return value
+
+
 def _shaft(
     table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str, Inertia]
 ) -> Shaft:
@@ -268,6 +317,8 @@ def _shaft(
     for node in between:
         if node not in inertias:
             raise check.fail(f"{where}.between", f"{node!r} is not a declared [[inertia]]")
+    if between[0] == between[1]:
+        raise check.fail(f"{where}.between", "must name two different inertias")
     name = check.string(table, "name", where, f"{between[0]}-{between[1]}")
     where = f"shaft {name!r}"
     geometric = [k for k in ("shear_modulus", "outer_diameter", "length") if k in table]
@@ -311,6 +362,8 @@ def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str
     for key, node in (("pinion", pinion), ("gear", gear)):
         if node not in inertias:
             raise check.fail(f"{where}.{key}", f"{node!r} is not a declared [[inertia]]")
+    if pinion == gear:
+        raise check.fail(where, "pinion and gear must be different inertias")
     teeth = check.integer(table, "pinion_teeth", where)
     if teeth is None:
         raise check.fail(f"{where}.pinion_teeth", "is required")
@@ -328,8 +381,13 @@ def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str
     if "lever" in table:
         lever = _number(check, table, "lever", where)
     else:  # a hypoid or bevel pair: eps3 * R_p (eq. 26), from the tooth geometry
-        alpha = math.radians(_number(check, table, "pressure_angle_deg", where))
-        beta = math.radians(_number(check, table, "spiral_angle_deg", where))
+        angles = {}
+        for key in ("pressure_angle_deg", "spiral_angle_deg"):
+            value = check.number(table, key, where, positive=False)
+            if value is None or not 0 <= value < 90:
+                raise check.fail(f"{where}.{key}", f"must be in [0, 90) degrees, got {value}")
+            angles[key] = math.radians(value)
+        alpha, beta = angles["pressure_angle_deg"], angles["spiral_angle_deg"]
         lever = math.cos(alpha) * math.cos(beta) * _number(check, table, "pinion_radius", where)
     if "equivalent_mass" in table:
         m_e = _number(check, table, "equivalent_mass", where)
@@ -341,10 +399,15 @@ def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str
         m_e = mp * mg / (mp + mg)  # eq. (19)
     else:
         m_e = 0.0
-    zeta = check.number(table, "damping_ratio", where, positive=False) or 0.0
+    zeta = _nonnegative(check, table, "damping_ratio", where)
     if zeta > 0 and m_e == 0:
         raise check.fail(
             where, "damping_ratio needs equivalent_mass (or pinion_mass and gear_mass)"
+        )
+    amplitude = _nonnegative(check, table, "stiffness_amplitude", where)
+    if amplitude >= stiffness:
+        raise check.fail(
+            f"{where}.stiffness_amplitude", f"must be below the mean stiffness {stiffness:g}"
         )
     return Mesh(
         name=name,
@@ -356,13 +419,74 @@ def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str
         stiffness_amplitude=check.number(table, "stiffness_amplitude", where, positive=False)
         or 0.0,
         error_mean=check.number(table, "error_mean", where, positive=False) or 0.0,
-        error_amplitude=check.number(table, "error_amplitude", where, positive=False) or 0.0,
-        backlash=check.number(table, "backlash", where, positive=False) or 0.0,
+        error_amplitude=_nonnegative(check, table, "error_amplitude", where),
+        backlash=_nonnegative(check, table, "backlash", where),
         damping_ratio=zeta,
         equivalent_mass=m_e,
         lever=lever,
         phase=math.radians(check.number(table, "phase_deg", where, positive=False) or 0.0),
     )
+
+
+def _numbers(
+    check: TableChecker, value: object, where: str, allowed: tuple[str, ...], *, positive: bool
+) -> dict[str, float]:
+    table = check.table(value, where)
+    check.keys(table, set(allowed), where)
+    numbers = {}
+    for key in table:
+        number = check.number(table, key, where, positive=positive)
+        assert number is not None
+        numbers[key] = number
+    return numbers
+
+
+def _body(table: dict[str, Any], i: int, check: TableChecker, meshes: tuple[Mesh, ...]) -> Body:
+    where = f"body[{i}]"
+    check.keys(table, _BODY, where)
+    name = check.string(table, "name", where)
+    where = f"body {name!r}"
+    mesh = check.string(table, "mesh", where)
+    if mesh not in {m.name for m in meshes}:
+        raise check.fail(f"{where}.mesh", f"{mesh!r} is not a declared [[mesh]]")
+    rocking = _numbers(
+        check,
+        table.get("rocking_inertia", {}),
+        f"{where}.rocking_inertia",
+        _DOFS[3:],
+        positive=True,
+    )
+    body_dofs = ("x", "y", "z", *rocking)
+    coefficients = _numbers(
+        check, table.get("mesh_coefficients", {}), f"{where}.mesh_coefficients", body_dofs,
+        positive=False,
+    )  # fmt: skip
+    mass = _number(check, table, "mass", where)
+    raw = table.get("spring", [])
+    if not isinstance(raw, list) or not raw:
+        raise check.fail(f"{where}.spring", "needs at least one [[body.spring]] (its bearings)")
+    springs = []
+    for j, spring_table in enumerate(raw):
+        at = f"{where}.spring[{j}]"
+        spring = check.table(spring_table, at)
+        check.keys(spring, _SPRING, at)
+        k = _number(check, spring, "k", at)
+        deflection = _numbers(
+            check, spring.get("deflection", {}), f"{at}.deflection", body_dofs, positive=False
+        )
+        if not deflection:
+            raise check.fail(f"{at}.deflection", "must name at least one of the body's dofs")
+        if "c" in spring:
+            c = check.number(spring, "c", at, positive=False) or 0.0
+        else:  # eq. (21)'s form: c = 2 zeta sqrt(k m) with the body's mass
+            zeta = check.number(spring, "damping_ratio", at, positive=False) or 0.0
+            c = 2 * zeta * math.sqrt(k * mass)
+        springs.append(Spring(k, c, deflection))
+    held = {dof for spring in springs for dof in spring.deflection}
+    free = [dof for dof in body_dofs if dof not in held]
+    if free:
+        raise check.fail(f"{where}.spring", f"no spring holds its {', '.join(free)}")
+    return Body(name, mesh, mass, rocking, coefficients, tuple(springs))
 
 
 def parse_driveline(
@@ -398,12 +522,17 @@ def parse_driveline(
         if node in inertias:
             raise check.fail(f"inertia {node!r}", "is declared twice")
         where = f"inertia {node!r}"
+        station = check.string(table, "station", where, "")
+        if station and not _STATION.match(station):
+            raise check.fail(f"{where}.station", "must be letters, digits, '_', '-' or '.'")
+        if station and any(n.station == station for n in inertias.values()):
+            raise check.fail(f"{where}.station", f"{station!r} is already another inertia's")
         inertias[node] = Inertia(
             name=node,
             inertia=_number(check, table, "inertia", where),
             mass=check.number(table, "mass", where),
             speed_ratio=check.number(table, "speed_ratio", where) or 1.0,
-            station=check.string(table, "station", where, ""),
+            station=station,
         )
     if not inertias:
         raise check.fail("inertia", "at least one [[inertia]] is required")
@@ -424,10 +553,15 @@ def parse_driveline(
                 raise check.fail(
                     f"{where}.{key}", f"{getattr(joint, key)!r} is not a declared [[inertia]]"
                 )
+        if joint.input == joint.output:
+            raise check.fail(where, "input and output must be different inertias")
         if not 0 <= joint.angle < math.radians(45):
             raise check.fail(f"{where}.angle_deg", "must be in [0, 45) degrees")
         u_joints.append(joint)
     meshes = tuple(_mesh(t, i, check, inertias) for i, t in enumerate(tables("mesh")))
+    bodies = tuple(_body(t, i, check, meshes) for i, t in enumerate(tables("body")))
+    if len({b.name for b in bodies}) < len(bodies):
+        raise check.fail("body", "two bodies have one name")
     excitation = None
     if "excitation" in document:
         table = check.table(document["excitation"], "excitation")
@@ -470,10 +604,23 @@ def parse_driveline(
             raise check.fail("damping.model", f"must be shafts, modal or rayleigh, got {kind!r}")
         damping = Damping(
             model=kind,
-            ratio=check.number(table, "ratio", "damping", positive=False) or 0.0,
-            alpha=check.number(table, "alpha", "damping", positive=False) or 0.0,
-            beta=check.number(table, "beta", "damping", positive=False) or 0.0,
+            ratio=_nonnegative(check, table, "ratio", "damping"),
+            alpha=_nonnegative(check, table, "alpha", "damping"),
+            beta=_nonnegative(check, table, "beta", "damping"),
         )
+    if excitation is not None and excitation.torque_mean != 0:
+        ratio = {n.name: n.speed_ratio for n in inertias.values()}
+        driving = ratio[excitation.node] * excitation.torque_mean  # frame torque
+        held = sum(
+            ratio[load.node] * (load.torque if load.torque is not None else 0.0) for load in loads
+        ) + driving * sum(load.share or 0.0 for load in loads)
+        if abs(held - driving) > 1e-6 * abs(driving):
+            raise check.fail(
+                "load",
+                f"the loads hold {held:.6g} N m (referred) of the mean input torque's "
+                f"{driving:.6g}: the driveline would run away; balance them (shares summing "
+                "to 1, or torques)",
+            )
     input_node = check.string(model, "input", "model", "")
     if input_node and input_node not in inertias:
         raise check.fail("model.input", f"{input_node!r} is not a declared [[inertia]]")
@@ -488,6 +635,7 @@ def parse_driveline(
         shafts=shafts,
         u_joints=tuple(u_joints),
         meshes=meshes,
+        bodies=bodies,
         excitation=excitation,
         loads=tuple(loads),
         damping=damping,

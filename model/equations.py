@@ -45,7 +45,7 @@ import numpy as np
 from numba import njit
 from scipy.linalg import eigh
 
-from torsionlab.model.assembly import LinearModel, assemble, group_nodes
+from torsionlab.model.assembly import BodyBlock, LinearModel, assemble, body_block, group_nodes
 from torsionlab.model.description import Driveline
 
 __all__ = ["SPEED_CONTROL_S", "Equations", "compile_equations", "node_state", "rhs"]
@@ -63,7 +63,10 @@ class Equations:
     Attributes
     ----------
     n : int
-        Coordinates (groups); the state is ``[q (n), q_dot (n)]``, frame rad and rad/s.
+        Coordinates: the torsional groups, then the gear bodies' translations and
+        rocking; the state is ``[q (n), q_dot (n)]`` (frame rad, m; rad/s, m/s).
+    torsional : int
+        The torsional coordinates among them.
     node_names : list of str
     params : tuple of numpy.ndarray
         The packed arrays, in the order :func:`rhs` takes them.
@@ -84,6 +87,7 @@ class Equations:
     """
 
     n: int
+    torsional: int
     node_names: list[str]
     params: tuple[np.ndarray, ...]
     station_nodes: dict[str, int]
@@ -96,7 +100,7 @@ class Equations:
 
     def work_size(self) -> int:
         """Scratch values :func:`rhs` needs."""
-        return 5 * len(self.node_names) + 3 * self.n
+        return 5 * len(self.node_names) + 3 * self.torsional + (self.n - self.torsional)
 
     def run_vector(
         self, omega0: float, alpha: float = 0.0, ramp_s: float = 0.0, scale: float = 1.0
@@ -177,6 +181,10 @@ def rhs(
     meshes_f: np.ndarray,
     torques_i: np.ndarray,
     torques_f: np.ndarray,
+    body_mass: np.ndarray,
+    body_k: np.ndarray,
+    body_c: np.ndarray,
+    mesh_body: np.ndarray,
     damping_matrix: np.ndarray,
     run: np.ndarray,
 ) -> None:
@@ -188,11 +196,16 @@ def rhs(
     ``meshes_f = (lever_r, k, k_amp, e_mean, e_amp, half_backlash, c, teeth_factor,
     phase)``; ``torques_i = (node, kind)`` with kind 0 the input and 1 a load,
     ``torques_f = (mean, amplitude, order_factor, phase, ratio, c_v)``;
-    ``damping_matrix`` (n, n) acts on the coordinates' rates when ``run[5]`` is 1
-    (modal or Rayleigh damping instead of the shafts' dampers);
+    ``body_mass``, ``body_k``, ``body_c``: the gear bodies' coordinates (after the
+    torsional ones) and their bearings; ``mesh_body`` (meshes, bodies' coordinates): how
+    they move each mesh's line of action; ``damping_matrix`` (all coordinates) acts on
+    the coordinates' rates when ``run[5]`` is 1 (modal or Rayleigh damping instead of
+    the dampers of the shafts, bearings and meshes);
     ``run = (omega0, alpha, ramp_s, accelerating_torque, amplitude_scale, use_matrix)``.
     """
-    n = y.size // 2
+    total = y.size // 2
+    lateral = body_mass.size
+    n = total - lateral  # torsional coordinates; the bodies' follow them
     nodes = node_group.size
     omega0, alpha, ramp, accelerating, scale = run[0], run[1], run[2], run[3], run[4]
     ramp_share = 1.0
@@ -206,9 +219,10 @@ def rhs(
     torque = work[4 * nodes : 5 * nodes]
     inertia = work[5 * nodes : 5 * nodes + n]
     gyro = work[5 * nodes + n : 5 * nodes + 2 * n]
-    force = work[5 * nodes + 2 * n : 5 * nodes + 3 * n]
+    force = work[5 * nodes + 2 * n : 5 * nodes + 3 * n + lateral]  # bodies' forces at the end
     node_state(y, node_group, chain_len, chain, theta, rate, d1, d2, ramp_share)
     torque[:] = 0.0
+    force[:] = 0.0
     for s in range(shafts_i.shape[0]):
         a, b = shafts_i[s, 0], shafts_i[s, 1]
         tau = shafts_f[s, 0] * (theta[a] - theta[b]) + shafts_f[s, 1] * (rate[a] - rate[b])
@@ -227,6 +241,9 @@ def rhs(
         error_rate = -ramp_share * ea * math.sin(mesh_angle) * teeth * speed
         x = lever * (theta[p] - theta[g]) - error
         x_rate = lever * (rate[p] - rate[g]) - error_rate
+        for j in range(lateral):  # the gear bodies' translations and rocking (eq. 22)
+            x += mesh_body[m, j] * y[n + j]
+            x_rate += mesh_body[m, j] * y[total + n + j]
         k = km + ramp_share * ka * math.cos(mesh_angle)
         if x > half:
             f = x - half
@@ -237,6 +254,8 @@ def rhs(
         mesh_force = k * f + cm * x_rate
         torque[p] -= mesh_force * lever
         torque[g] += mesh_force * lever
+        for j in range(lateral):
+            force[n + j] -= mesh_force * mesh_body[m, j]
     for e in range(torques_i.shape[0]):
         node, kind = torques_i[e, 0], torques_i[e, 1]
         mean, amplitude, order, phase, ratio, cv = (
@@ -248,23 +267,26 @@ def rhs(
             torque[node] += ratio * value + accelerating
         else:  # a load: its share of the mean, and the speed regulator
             torque[node] -= ratio * mean + cv * (rate[node] - speed)
-    for g in range(n):
-        out[g] = y[n + g]
-        out[n + g] = 0.0
+    for g in range(total):
+        out[g] = y[total + g]
     inertia[:] = 0.0
     gyro[:] = 0.0
-    force[:] = 0.0
     for i in range(nodes):
         g = node_group[i]
         inertia[g] += node_j[i] * d1[i] * d1[i]
         gyro[g] += node_j[i] * d1[i] * d2[i]
         force[g] += d1[i] * torque[i]
+    for j in range(lateral):  # the bearings
+        for k in range(lateral):
+            force[n + j] -= body_k[j, k] * y[n + k] + body_c[j, k] * y[total + n + k]
     if run[5] != 0.0:
-        for g in range(n):
-            for h in range(n):
-                force[g] -= damping_matrix[g, h] * y[n + h]
+        for g in range(total):
+            for h in range(total):
+                force[g] -= damping_matrix[g, h] * y[total + h]
     for g in range(n):
-        out[n + g] = (force[g] - gyro[g] * y[n + g] * y[n + g]) / inertia[g]
+        out[total + g] = (force[g] - gyro[g] * y[total + g] * y[total + g]) / inertia[g]
+    for j in range(lateral):
+        out[total + n + j] = force[n + j] / body_mass[j]
 
 
 def compile_equations(driveline: Driveline) -> Equations:
@@ -289,8 +311,8 @@ def compile_equations(driveline: Driveline) -> Equations:
         if len(links) > MAX_CHAIN:
             raise ValueError(f"node {name!r} is behind more than {MAX_CHAIN} U-joints")
         chain_len[i] = len(links)
-        for k, (angle, phase, forward) in enumerate(links):
-            chain[i, k] = (angle, phase, ratio[i], 1.0 if forward else 0.0)
+        for k, (angle, phase, forward, joint_ratio) in enumerate(links):
+            chain[i, k] = (angle, phase, joint_ratio, 1.0 if forward else 0.0)
     flexible = [
         s
         for s in driveline.shafts
@@ -349,13 +371,20 @@ def compile_equations(driveline: Driveline) -> Equations:
     torques_i_a = np.array(torques_i, dtype=np.int64).reshape(-1, 2)
     torques_f_a = np.array(torques_f, dtype=np.float64).reshape(-1, 6)
     linear = assemble(driveline)
+    bodies = body_block(driveline)
     omega_squared = eigh(linear.stiffness, linear.mass, eigvals_only=True)
     matrix = driveline.damping.model != "shafts"
-    if matrix:
-        shafts_f[:, 1] = 0.0  # the matrix replaces the shafts' dampers
-    static = _static_windup(linear, meshes_i, meshes_f, torques_i_a, torques_f_a, node_group)
+    body_c = bodies.damping.copy()
+    if matrix:  # the matrix replaces the shafts', the bearings' and the meshes' dampers
+        shafts_f[:, 1] = 0.0
+        meshes_f[:, 6] = 0.0
+        body_c[:] = 0.0
+    static = _static_windup(
+        linear, bodies, meshes_i, meshes_f, torques_i_a, torques_f_a, node_group
+    )
     return Equations(
-        n=len(groups),
+        n=len(groups) + len(bodies.names),
+        torsional=len(groups),
         node_names=names,
         params=(
             node_group,
@@ -368,6 +397,10 @@ def compile_equations(driveline: Driveline) -> Equations:
             meshes_f,
             torques_i_a,
             torques_f_a,
+            bodies.mass,
+            bodies.stiffness,
+            body_c,
+            bodies.mesh_coefficients,
             linear.damping if matrix else np.zeros((0, 0)),
         ),
         use_damping_matrix=matrix,
@@ -382,21 +415,31 @@ def compile_equations(driveline: Driveline) -> Equations:
 
 def _static_windup(
     linear: LinearModel,
+    bodies: BodyBlock,
     meshes_i: np.ndarray,
     meshes_f: np.ndarray,
     torques_i: np.ndarray,
     torques_f: np.ndarray,
     node_group: np.ndarray,
 ) -> np.ndarray:
-    """Coordinates (rad) under the mean torques, the meshes closed on their drive flanks
-    (the backlash and mean error added as a pre-displacement), input coordinate 0."""
+    """Coordinates (rad, m) under the mean torques, each mesh closed on the flank its
+    torque loads (the backlash and mean error added as a pre-displacement), input
+    coordinate 0."""
     load = np.zeros(linear.mass.shape[0])
     for (node, kind), row in zip(torques_i, torques_f, strict=True):
         load[node_group[node]] += row[4] * row[0] * (1.0 if kind == 0 else -1.0)
-    for (p, g), row in zip(meshes_i, meshes_f, strict=True):
+    torsional = linear.mass.shape[0] - len(bodies.names)
+    unloaded, *_ = np.linalg.lstsq(linear.stiffness, load, rcond=None)
+    for m, ((p, g), row) in enumerate(zip(meshes_i, meshes_f, strict=True)):
         lever, k, half, mean_error = row[0], row[1], row[5], row[3]
-        pre = k * lever * (half + mean_error)  # k lever^2 x the angle the gap needs
-        load[node_group[p]] += pre
-        load[node_group[g]] -= pre
+        a = np.zeros(load.size)  # the mesh's line of action in the coordinates
+        a[node_group[p]] += lever
+        a[node_group[g]] -= lever
+        a[torsional:] += bodies.mesh_coefficients[m]
+        # the flank the transmitted torque loads (the drive flank for a positive torque)
+        flank = -1.0 if a @ unloaded < 0 else 1.0
+        load += k * (flank * half + mean_error) * a  # the pre-displacement that closes the gap
     q, *_ = np.linalg.lstsq(linear.stiffness, load, rcond=None)
-    return q - q[node_group[torques_i[0, 0]]] if torques_i.size else q
+    if torques_i.size:  # a rigid rotation: the input coordinate at 0
+        q[:torsional] -= q[node_group[torques_i[0, 0]]]
+    return q

@@ -123,6 +123,7 @@ def modes(
     omega = np.sqrt(np.where(np.abs(omega_squared) < noise, 0.0, omega_squared).clip(0))
     ratios = _damping_ratios(linear, omega)
     stations = {n.name: n.station or n.name for n in driveline.inertias}
+    stations |= {name: name for name in linear.group_names if name not in stations}
     result = []
     for k in range(omega.size):
         vector = shapes[:, k]

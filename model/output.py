@@ -21,6 +21,7 @@ import numpy as np
 
 from torsionlab.acquisition.channels import EncoderChannel, RunInfo, SampledChannel
 from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.errors import ModelError
 from torsionlab.model.description import Driveline
 from torsionlab.model.modal import excitation_orders
 from torsionlab.model.simulate import RunupResult, SweepResult
@@ -82,6 +83,13 @@ def write_runup(
         notes=json.dumps(model_provenance(driveline)),
         bench_config="",
     )
+    for station, angle in result.angles.items():
+        if not np.all(np.isfinite(angle)) or not np.all(np.diff(angle) > 0):
+            raise ModelError(
+                f"station {station!r} does not turn steadily forward: the simulation diverged "
+                "or the speed is too low for its steps",
+                where=driveline.source or driveline.name,
+            )
     with RunWriter(out, channels, info=info, force=force, background_flush=False) as writer:
         for station, angle in result.angles.items():
             unwrapped = angle - angle[0]

@@ -109,17 +109,17 @@ def _window_rms(sums: np.ndarray) -> float:
 
 @njit(cache=True)
 def _rk4_step(t, y, h, k1, k2, k3, k4, tmp, work, params):
-    (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run) = params
-    rhs(t, y, k1, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+    (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run) = params
+    rhs(t, y, k1, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
     for i in range(y.size):
         tmp[i] = y[i] + 0.5 * h * k1[i]
-    rhs(t + 0.5 * h, tmp, k2, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+    rhs(t + 0.5 * h, tmp, k2, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
     for i in range(y.size):
         tmp[i] = y[i] + 0.5 * h * k2[i]
-    rhs(t + 0.5 * h, tmp, k3, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+    rhs(t + 0.5 * h, tmp, k3, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
     for i in range(y.size):
         tmp[i] = y[i] + h * k3[i]
-    rhs(t + h, tmp, k4, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+    rhs(t + h, tmp, k4, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
     for i in range(y.size):
         y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -127,7 +127,7 @@ def _rk4_step(t, y, h, k1, k2, k3, k4, tmp, work, params):
 @njit(cache=True, parallel=True)
 def _sweep_kernel(
     y0, steps_settle, steps_window, h, runs, max_windows, tolerance, station_nodes,
-    station_ratio, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm,
+    station_ratio, work_size, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm,
 ):  # fmt: skip
     points = y0.shape[0]
     stations = station_nodes.size
@@ -142,13 +142,13 @@ def _sweep_kernel(
         k3 = np.empty(n)
         k4 = np.empty(n)
         tmp = np.empty(n)
-        work = np.empty(5 * ng.size + 3 * (n // 2))
+        work = np.empty(work_size)
         theta = np.empty(ng.size)
         rate = np.empty(ng.size)
         d1 = np.empty(ng.size)
         d2 = np.empty(ng.size)
         run = runs[p]
-        params = (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+        params = (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
         t = 0.0
         for _ in range(steps_settle[p]):
             _rk4_step(t, y, h[p], k1, k2, k3, k4, tmp, work, params)
@@ -180,9 +180,10 @@ def _sweep_kernel(
             for s in range(stations):
                 largest = max(largest, current[s])
             for s in range(stations):
-                # a station far below the largest is judged against a thousandth of it
-                scale = max(current[s], 1e-3 * largest, 1e-300)
-                if abs(current[s] - previous[s]) > tolerance * scale:
+                # a station below a thousandth of the largest does not hold the point back
+                if current[s] >= 1e-3 * largest and abs(current[s] - previous[s]) > tolerance * max(
+                    current[s], 1e-300
+                ):
                     done = False
                 previous[s] = current[s]
             if done:
@@ -199,7 +200,10 @@ def _frame_speed(equations: Equations, rpm: float) -> float:
 
 
 def _initial_state(equations: Equations, omega: float) -> np.ndarray:
-    return np.concatenate([equations.static_q, np.full(equations.n, omega)])
+    """The static wind-up, every torsional coordinate turning at ``omega``, bodies at rest."""
+    rates = np.zeros(equations.n)
+    rates[: equations.torsional] = omega
+    return np.concatenate([equations.static_q, rates])
 
 
 def _step(equations: Equations, driveline: Driveline, rpm: float) -> float:
@@ -232,8 +236,8 @@ def stepped_sweep(
         Time integrated before the first window (at least ``ramp_s``), s.
     tolerance : float
         Two consecutive windows' RMS agreeing this closely (relative) end a point;
-        a station below a thousandth of the largest station's RMS is judged against
-        that thousandth (its own changes are then negligible for the sweep).
+        stations below a thousandth of the largest station's RMS do not hold a point
+        back (their values may still carry a trace of the slow transients).
     max_windows : int
         Windows at most per point.
     """
@@ -255,7 +259,7 @@ def stepped_sweep(
     start = time.perf_counter()
     rms, windows, settled = _sweep_kernel(
         y0, steps_settle, steps_window, h, runs, max_windows, tolerance, station_nodes,
-        station_ratio, *equations.params,
+        station_ratio, equations.work_size(), *equations.params,
     )  # fmt: skip
     wall = time.perf_counter() - start
     evaluations = int(4 * np.sum(steps_settle + windows * steps_window))
@@ -339,7 +343,28 @@ class RunupResult:
 
 @njit(cache=True)
 def _runup_kernel(
-    y, h, steps, every, run, station_nodes, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm
+    y,
+    h,
+    steps,
+    every,
+    run,
+    station_nodes,
+    work_size,
+    ng,
+    nj,
+    cl,
+    ch,
+    si,
+    sf,
+    mi,
+    mf,
+    ti,
+    tf,
+    bm,
+    bk,
+    bc,
+    mb,
+    dm,
 ):
     n = y.size
     k1 = np.empty(n)
@@ -347,12 +372,12 @@ def _runup_kernel(
     k3 = np.empty(n)
     k4 = np.empty(n)
     tmp = np.empty(n)
-    work = np.empty(5 * ng.size + 3 * (n // 2))
+    work = np.empty(work_size)
     theta = np.empty(ng.size)
     rate = np.empty(ng.size)
     d1 = np.empty(ng.size)
     d2 = np.empty(ng.size)
-    params = (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, dm, run)
+    params = (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
     samples = steps // every + 1
     out = np.empty((samples, station_nodes.size))
     node_state(y, ng, cl, ch, theta, rate, d1, d2, 0.0)
@@ -364,7 +389,10 @@ def _runup_kernel(
         _rk4_step(t, y, h, k1, k2, k3, k4, tmp, work, params)
         t += h
         if step % every == 0:
-            node_state(y, ng, cl, ch, theta, rate, d1, d2, run[4])
+            share = run[4]  # the U-joint angles as the dynamics have them at this time
+            if t < run[2]:
+                share *= 0.5 * (1.0 - math.cos(math.pi * t / run[2]))
+            node_state(y, ng, cl, ch, theta, rate, d1, d2, share)
             for s in range(station_nodes.size):
                 out[k, s] = theta[station_nodes[s]]
             k += 1
@@ -396,7 +424,7 @@ def runup(
     start = time.perf_counter()
     frames = _runup_kernel(
         _initial_state(equations, omega0), h, steps, every, run, station_nodes,
-        *equations.params,
+        equations.work_size(), *equations.params,
     )  # fmt: skip
     wall = time.perf_counter() - start
     t = np.arange(frames.shape[0]) * every * h
@@ -410,8 +438,12 @@ def runup(
         e = driveline.excitation
         ramp_share = np.where(t < ramp_s, 0.5 * (1 - np.cos(np.pi * t / max(ramp_s, 1e-12))), 1.0)
         nominal = omega0 * t + 0.5 * alpha * t**2
-        order = e.order * equations.node_ratio[equations.node_names.index(e.node)]
-        torque = e.torque_mean + ramp_share * e.torque_amplitude * np.cos(order * nominal + e.phase)
+        ratio = equations.node_ratio[equations.node_names.index(e.node)]
+        torque = (
+            e.torque_mean
+            + ramp_share * e.torque_amplitude * np.cos(e.order * ratio * nominal + e.phase)
+            + equations.total_inertia * alpha / ratio  # what follows the ramp
+        )
     return RunupResult(t, input_rpm, angles, torque, 4 * steps, wall)
 
 

@@ -72,10 +72,13 @@ def _with_rigid_above(driveline, threshold):
 
 
 def test_mesh_as_a_spring_and_damping():
-    """With the mesh as its torsional spring k_m (eps3 R_p)^2 = 5.66e5 N m/rad the upper modes
-    drop to 110.73 and 226.61 Hz (model notes 3(a)); eq. (12) damping leaves the 8.4 Hz shuffle
-    mode almost undamped (modal zeta 0.0008) and the 5.55 Hz mode at 0.003 (model notes I-15)."""
-    paper = load_driveline("paper-2020")
+    """With the mesh as its torsional spring k_m (eps3 R_p)^2 = 5.66e5 N m/rad (the gear bodies
+    left out) the upper modes drop to 110.73 and 226.61 Hz (model notes 3(a)); eq. (12) damping
+    leaves the 8.4 Hz shuffle mode almost undamped (modal zeta 0.0008) and the 5.55 Hz mode at
+    0.003 (model notes I-15)."""
+    from dataclasses import replace
+
+    paper = replace(load_driveline("paper-2020"), bodies=())
     assert paper.meshes[0].stiffness * paper.meshes[0].lever ** 2 == pytest.approx(5.66e5, rel=2e-3)
     found = modes(paper)
     freqs = [m.frequency_hz for m in found]
@@ -183,3 +186,108 @@ def test_a_mesh_must_roll_without_slip():
         )
     )
     assert ok.meshes[0].gear_teeth == 41
+
+
+def test_gear_bodies_move_the_torsional_modes_little():
+    """The pinion and gear translations and rocking on 5e8 N/m bearings: 21 coordinates (the
+    paper's 26 less the three rigid couplings and the uncoupled intermediate support); the
+    torsional modes move by less than 4 % (model notes I-16: 106.8 ... 110.7 Hz for bearings
+    from 1e8 N/m to rigid)."""
+    from dataclasses import replace
+
+    paper = load_driveline("paper-2020")
+    with_bodies = modes(paper)
+    without = modes(replace(paper, bodies=()))
+    assert len(with_bodies) == 21 and len(without) == 11
+    for k in (1, 2, 3, 4):  # 5.55, 8.35, 58.9, 110.7 Hz
+        assert with_bodies[k].frequency_hz == pytest.approx(without[k].frequency_hz, rel=0.04)
+    assert 106.8 < with_bodies[4].frequency_hz < 110.73
+    assert any(s.startswith("pinion_body.") for m in with_bodies for s in m.dominant_stations)
+
+
+TWO = "[[inertia]]\nname = 'a'\ninertia = 1\n[[inertia]]\nname = 'b'\ninertia = 1\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (TWO + "[[shaft]]\nbetween = ['a', 'a']\nk = 1\n", "two different inertias"),
+        (TWO + "[[u_joint]]\ninput = 'a'\noutput = 'a'\nangle_deg = 1\n", "input and output"),
+        (TWO + "[damping]\nmodel = 'modal'\nratio = -0.1\n", "must not be negative"),
+        (TWO + "[[inertia]]\nname = 'c'\ninertia = 1\nstation = 'x/y'\n", "must be letters"),
+        (
+            TWO.replace("name = 'b'", "name = 'b'\nstation = 's'").replace(
+                "name = 'a'", "name = 'a'\nstation = 's'"
+            ),
+            "already another",
+        ),
+        (TWO + "[excitation]\nnode = 'a'\ntorque_mean = 10\n", "run away"),
+        (
+            TWO + "[excitation]\nnode = 'a'\ntorque_mean = 10\n[[load]]\nnode = 'b'\nshare = 0.5\n",
+            "run away",
+        ),
+        (
+            TWO + "[[mesh]]\npinion = 'a'\ngear = 'b'\npinion_teeth = 10\ngear_teeth = 10\n"
+            "stiffness = 1e8\npressure_angle_deg = 95\nspiral_angle_deg = 10\npinion_radius = 0.04\n",
+            "[0, 90) degrees",
+        ),
+        (
+            TWO + "[[mesh]]\npinion = 'a'\ngear = 'b'\npinion_teeth = 10\ngear_teeth = 10\n"
+            "stiffness = 1e8\nstiffness_amplitude = 2e8\nlever = 0.02\n",
+            "below the mean stiffness",
+        ),
+        (
+            TWO + "[[mesh]]\npinion = 'a'\ngear = 'b'\npinion_teeth = 10\ngear_teeth = 10\n"
+            "stiffness = 1e8\nbacklash = -1e-4\nlever = 0.02\n",
+            "must not be negative",
+        ),
+    ],
+)
+def test_more_bad_descriptions(text, message):
+    """Review findings: inputs the parser let through before."""
+    from torsionlab.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        parse_driveline(text)
+    assert message in str(info.value)
+
+
+def test_loops_are_refused():
+    from torsionlab.errors import ConfigError
+
+    loop = (
+        TWO
+        + "[[u_joint]]\ninput = 'a'\noutput = 'b'\nangle_deg = 2\n[[shaft]]\nbetween = ['a', 'b']\nk = 100\n"
+    )
+    with pytest.raises(ConfigError, match="move together"):
+        modes(parse_driveline(loop))
+    joints = (
+        TWO
+        + "[[u_joint]]\ninput = 'a'\noutput = 'b'\nangle_deg = 2\n[[u_joint]]\ninput = 'b'\noutput = 'a'\nangle_deg = 3\n"
+    )
+    with pytest.raises(ConfigError, match="closes a loop"):
+        modes(parse_driveline(joints))
+
+
+def test_u_joint_behind_a_speed_change_uses_its_own_shafts_ratio():
+    """A -rigid(referred gear)- B -U-joint- C with B, C at twice A's speed: C's angle is the
+    Cardan function of B's physical angle (review finding: the node's own ratio was used)."""
+    import math
+
+    from torsionlab.model.equations import compile_equations, node_state
+
+    text = (
+        "[[inertia]]\nname = 'a'\ninertia = 1\n"
+        "[[inertia]]\nname = 'b'\ninertia = 1\nspeed_ratio = 2\n"
+        "[[inertia]]\nname = 'c'\ninertia = 1\nspeed_ratio = 2\n"
+        "[[shaft]]\nbetween = ['a', 'b']\nk = 1e12\n"
+        "[[u_joint]]\ninput = 'b'\noutput = 'c'\nangle_deg = 30\n"
+    )
+    e = compile_equations(parse_driveline(text))
+    y = np.array([0.4, 0.0])
+    nodes = 3
+    theta, rate, d1, d2 = (np.empty(nodes) for _ in range(4))
+    node_state(y, e.params[0], e.params[2], e.params[3], theta, rate, d1, d2)
+    physical_b = 2 * 0.4
+    expected = math.atan2(math.tan(physical_b), math.cos(math.radians(30))) / 2
+    assert theta[2] == pytest.approx(expected, rel=1e-12)

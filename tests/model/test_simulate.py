@@ -102,22 +102,26 @@ def test_linear_sweep_peaks_at_the_modes(linear):
         assert peaks[0].frequency_hz == pytest.approx(mode.frequency_hz, rel=0.005)
 
 
-def test_fast_path_matches_the_reference_path(paper):
-    """Full nonlinear model (U-joints, time-varying mesh stiffness, error, backlash): the
-    compiled fixed-step RK4 and scipy's adaptive RK45 agree within 1 % at a few speeds."""
-    equations = compile_equations(paper)
-    rpm = np.array([1300.0, 2600.0])
-    sweep = stepped_sweep(paper, rpm, equations=equations, max_windows=2, tolerance=1.0)
+@pytest.mark.parametrize(
+    ("rpm", "bodies"), [(1300.0, False), (3000.0, True)], ids=["torsional", "with-bodies"]
+)
+def test_fast_path_matches_the_reference_path(paper, rpm, bodies):
+    """Full nonlinear model (U-joints, time-varying mesh stiffness, error, backlash; with and
+    without the gear bodies on their bearings): the compiled fixed-step RK4 and scipy's
+    adaptive RK45 agree within 1 % (RK45 at rtol 1e-6: tighter changes nothing here but time)."""
+    driveline = paper if bodies else replace(paper, bodies=())
+    equations = compile_equations(driveline)
+    sweep = stepped_sweep(
+        driveline, np.array([rpm]), equations=equations, max_windows=2, tolerance=1.0
+    )
     period = 27 * 60 / rpm
-    for i, r in enumerate(rpm):
-        steps = np.ceil(1.0 / sweep.step_s[i])
-        duration = steps * sweep.step_s[i] + 2 * period[i]  # the fast path's settle + 2 windows
-        reference, nfev, _ = reference_point(
-            paper, r, duration_s=duration, window_s=period[i], equations=equations
-        )
-        assert nfev > 0
-        for k, station in enumerate(sweep.stations):
-            assert sweep.rms[i, k] == pytest.approx(reference[station], rel=0.01), (r, station)
+    duration = np.ceil(1.0 / sweep.step_s[0]) * sweep.step_s[0] + 2 * period  # same span
+    reference, nfev, _ = reference_point(
+        driveline, rpm, duration_s=duration, window_s=period, equations=equations, rtol=1e-6
+    )
+    assert nfev > 0
+    for k, station in enumerate(sweep.stations):
+        assert sweep.rms[0, k] == pytest.approx(reference[station], rel=0.01), station
 
 
 def test_lines_at_1500_rpm(paper):
@@ -181,3 +185,29 @@ def test_simulate_refuses_bad_input(tmp_path, capsys, args, message):
     assert main(["simulate", "--out", str(tmp_path / "x.h5"), *args]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x.h5").exists()
+
+
+@pytest.mark.parametrize("torque", [150.0, -150.0])
+def test_static_windup_is_an_equilibrium_on_either_flank(paper, torque):
+    """At the static wind-up, turning at the nominal speed with the harmonics off, nothing
+    accelerates; a negative mean torque closes the mesh on its coast flank (review finding)."""
+    from torsionlab.model.equations import rhs
+
+    driveline = replace(paper, excitation=replace(paper.excitation, torque_mean=torque))
+    equations = compile_equations(driveline)
+    omega = 150.0
+    y = np.concatenate([equations.static_q, np.zeros(equations.n)])
+    y[equations.n : equations.n + equations.torsional] = omega
+    out = np.empty_like(y)
+    run = equations.run_vector(omega, 0.0, 0.0, scale=0.0)
+    rhs(1.0, y, out, np.empty(equations.work_size()), *equations.params, run)
+    assert np.abs(out[equations.n :]).max() < 1e-3  # rad/s^2, m/s^2
+
+
+def test_runup_that_cannot_be_processed_leaves_no_file(tmp_path, capsys):
+    out = tmp_path / "short.h5"
+    code = main(["simulate", "--mode", "runup", "--rpm", "1500:1600:10", "--duration", "0.3",
+                 "--out", str(out)])  # fmt: skip
+    assert code == 2
+    assert "revolutions" in capsys.readouterr().err
+    assert not out.exists() and not list(tmp_path.iterdir())
