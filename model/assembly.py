@@ -80,6 +80,9 @@ def group_nodes(
         if shaft.stiffness >= driveline.rigid_above:
             edges[shaft.a].append((shaft.b, None))
             edges[shaft.b].append((shaft.a, None))
+    for stage in driveline.gears:  # rigid gear stages: one coordinate (frame angles equal)
+        edges[stage.input].append((stage.output, None))
+        edges[stage.output].append((stage.input, None))
     for joint in driveline.u_joints:
         if abs(ratio[joint.input] / ratio[joint.output] - 1) > 1e-9:
             raise ConfigError(

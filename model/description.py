@@ -50,7 +50,7 @@ import math
 import os
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +63,7 @@ __all__ = [
     "Damping",
     "Driveline",
     "Excitation",
+    "GearStage",
     "Inertia",
     "Load",
     "Mesh",
@@ -102,6 +103,16 @@ class Shaft:
     b: str
     stiffness: float
     damping: float
+
+
+@dataclass(frozen=True)
+class GearStage:
+    """A rigid gear stage (paper eqs. 4-8, the mesh taken as rigid): the ``output`` node
+    turns ``1 / ratio`` times as fast as the ``input`` node."""
+
+    input: str
+    output: str
+    ratio: float
 
 
 @dataclass(frozen=True)
@@ -243,6 +254,7 @@ class Driveline:
     inertias: tuple[Inertia, ...]
     shafts: tuple[Shaft, ...] = ()
     u_joints: tuple[UJoint, ...] = ()
+    gears: tuple[GearStage, ...] = ()
     meshes: tuple[Mesh, ...] = ()
     bodies: tuple[Body, ...] = ()
     excitation: Excitation | None = None
@@ -267,12 +279,16 @@ class Driveline:
         return self.node(self.input_node).speed_ratio if self.input_node else 1.0
 
 
-_TOP = {"model", "inertia", "shaft", "u_joint", "mesh", "body", "excitation", "load", "damping"}
+_TOP = {
+    "model", "inertia", "shaft", "u_joint", "gear", "mesh", "body", "excitation", "load",
+    "damping",
+}  # fmt: skip
+_GEAR = {"input", "output", "ratio", "note"}
 _BODY = {"name", "mesh", "mass", "rocking_inertia", "mesh_coefficients", "spring", "note"}
 _SPRING = {"k", "c", "damping_ratio", "deflection", "note"}
 _DOFS = ("x", "y", "z", "rx", "ry", "rz")
 _STATION = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")
-_MODEL = {"name", "frame", "input", "rigid_above", "assumptions"}
+_MODEL = {"name", "frame", "input", "rigid_above", "values", "assumptions"}
 _INERTIA = {"name", "inertia", "mass", "speed_ratio", "station", "note"}
 _SHAFT = {
     "name", "between", "k", "shear_modulus", "outer_diameter", "inner_diameter", "length",
@@ -297,6 +313,86 @@ def _number(check: TableChecker, table: dict[str, Any], key: str, where: str, **
     return value
 
 
+def _speed_ratios(
+    document: dict[str, Any],
+    inertias: dict[str, Inertia],
+    gears: list[GearStage],
+    model: dict[str, Any],
+    check: TableChecker,
+) -> dict[str, float]:
+    """Every node's speed ratio: the given ones, the others from the links (shafts and
+    U-joints keep the speed, gear stages and meshes divide it); 1 for the first node of a
+    chain with none given (the input node's chain starts from the input)."""
+    links: list[tuple[str, str, float, str]] = []  # r_b = r_a / factor
+    rigid = model.get("rigid_above", RIGID_ABOVE)
+    for i, table in enumerate(document.get("shaft", []) or []):
+        pair = table.get("between") if isinstance(table, dict) else None
+        stiff = isinstance(table, dict) and isinstance(table.get("k"), int | float)
+        if stiff and isinstance(rigid, int | float) and table["k"] >= rigid:
+            continue  # a rigid coupling of a referred chain may join two speeds (eq. 7)
+        if isinstance(pair, list) and len(pair) == 2 and all(p in inertias for p in pair):
+            links.append((pair[0], pair[1], 1.0, f"shaft[{i}]"))
+    for i, table in enumerate(document.get("u_joint", []) or []):
+        if isinstance(table, dict) and {table.get("input"), table.get("output")} <= set(inertias):
+            links.append((table["input"], table["output"], 1.0, f"u_joint[{i}]"))
+    for i, stage in enumerate(gears):
+        links.append((stage.input, stage.output, stage.ratio, f"gear[{i}]"))
+    for i, table in enumerate(document.get("mesh", []) or []):
+        if not isinstance(table, dict):
+            continue
+        zp, zg = table.get("pinion_teeth"), table.get("gear_teeth")
+        if (
+            {table.get("pinion"), table.get("gear")} <= set(inertias)
+            and isinstance(zp, int) and isinstance(zg, int) and zp > 0 and zg > 0
+        ):  # fmt: skip
+            links.append((table["pinion"], table["gear"], zg / zp, f"mesh[{i}]"))
+    ratio = {n: node.speed_ratio for n, node in inertias.items() if node.speed_ratio > 0}
+    given = set(ratio)
+    wanted = model.get("input")
+    start: str = wanted if isinstance(wanted, str) and wanted in inertias else next(iter(inertias))
+    order = [n for n in given] + [start] + list(inertias)
+    for seed in order:
+        if seed not in ratio:
+            if any(n in ratio for n in _component(seed, links)):
+                continue  # reached from a node with a ratio (below)
+            ratio[seed] = 1.0
+        frontier = [seed]
+        while frontier:
+            node = frontier.pop()
+            for a, b, factor, where in links:
+                for here, there, scale in ((a, b, 1 / factor), (b, a, factor)):
+                    if here != node:
+                        continue
+                    expected = ratio[node] * scale
+                    if there not in ratio:
+                        ratio[there] = expected
+                        frontier.append(there)
+                    elif abs(ratio[there] / expected - 1) > 1e-6:
+                        what = (
+                            "the teeth could not roll without slip" if where.startswith("mesh")
+                            else "the speeds it links disagree"
+                        )  # fmt: skip
+                        raise check.fail(
+                            where,
+                            f"the speed ratios of {a!r} ({ratio.get(a, 0):.6g}) and {b!r} "
+                            f"({ratio.get(b, 0):.6g}) do not fit it: {what}",
+                        )
+    return ratio
+
+
+def _component(seed: str, links: list[tuple[str, str, float, str]]) -> set[str]:
+    """The nodes linked to ``seed``."""
+    seen, frontier = {seed}, [seed]
+    while frontier:
+        node = frontier.pop()
+        for a, b, _, _ in links:
+            for here, there in ((a, b), (b, a)):
+                if here == node and there not in seen:
+                    seen.add(there)
+                    frontier.append(there)
+    return seen
+
+
 def _nonnegative(check: TableChecker, table: dict[str, Any], key: str, where: str) -> float:
     value = check.number(table, key, where, positive=False) or 0.0
     if value < 0:
@@ -305,7 +401,12 @@ def _nonnegative(check: TableChecker, table: dict[str, Any], key: str, where: st
 
 
 def _shaft(
-    table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str, Inertia]
+    table: dict[str, Any],
+    i: int,
+    check: TableChecker,
+    inertias: dict[str, Inertia],
+    *,
+    physical: bool = False,
 ) -> Shaft:
     where = f"shaft[{i}]"
     check.keys(table, _SHAFT, where)
@@ -338,12 +439,16 @@ def _shaft(
         k = g * math.pi * (outer**4 - inner**4) / (32 * length)  # eq. (12)
     else:
         raise check.fail(where, "needs k, or shear_modulus, outer_diameter and length")
+    if physical:  # referred to the frame: k r^2 (a shaft turns at one speed)
+        k *= inertias[between[0]].speed_ratio ** 2
     if "c" in table and "damping_ratio" in table:
         raise check.fail(where, "give c or damping_ratio, not both")
     if "c" in table:
         c = check.number(table, "c", where, positive=False) or 0.0
         if c < 0:
             raise check.fail(f"{where}.c", f"must not be negative, got {c}")
+        if physical:
+            c *= inertias[between[0]].speed_ratio ** 2
     else:
         zeta = check.number(table, "damping_ratio", where, positive=False) or 0.0
         if zeta < 0:
@@ -531,12 +636,42 @@ def parse_driveline(
             name=node,
             inertia=_number(check, table, "inertia", where),
             mass=check.number(table, "mass", where),
-            speed_ratio=check.number(table, "speed_ratio", where) or 1.0,
+            speed_ratio=check.number(table, "speed_ratio", where) or 0.0,  # 0: from the links
             station=station,
         )
     if not inertias:
         raise check.fail("inertia", "at least one [[inertia]] is required")
-    shafts = tuple(_shaft(t, i, check, inertias) for i, t in enumerate(tables("shaft")))
+    gears = []
+    for i, table in enumerate(tables("gear")):
+        where = f"gear[{i}]"
+        check.keys(table, _GEAR, where)
+        stage = GearStage(
+            check.string(table, "input", where),
+            check.string(table, "output", where),
+            _number(check, table, "ratio", where),
+        )
+        for key in ("input", "output"):
+            if getattr(stage, key) not in inertias:
+                raise check.fail(
+                    f"{where}.{key}", f"{getattr(stage, key)!r} is not a declared [[inertia]]"
+                )
+        gears.append(stage)
+    ratios = _speed_ratios(document, inertias, gears, model, check)
+    values = check.string(model, "values", "model", "referred")
+    if values not in ("referred", "physical"):
+        raise check.fail("model.values", f"must be referred or physical, got {values!r}")
+    physical = values == "physical"
+    inertias = {
+        name: replace(
+            node,
+            speed_ratio=ratios[name],
+            inertia=node.inertia * ratios[name] ** 2 if physical else node.inertia,
+        )
+        for name, node in inertias.items()
+    }
+    shafts = tuple(
+        _shaft(t, i, check, inertias, physical=physical) for i, t in enumerate(tables("shaft"))
+    )
     u_joints = []
     for i, table in enumerate(tables("u_joint")):
         where = f"u_joint[{i}]"
@@ -634,6 +769,7 @@ def parse_driveline(
         inertias=tuple(inertias.values()),
         shafts=shafts,
         u_joints=tuple(u_joints),
+        gears=tuple(gears),
         meshes=meshes,
         bodies=bodies,
         excitation=excitation,

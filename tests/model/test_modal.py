@@ -171,21 +171,23 @@ def test_shaft_from_geometry_and_eq12_damping():
 
 
 def test_a_mesh_must_roll_without_slip():
+    """Speed ratios given against the teeth are refused; not given, they follow the teeth."""
     from torsionlab.errors import ConfigError
 
     text = (
-        "[[inertia]]\nname = 'p'\ninertia = 1\n[[inertia]]\nname = 'g'\ninertia = 1\n"
+        "[[inertia]]\nname = 'p'\ninertia = 1\nspeed_ratio = 1\n"
+        "[[inertia]]\nname = 'g'\ninertia = 1\nspeed_ratio = 1\n"
         "[[mesh]]\npinion = 'p'\ngear = 'g'\npinion_teeth = 10\ngear_teeth = 41\n"
         "stiffness = 1e8\nlever = 0.02\n"
     )
     with pytest.raises(ConfigError, match="roll without slip"):
         parse_driveline(text)
     ok = parse_driveline(
-        text.replace(
-            "name = 'g'\ninertia = 1", "name = 'g'\ninertia = 1\nspeed_ratio = 0.24390243902439024"
-        )
+        text.replace("ratio = 1\n[[mesh]]", "ratio = 0.24390243902439024\n[[mesh]]")
     )
     assert ok.meshes[0].gear_teeth == 41
+    derived = parse_driveline(text.replace("speed_ratio = 1\n", ""))
+    assert derived.node("g").speed_ratio == pytest.approx(10 / 41)
 
 
 def test_gear_bodies_move_the_torsional_modes_little():
@@ -291,3 +293,42 @@ def test_u_joint_behind_a_speed_change_uses_its_own_shafts_ratio():
     physical_b = 2 * 0.4
     expected = math.atan2(math.tan(physical_b), math.cos(math.radians(30))) / 2
     assert theta[2] == pytest.approx(expected, rel=1e-12)
+
+
+def test_physical_values_through_a_gear_stage_are_referred():
+    """Eqs. (4)-(8): a chain given in physical values with a rigid gear stage (ratio 1.35) has
+    the modes of its chain referred to the input shaft (J / i^2, k / i^2 behind the stage)."""
+    physical = parse_driveline(
+        "[model]\ninput = 'a'\nvalues = 'physical'\n"
+        "[[inertia]]\nname = 'a'\ninertia = 0.05\n[[inertia]]\nname = 'b'\ninertia = 0.2086\n"
+        "[[inertia]]\nname = 'c'\ninertia = 0.01\n[[inertia]]\nname = 'd'\ninertia = 0.5\n"
+        "[[shaft]]\nbetween = ['a', 'b']\nk = 5500\n"
+        "[[gear]]\ninput = 'b'\noutput = 'c'\nratio = 1.35\n"
+        "[[shaft]]\nbetween = ['c', 'd']\nk = 2000\n"
+    )
+    assert physical.node("d").speed_ratio == pytest.approx(1 / 1.35)
+    i2 = 1.35**2
+    referred = chain((0.05, 0.2086 + 0.01 / i2, 0.5 / i2), (5500, 2000 / i2))
+    np.testing.assert_allclose(
+        [m.frequency_hz for m in modes(physical)][1:],
+        [m.frequency_hz for m in modes(referred)][1:],
+        rtol=1e-9,
+    )
+
+
+def test_speed_ratios_that_disagree_are_refused():
+    from torsionlab.errors import ConfigError
+
+    text = (
+        "[[inertia]]\nname = 'a'\ninertia = 1\nspeed_ratio = 1\n"
+        "[[inertia]]\nname = 'b'\ninertia = 1\nspeed_ratio = 1\n"
+        "[[gear]]\ninput = 'a'\noutput = 'b'\nratio = 2\n"
+    )
+    with pytest.raises(ConfigError, match="speeds it links disagree"):
+        parse_driveline(text)
+    with pytest.raises(ConfigError, match="speeds it links disagree"):
+        parse_driveline(
+            "[[inertia]]\nname = 'a'\ninertia = 1\nspeed_ratio = 1\n"
+            "[[inertia]]\nname = 'b'\ninertia = 1\nspeed_ratio = 2\n"
+            "[[shaft]]\nbetween = ['a', 'b']\nk = 10\n"
+        )
