@@ -384,7 +384,7 @@ def _torsional_result(
 #: At most this many steady stretches get spectra (the first ones of the run), each from
 #: at most its first STEADY_SPECTRUM_S seconds.
 MAX_STEADY_SEGMENTS = 20
-STEADY_SPECTRUM_S = 60.0
+STEADY_SPECTRUM_S = 20.0
 
 
 class _SteadyWindows:

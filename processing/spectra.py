@@ -123,11 +123,13 @@ def amplitude_spectrum(
     if x.size < n:
         raise ProcessingError(f"need {n} samples for {resolution_hz:g} Hz resolution, got {x.size}")
     window = np.hanning(n + 1)[:-1]
-    segments = _segments(x - x.mean(), n)  # a view: no copy of the signal per segment
+    mean = float(x.mean())
+    segments = _segments(x, n)  # a view: no copy of the signal per segment
     total = np.zeros(n // 2 + 1)
     batch = max(1, (1 << 22) // n)  # segments transformed at a time: memory stays small
     for first in range(0, segments.shape[0], batch):
-        total += np.abs(np.fft.rfft(segments[first : first + batch] * window, axis=1)).sum(axis=0)
+        part = (segments[first : first + batch] - mean) * window
+        total += np.abs(np.fft.rfft(part, axis=1)).sum(axis=0)
     amplitude = total / segments.shape[0] * 2.0 / window.sum()
     if scaling == "rms":
         amplitude /= np.sqrt(2.0)
