@@ -40,6 +40,26 @@ def test_textbook_chains(inertias, stiffnesses, expected):
     np.testing.assert_allclose(found[1:], expected[1:], rtol=1e-3)
 
 
+def test_textbook_geared_system():
+    """Friswell et al. (2010), ch. 9, as in the openTorsion tests: a motor (Im) on a shaft km to
+    a gear pair of ratio 1 (two gears Ig, mesh rigid) driving two rotors (Ir) on shafts kR:
+    425.4, 634.1, 3247.2 Hz (non-zero modes), within 0.1 %."""
+    geared = parse_driveline(
+        "[[inertia]]\nname = 'motor'\ninertia = 400e-6\n"
+        "[[inertia]]\nname = 'pinion'\ninertia = 25e-6\n"
+        "[[inertia]]\nname = 'wheel'\ninertia = 25e-6\n"
+        "[[inertia]]\nname = 'rotor1'\ninertia = 700e-6\n"
+        "[[inertia]]\nname = 'rotor2'\ninertia = 700e-6\n"
+        "[[shaft]]\nbetween = ['motor', 'pinion']\nk = 1e4\n"
+        "[[gear]]\ninput = 'pinion'\noutput = 'wheel'\nratio = 1.0\n"
+        "[[shaft]]\nbetween = ['wheel', 'rotor1']\nk = 5e3\n"
+        "[[shaft]]\nbetween = ['wheel', 'rotor2']\nk = 5e3\n"
+    )
+    found = [m.frequency_hz for m in modes(geared)]
+    assert found[0] == pytest.approx(0.0, abs=1e-6)
+    np.testing.assert_allclose(found[1:], [425.4, 634.1, 3247.2], rtol=1e-3)
+
+
 def test_paper_chain_free_free_and_wheels_fixed():
     """The paper's Table 1 as one chain (model notes 3(a), frame A): U-joints at ratio 1, mesh
     rigid, undamped; the 1e11 couplings rigid. Free-free 0, 5.55, 8.36, 58.91, 110.92, 228.54,
