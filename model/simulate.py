@@ -155,9 +155,16 @@ def _sweep_kernel(
             t += h[p]
         previous = np.full(stations, -1.0)
         current = np.zeros(stations)
+        offset = np.zeros(stations)
         for w in range(max_windows):
             sums = np.zeros((stations, 6))
             t_start = t
+            # each station's angle about its nominal rotation at the window's start: the sums
+            # then hold small numbers (a static wind-up of 0.1 rad would drown 1e-7 rad)
+            node_state(y, ng, cl, ch, theta, rate, d1, d2, run[4])
+            nominal = run[0] * t + 0.5 * run[1] * t * t
+            for s in range(stations):
+                offset[s] = station_ratio[s] * (theta[station_nodes[s]] - nominal)
             for _ in range(steps_window[p]):
                 _rk4_step(t, y, h[p], k1, k2, k3, k4, tmp, work, params)
                 t += h[p]
@@ -165,7 +172,7 @@ def _sweep_kernel(
                 nominal = run[0] * t + 0.5 * run[1] * t * t
                 tau = t - t_start
                 for s in range(stations):
-                    x = station_ratio[s] * (theta[station_nodes[s]] - nominal)
+                    x = station_ratio[s] * (theta[station_nodes[s]] - nominal) - offset[s]
                     sums[s, 0] += 1.0
                     sums[s, 1] += tau
                     sums[s, 2] += tau * tau
