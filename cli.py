@@ -35,7 +35,6 @@ DEMO_BENCH = "paper-2020-bench.toml"
 
 #: Commands of later stages: name -> (what it will do, the issue that builds it).
 RESERVED_COMMANDS: dict[str, tuple[str, int]] = {
-    "compare": ("Match measured and simulated resonances and report the errors.", 6),
     "report": ("Self-contained HTML validation report.", 6),
     "view": ("Send a run or its results to the Rerun viewer.", 6),
 }
@@ -484,6 +483,59 @@ def simulate(
     _print_peaks(summary, out)
     print(f"cost: {cost['wall_s']:.1f} s, {cost['rhs_evaluations']:,} RHS evaluations")
     print(f"written: {out}")
+
+
+@app.command()
+def compare(
+    measured: Annotated[Path, typer.Argument(help="Results file of a measurement (process).")],
+    simulated: Annotated[Path, typer.Argument(help="Results file of the model (simulate).")],
+    station: Annotated[
+        list[str] | None, typer.Option("--station", help="Compare only this station (repeatable).")
+    ] = None,
+    order: Annotated[
+        float | None, typer.Option("--order", help="Order of the input the peaks refer to.")
+    ] = None,
+    tolerance: Annotated[
+        float, typer.Option("--tolerance", help="Largest frequency difference of a match, %.")
+    ] = 15.0,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Folder for compare.json and the overlay CSVs.")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the comparison as JSON.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")] = False,
+) -> None:
+    """Match measured and simulated resonances and report the frequency errors."""
+    from torsionlab.processing.resultsfile import read_results
+    from torsionlab.reports.compare import compare as compare_results
+    from torsionlab.reports.compare import write_comparison
+
+    if order is not None and not order > 0:
+        raise TorsionlabError(f"must be positive, got {order}", where="--order")
+    if not 0 < tolerance < 100:
+        raise TorsionlabError(f"must be in (0, 100) %, got {tolerance}", where="--tolerance")
+    result = compare_results(
+        read_results(measured), read_results(simulated), stations=station, order=order,
+        tolerance=tolerance / 100,
+    )  # fmt: skip
+    if out is not None:
+        write_comparison(result, out, force=force)
+    summary = result.summary()
+    if as_json:
+        print(json.dumps(summary, indent=2))
+        return
+    print(f"{measured} against {simulated} (matches within {tolerance:g} %):")
+    print(f"  {'station':<24} {'measured':>12} {'simulated':>12} {'error':>8} {'amplitude':>10}")
+    for mode in result.modes:
+        print(
+            f"  {mode.station:<24} {mode.measured.frequency_hz:9.2f} Hz "
+            f"{mode.simulated.frequency_hz:9.2f} Hz {mode.error_pct:+7.2f} % "
+            f"{mode.amplitude_ratio:9.3g}x"
+        )
+    for lone in result.unmatched:
+        print(f"  unmatched {lone['side']}: {lone['station']} {lone['frequency_hz']:.2f} Hz")
+    for name, value in result.correlation.items():
+        shown = "-" if value is None else f"{value:.3f}"
+        print(f"  curve correlation {name}: {shown}")
 
 
 def _print_peaks(summary: dict[str, Any], run: Path) -> None:

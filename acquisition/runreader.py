@@ -50,6 +50,7 @@ __all__ = [
     "RunMetadata",
     "RunReader",
     "SampledReader",
+    "open_hdf5",
     "open_run",
 ]
 
@@ -562,6 +563,24 @@ def _open_hdf5(path: Path) -> tuple[h5py.File, bool]:
         raise RunFileError(f"corrupt HDF5 file: {detail}", where=path) from None
 
 
+def open_hdf5(path: str | os.PathLike[str]) -> tuple[h5py.File, bool]:
+    """An HDF5 file opened for reading, and whether only SWMR could open it.
+
+    Raises
+    ------
+    RunFileError
+        If the file is missing, a directory, not HDF5, truncated or corrupt.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise RunFileError("file not found", where=path)
+    if path.is_dir():
+        raise RunFileError("is a directory, not a run file", where=path)
+    if not _has_hdf5_signature(path):
+        raise RunFileError("not an HDF5 file", where=path)
+    return _open_hdf5(path)
+
+
 def open_run(path: str | os.PathLike[str]) -> RunReader:
     """Open a run file for reading.
 
@@ -581,13 +600,7 @@ def open_run(path: str | os.PathLike[str]) -> RunReader:
         another program, a results file, or of a newer format version.
     """
     path = Path(path)
-    if not path.exists():
-        raise RunFileError("file not found", where=path)
-    if path.is_dir():
-        raise RunFileError("is a directory, not a run file", where=path)
-    if not _has_hdf5_signature(path):
-        raise RunFileError("not an HDF5 file", where=path)
-    file, recovered = _open_hdf5(path)
+    file, recovered = open_hdf5(path)
     try:
         return RunReader(file, path, recovered=recovered)
     except BaseException:
