@@ -538,6 +538,63 @@ def compare(
         print(f"  curve correlation {name}: {shown}")
 
 
+@app.command()
+def calibrate(
+    measured: Annotated[Path, typer.Option("--measured", help="Results file of a measurement.")],
+    params: Annotated[str, typer.Option("--params", help="Shafts to fit, e.g. k1,k11.")],
+    out: Annotated[Path, typer.Option("--out", help="Calibrated model description (.toml).")],
+    model: Annotated[
+        str, typer.Option("--model", help="Built-in model name (paper-2020) or a model file.")
+    ] = "paper-2020",
+    as_json: Annotated[bool, typer.Option("--json", help="Print the fit as JSON.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
+) -> None:
+    """Fit shaft stiffnesses of a model to measured resonance frequencies."""
+    import os
+    import tempfile
+
+    from torsionlab.model.calibrate import calibrate as fit
+    from torsionlab.model.calibrate import calibrated_text
+    from torsionlab.model.description import load_driveline
+    from torsionlab.processing.resultsfile import read_results
+
+    names = [p.strip() for p in params.split(",") if p.strip()]
+    if not names:
+        raise TorsionlabError("name at least one shaft", where="--params")
+    refuse_existing(out, force=force)
+    driveline = load_driveline(model)
+    result = fit(driveline, read_results(measured), names)
+    text = calibrated_text(Path(driveline.source).read_text(encoding="utf-8"), result)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
+    with os.fdopen(handle, "w", encoding="utf-8") as f:
+        f.write(text)
+    os.replace(temporary, out)
+    for name in result.not_identifiable:
+        print(f"warning: {name} is not identifiable from these resonances", file=sys.stderr)
+    summary: dict[str, Any] = {
+        "factors": result.factors,
+        "modes": [
+            {"station": s, "measured_hz": hz, "error_before_pct": b, "error_after_pct": a}
+            for (s, hz), b, a in zip(
+                result.pairs, result.errors_before_pct, result.errors_after_pct, strict=True
+            )
+        ],
+        "not_identifiable": result.not_identifiable,
+        "out": str(out),
+    }
+    if as_json:
+        print(json.dumps(summary, indent=2))
+        return
+    print("factors: " + ", ".join(f"{n} x{f:.4f}" for n, f in result.factors.items()))
+    for mode in summary["modes"]:
+        print(
+            f"  {mode['station']:<24} {mode['measured_hz']:8.2f} Hz  error "
+            f"{mode['error_before_pct']:+6.2f} % -> {mode['error_after_pct']:+6.2f} %"
+        )
+    print(f"written: {out}")
+
+
 def _print_peaks(summary: dict[str, Any], run: Path) -> None:
     low, high = summary["rpm_range"] or (float("nan"), float("nan"))
     order = summary["parameters"]["order"]
