@@ -142,9 +142,13 @@ def demo(
         "demo-output"
     ),
     force: Annotated[bool, typer.Option("--force", help="Overwrite earlier demo files.")] = False,
+    sweep_step: Annotated[
+        float, typer.Option("--sweep-step", help="Speed step of the model sweep, rpm.")
+    ] = 10.0,
 ) -> None:
-    """Run the built-in default end to end (today: record the paper's bench from the virtual
-    bench, as fast as it computes, inspect the run file and process it to resonances)."""
+    """Run the built-in default end to end: record the paper's bench from the virtual bench
+    (as fast as it computes), process it to resonances, sweep the paper-2020 model, and
+    compare the two."""
     import dataclasses
     from importlib import resources
 
@@ -153,6 +157,8 @@ def demo(
 
     if out.exists() and not out.is_dir():
         raise TorsionlabError("--out must be a directory", where=out)
+    if not 0 < sweep_step <= 2500:
+        raise TorsionlabError(f"must be in (0, 2500] rpm, got {sweep_step}", where="--sweep-step")
     with resources.as_file(resources.files("torsionlab") / "examples" / DEMO_BENCH) as path:
         bench = load_bench_config(path)
         source = bench.sources["bench"]
@@ -167,6 +173,35 @@ def demo(
     results_path = write_results(results, out / "results.h5", force=force)
     _print_peaks(results.summary(), run_path)
     print(f"results file: {results_path}")
+
+    from torsionlab.model.description import load_driveline
+    from torsionlab.model.output import write_sweep
+    from torsionlab.model.simulate import steady_spectra, stepped_sweep
+    from torsionlab.processing.resultsfile import read_results
+    from torsionlab.reports.compare import compare as compare_results
+    from torsionlab.reports.compare import write_comparison
+
+    model = load_driveline("paper-2020")
+    sweep = stepped_sweep(model, np.arange(1000.0, 3500.0 + sweep_step / 2, sweep_step))
+    found, window = steady_spectra(model, 1500.0)
+    simulated_path, _ = write_sweep(
+        sweep, model, out / "simulated.h5", spectra=(1500.0, window, found), force=force
+    )
+    print(
+        f"model sweep: {simulated_path} ({sweep.rpm.size} speeds in {sweep.wall_s:.1f} s, "
+        f"{sweep.rhs_evaluations:,} RHS evaluations)"
+    )
+    comparison = compare_results(read_results(results_path), read_results(simulated_path))
+    write_comparison(comparison, out / "comparison", force=force)
+    print("measured against model (2nd order; error = (model - measured) / measured):")
+    for mode in comparison.modes:
+        print(
+            f"  {mode.station:<22} {mode.measured.frequency_hz:7.2f} Hz measured, "
+            f"{mode.simulated.frequency_hz:7.2f} Hz model: {mode.error_pct:+6.2f} %"
+        )
+    lone = sorted({round(float(u["frequency_hz"]), 1) for u in comparison.unmatched})
+    print(f"  resonances without a partner (Hz): {', '.join(f'{f:g}' for f in lone) or 'none'}")
+    print(f"comparison: {out / 'comparison'}")
 
 
 @app.command()

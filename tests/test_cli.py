@@ -127,12 +127,15 @@ def test_reserved_commands_say_so(capsys, name):
     assert_one_line_error(code, err, f"torsionlab {name}", "not available yet")
 
 
-def test_demo_writes_and_inspects_a_run(capsys, tmp_path):
+def test_demo_runs_the_whole_story(capsys, tmp_path):
+    """Record, process, model sweep (coarse here), comparison; refuses to overwrite."""
     out_dir = tmp_path / "demo"
-    code, out, err = run_cli(capsys, "demo", "--out", str(out_dir))
+    code, out, err = run_cli(capsys, "demo", "--out", str(out_dir), "--sweep-step", "250")
     assert code == 0, err
     assert (out_dir / "run.h5").exists() and "no problems found" in out
+    assert (out_dir / "simulated.h5").exists() and (out_dir / "comparison/compare.json").exists()
+    assert "measured against model" in out and "Hz model:" in out
     code, _, err = run_cli(capsys, "demo", "--out", str(out_dir))
     assert_one_line_error(code, err, "output exists; use --force")
-    code, _, err = run_cli(capsys, "demo", "--out", str(out_dir), "--force")
+    code, _, err = run_cli(capsys, "demo", "--out", str(out_dir), "--force", "--sweep-step", "500")
     assert code == 0, err
