@@ -35,7 +35,6 @@ DEMO_BENCH = "paper-2020-bench.toml"
 
 #: Commands of later stages: name -> (what it will do, the issue that builds it).
 RESERVED_COMMANDS: dict[str, tuple[str, int]] = {
-    "report": ("Self-contained HTML validation report.", 6),
     "view": ("Send a run or its results to the Rerun viewer.", 6),
 }
 
@@ -147,8 +146,8 @@ def demo(
     ] = 10.0,
 ) -> None:
     """Run the built-in default end to end: record the paper's bench from the virtual bench
-    (as fast as it computes), process it to resonances, sweep the paper-2020 model, and
-    compare the two."""
+    (as fast as it computes), process it to resonances, sweep the paper-2020 model, compare
+    the two and write the validation report."""
     import dataclasses
     from importlib import resources
 
@@ -202,6 +201,13 @@ def demo(
     lone = sorted({round(float(u["frequency_hz"]), 1) for u in comparison.unmatched})
     print(f"  resonances without a partner (Hz): {', '.join(f'{f:g}' for f in lone) or 'none'}")
     print(f"comparison: {out / 'comparison'}")
+    from torsionlab.reports.report import write_report
+
+    report_path, _ = write_report(
+        read_results(results_path), read_results(simulated_path), comparison, model,
+        out / "report.html", force=force,
+    )  # fmt: skip
+    print(f"report: {report_path} (open it in a browser; it needs no network)")
 
 
 @app.command()
@@ -571,6 +577,36 @@ def compare(
     for name, value in result.correlation.items():
         shown = "-" if value is None else f"{value:.3f}"
         print(f"  curve correlation {name}: {shown}")
+
+
+@app.command()
+def report(
+    measured: Annotated[Path, typer.Argument(help="Results file of a measurement (process).")],
+    simulated: Annotated[Path, typer.Argument(help="Results file of the model (simulate).")],
+    out: Annotated[Path, typer.Option("--out", help="The report to write (.html).")],
+    model: Annotated[
+        str, typer.Option("--model", help="Built-in model name (paper-2020) or a model file.")
+    ] = "paper-2020",
+    tolerance: Annotated[
+        float, typer.Option("--tolerance", help="Largest frequency difference of a match, %.")
+    ] = 15.0,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing report.")] = False,
+) -> None:
+    """Self-contained HTML validation report (opens offline), with PNG/SVG figures beside it."""
+    from torsionlab.model.description import load_driveline
+    from torsionlab.processing.resultsfile import read_results
+    from torsionlab.reports.compare import compare as compare_results
+    from torsionlab.reports.report import write_report
+
+    if not 0 < tolerance < 100:
+        raise TorsionlabError(f"must be in (0, 100) %, got {tolerance}", where="--tolerance")
+    refuse_existing(out, force=force)
+    m, s = read_results(measured), read_results(simulated)
+    driveline = load_driveline(model)
+    comparison = compare_results(m, s, tolerance=tolerance / 100)
+    path, figures = write_report(m, s, comparison, driveline, out, force=force)
+    print(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB, {len(figures)} static figures in "
+          f"{figures[0].parent if figures else '-'})")  # fmt: skip
 
 
 @app.command()

@@ -22,7 +22,6 @@ order cuts (one value per block of revolutions).
 from __future__ import annotations
 
 import datetime as dt
-import hashlib
 import json
 import os
 import tempfile
@@ -36,6 +35,7 @@ import h5py
 import numpy as np
 
 import torsionlab
+from torsionlab._files import sha256_file
 from torsionlab.acquisition import runformat as fmt
 from torsionlab.acquisition.benchconfig import Driveline, parse_driveline
 from torsionlab.acquisition.runreader import EncoderReader, RunReader, SampledReader, open_run
@@ -199,14 +199,6 @@ ENERGY_BLOCK = 64
 PROFILE_POINTS_PER_REV = 4
 #: Largest ratio of top to bottom speed the angle-domain rate is sized for.
 MAX_SPEED_SPAN = 16.0
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _pieces(encoder: EncoderReader) -> Iterator[ShaftAngle]:
@@ -597,7 +589,7 @@ def process_run(
     source = Path(path)
     with open_run(source) as run, ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         warnings: list[str] = []
-        digest = pool.submit(_sha256, source)
+        digest = pool.submit(sha256_file, source)
         encoder = _reference_encoder(run)
         # every encoder's geometry at once (the reference's is needed first)
         surveys = {name: pool.submit(_survey, e, p) for name, e in run.encoders.items()}

@@ -34,6 +34,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -145,7 +146,7 @@ class Comparison:
 
     pairs: list[tuple[StationCurve, StationCurve]]
     modes: list[ModeMatch]
-    unmatched: list[dict[str, object]]
+    unmatched: list[dict[str, Any]]
     correlation: dict[str, float | None]
     tolerance: float
 
@@ -218,7 +219,7 @@ def compare(
         return [replace(p, frequency_hz=order * p.rpm / 60.0) for p in found]
 
     modes: list[ModeMatch] = []
-    unmatched: list[dict[str, object]] = []
+    unmatched: list[dict[str, Any]] = []
     correlation: dict[str, float | None] = {}
     for m, s in pairs:
         matched, lone_m, lone_s = match_resonances(

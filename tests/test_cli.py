@@ -135,6 +135,7 @@ def test_demo_runs_the_whole_story(capsys, tmp_path):
     assert (out_dir / "run.h5").exists() and "no problems found" in out
     assert (out_dir / "simulated.h5").exists() and (out_dir / "comparison/compare.json").exists()
     assert "measured against model" in out and "Hz model:" in out
+    assert (out_dir / "report.html").stat().st_size > 100_000 and "report:" in out
     code, _, err = run_cli(capsys, "demo", "--out", str(out_dir))
     assert_one_line_error(code, err, "output exists; use --force")
     code, _, err = run_cli(capsys, "demo", "--out", str(out_dir), "--force", "--sweep-step", "500")

@@ -1,0 +1,266 @@
+"""The validation report: one self-contained HTML file, and static figures for documents.
+
+:func:`write_report` puts together, from a measured and a simulated results file and
+the model description:
+
+* the overlay of measured and simulated RMS against input speed per station (the
+  paper's Fig. 11), and the measured curves of every station (Fig. 10);
+* the fixed-speed spectrum with its excitation lines labelled (Fig. 6) from the
+  simulated results' steady spectra (and the measured ones where the run had a
+  steady stretch);
+* the Campbell diagram: the model's natural frequencies against input speed with the
+  excitation orders and their crossings;
+* tables of the natural frequencies and of the matched resonances with their errors;
+* run metadata and provenance: file paths and SHA-256, software version, parameters,
+  the model's assumptions.
+
+Interactive figures are Plotly, its JavaScript written into the page once: the file
+opens offline, with no external script, font or image. The same figures are written
+as PNG and SVG (matplotlib) beside it.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import html
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+import torsionlab
+from torsionlab._files import sha256_file
+from torsionlab.errors import refuse_existing
+from torsionlab.model.description import Driveline
+from torsionlab.model.modal import campbell, excitation_orders, modes
+from torsionlab.processing.resultsfile import ResultsFile
+from torsionlab.reports.compare import Comparison
+
+__all__ = ["write_report"]
+
+
+def _steady_spectra(path: Path) -> list[dict[str, object]]:
+    """The steady stretches of a results file: rpm, lines and each channel's spectrum."""
+    found = []
+    with h5py.File(path, "r") as f:
+        for group in f.get("steady", {}).values():
+            labels = json.loads(group.attrs["line_labels"])
+            spectra = {
+                name: (item["f_hz"][:], item["amplitude"][:], str(item.attrs.get("unit", "")))
+                for name, item in group.items()
+                if isinstance(item, h5py.Group)
+            }
+            found.append(
+                {
+                    "rpm": float(group.attrs["rpm"]),
+                    "lines": list(zip(labels, group["line_hz"][:].tolist(), strict=True)),
+                    "spectra": spectra,
+                }
+            )
+    return found
+
+
+def _figures(
+    measured: ResultsFile, simulated: ResultsFile, comparison: Comparison, driveline: Driveline
+) -> list[tuple[str, str, object]]:
+    """(id, title, plotly figure) of every figure of the report."""
+    import plotly.graph_objects as go
+
+    figures: list[tuple[str, str, object]] = []
+    overlay = go.Figure()
+    for m, s in comparison.pairs:
+        overlay.add_trace(go.Scatter(x=m.rpm, y=m.rms, name=f"{m.station} measured ({m.unit})"))
+        overlay.add_trace(
+            go.Scatter(
+                x=s.rpm, y=s.rms, name=f"{s.station} model ({s.unit})", line={"dash": "dash"}
+            )
+        )
+    overlay.update_layout(xaxis_title="input speed (rpm)", yaxis_title="RMS", yaxis_type="log")
+    figures.append(("overlay", "Measured and simulated RMS against input speed (Fig. 11)", overlay))
+
+    stations = go.Figure()
+    for curve in measured.stations.values():
+        stations.add_trace(
+            go.Scatter(x=curve.rpm, y=curve.rms, name=f"{curve.name} ({curve.unit})")
+        )
+    stations.update_layout(xaxis_title="input speed (rpm)", yaxis_title="RMS", yaxis_type="log")
+    figures.append(("stations", "Measured RMS of every channel (Fig. 10)", stations))
+
+    for source, path in (("model", simulated.path), ("measured", measured.path)):
+        for k, steady in enumerate(_steady_spectra(path)):
+            spectrum = go.Figure()
+            for name, (f, amplitude, unit) in steady["spectra"].items():  # type: ignore[attr-defined]
+                spectrum.add_trace(go.Scatter(x=f, y=amplitude, name=f"{name} ({unit})"))
+            for label, hz in steady["lines"]:  # type: ignore[attr-defined]
+                spectrum.add_vline(x=hz, line_dash="dot", annotation_text=f"{label} {hz:.2f} Hz")
+            spectrum.update_layout(
+                xaxis_title="frequency (Hz)", yaxis_title="amplitude", yaxis_type="log",
+                xaxis_range=[0, 300],
+            )  # fmt: skip
+            title = f"Spectrum at {steady['rpm']:.0f} rpm, {source} (Fig. 6)"
+            figures.append((f"spectrum-{source}-{k}", title, spectrum))
+
+    found = modes(driveline)
+    low = min(c.rpm.min() for c in measured.stations.values())
+    high = max(c.rpm.max() for c in measured.stations.values())
+    diagram = go.Figure()
+    rpm = np.array([low, high])
+    top = 0.0
+    for label, order in excitation_orders(driveline).items():
+        diagram.add_trace(go.Scatter(x=rpm, y=order * rpm / 60, name=label, mode="lines"))
+        top = max(top, order * high / 60)
+    for mode in found:
+        if 0 < mode.frequency_hz <= 1.1 * top:
+            diagram.add_hline(
+                y=mode.frequency_hz, line_dash="dash", annotation_text=f"{mode.frequency_hz:.1f} Hz"
+            )
+    crossings = campbell(driveline, found, rpm_range=(low, high))
+    diagram.add_trace(
+        go.Scatter(
+            x=[c.rpm for c in crossings], y=[c.frequency_hz for c in crossings], mode="markers",
+            name="crossings", marker={"size": 9, "symbol": "x"},
+        )
+    )  # fmt: skip
+    diagram.update_layout(xaxis_title="input speed (rpm)", yaxis_title="frequency (Hz)")
+    figures.append(("campbell", "Campbell diagram of the model", diagram))
+    return figures
+
+
+def _static(figures: list[tuple[str, str, object]], folder: Path) -> list[Path]:
+    """PNG and SVG of every figure (matplotlib, from the plotly figures' data)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for key, title, figure in figures:
+        fig, ax = plt.subplots(figsize=(9, 5))
+        for trace in figure.data:  # type: ignore[attr-defined]
+            ax.plot(trace.x, trace.y, label=trace.name, linestyle="--" if trace.line.dash else "-")
+        layout = figure.layout  # type: ignore[attr-defined]
+        for shape in layout.shapes:
+            if shape.x0 == shape.x1 and shape.xref == "x":
+                ax.axvline(shape.x0, color="grey", linestyle=":", linewidth=0.8)
+            elif shape.y0 == shape.y1 and shape.yref == "y":
+                ax.axhline(shape.y0, color="grey", linestyle="--", linewidth=0.8)
+        if layout.yaxis.type == "log":
+            ax.set_yscale("log")
+        if layout.xaxis.range:
+            ax.set_xlim(*layout.xaxis.range)
+        ax.set_xlabel(layout.xaxis.title.text or "")
+        ax.set_ylabel(layout.yaxis.title.text or "")
+        ax.set_title(title)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+        for ext in ("png", "svg"):
+            path = folder / f"{key}.{ext}"
+            fig.savefig(path, dpi=120)
+            written.append(path)
+        plt.close(fig)
+    return written
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+_STYLE = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }
+td, th { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
+th { background: #f3f3f3; } td:first-child, th:first-child { text-align: left; }
+.figure { margin: 1.5em 0; } code { font-size: 0.9em; }
+"""
+
+
+def write_report(
+    measured: ResultsFile,
+    simulated: ResultsFile,
+    comparison: Comparison,
+    driveline: Driveline,
+    out: str | os.PathLike[str],
+    *,
+    force: bool = False,
+) -> tuple[Path, list[Path]]:
+    """Write the report (atomically) and its static figures into ``<out stem>_figures/``.
+
+    Returns the report's path and the figures'.
+    """
+    import plotly.io as pio
+    from plotly.offline import get_plotlyjs
+
+    target = Path(out)
+    refuse_existing(target, force=force)
+    figures = _figures(measured, simulated, comparison, driveline)
+    blocks = []
+    for key, title, figure in figures:
+        div = pio.to_html(figure, include_plotlyjs=False, full_html=False, div_id=key)
+        blocks.append(f'<div class="figure"><h3>{html.escape(title)}</h3>{div}</div>')
+    found = modes(driveline)
+    natural = _table(
+        ["natural frequency (Hz)", "damping ratio", "stations it moves most"],
+        [[f"{m.frequency_hz:.2f}", f"{m.damping_ratio:.4f}", ", ".join(m.dominant_stations)]
+         for m in found if m.frequency_hz > 0][:12],
+    )  # fmt: skip
+    errors = _table(
+        ["station", "measured (Hz)", "model (Hz)", "error (%)", "measured rpm", "model rpm",
+         "amplitude ratio"],
+        [[m.station, f"{m.measured.frequency_hz:.2f}", f"{m.simulated.frequency_hz:.2f}",
+          f"{m.error_pct:+.2f}", f"{m.measured.rpm:.0f}", f"{m.simulated.rpm:.0f}",
+          f"{m.amplitude_ratio:.3g}"] for m in comparison.modes],
+    )  # fmt: skip
+    unmatched = _table(
+        ["side", "station", "frequency (Hz)", "rpm"],
+        [[str(u["side"]), str(u["station"]), f"{u['frequency_hz']:.2f}", f"{u['rpm']:.0f}"]
+         for u in comparison.unmatched],
+    )  # fmt: skip
+    provenance = _table(
+        ["item", "value"],
+        [
+            ["measured results", f"{measured.path} (SHA-256 {sha256_file(measured.path)})"],
+            ["measured from", f"{measured.attributes.get('source_file', '')} "
+             f"(SHA-256 {measured.attributes.get('source_sha256', '')})"],
+            ["simulated results", f"{simulated.path} (SHA-256 {sha256_file(simulated.path)})"],
+            ["model", f"{driveline.name} ({driveline.source})"],
+            ["processing parameters", str(measured.attributes.get("parameters", ""))],
+            ["software", f"torsionlab {torsionlab.__version__}"],
+            ["written", dt.datetime.now(dt.UTC).isoformat(timespec="seconds")],
+        ],
+    )  # fmt: skip
+    assumptions = "".join(f"<li>{html.escape(a)}</li>" for a in driveline.assumptions)
+    correlations = html.escape(
+        ", ".join(f"{k} {v:.3f}" for k, v in comparison.correlation.items() if v is not None)
+    )
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>torsionlab validation report</title>
+<style>{_STYLE}</style>
+<script>{get_plotlyjs()}</script>
+</head><body>
+<h1>Validation report: {html.escape(driveline.name)} against the measurement</h1>
+<p>Matches within {100 * comparison.tolerance:g} % in frequency; error = (model - measured) /
+measured. Curve correlation per station: {correlations}.</p>
+<h2>Matched resonances</h2>{errors}
+<h2>Resonances without a partner</h2>{unmatched}
+<h2>Natural frequencies of the model</h2>{natural}
+<h2>Figures</h2>{"".join(blocks)}
+<h2>Provenance</h2>{provenance}
+<h2>Model assumptions</h2><ul>{assumptions}</ul>
+</body></html>
+"""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    figures_dir = target.with_name(f"{target.stem}_figures")
+    figures_dir.mkdir(exist_ok=True)
+    static = _static(figures, figures_dir)
+    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    with os.fdopen(handle, "w", encoding="utf-8") as f:
+        f.write(page)
+    os.replace(temporary, target)
+    return target, static

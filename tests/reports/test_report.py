@@ -1,0 +1,74 @@
+"""The HTML report: self-contained, opens in headless Chromium with no console errors."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from torsionlab.cli import main
+
+from .test_compare import MEASURED_HZ, results_file
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("report")
+    measured = results_file(folder / "measured.h5", "rear_axle_input", "rad", MEASURED_HZ,
+                            name="enc_rear_axle_input")  # fmt: skip
+    simulated = results_file(folder / "simulated.h5", "rear_axle_input", "rad", [33.3, 53.3, 93.3],
+                             kind="simulated")  # fmt: skip
+    out = folder / "report.html"
+    assert main(["report", str(measured), str(simulated), "--out", str(out)]) == 0
+    return out
+
+
+def test_report_is_self_contained(report):
+    text = report.read_text()
+    # no external scripts, styles, fonts or images
+    assert not re.search(r"""<(script|link|img)[^>]+(src|href)\s*=\s*["']?(https?:)?//""", text)
+    assert "url(http" not in text and "@import" not in text
+    assert "Plotly" in text  # plotly.js inlined
+    for key in ("overlay", "stations", "campbell"):
+        assert f'id="{key}"' in text
+        for ext in ("png", "svg"):
+            assert (report.parent / "report_figures" / f"{key}.{ext}").stat().st_size > 1000
+    assert "Matched resonances" in text and "Model assumptions" in text and "SHA-256" in text
+
+
+def test_report_refuses_to_overwrite(report, capsys):
+    measured = report.parent / "measured.h5"
+    simulated = report.parent / "simulated.h5"
+    assert main(["report", str(measured), str(simulated), "--out", str(report)]) == 2
+    assert "exists" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium (Debian package chromium) absent")
+def test_report_renders_in_headless_chromium(report, tmp_path):
+    flags = [
+        "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr", "--v=0",
+        "--virtual-time-budget=15000",
+    ]  # fmt: skip
+    done = subprocess.run(
+        [CHROMIUM, *flags, "--dump-dom", report.as_uri()],
+        capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    console = [line for line in done.stderr.splitlines() if "CONSOLE" in line]
+    assert not [line for line in console if re.search(r"error|uncaught", line, re.I)], console
+    # every figure drew its SVG
+    for key in ("overlay", "stations", "campbell"):
+        block = done.stdout.split(f'id="{key}"', 1)[1][:200_000]
+        assert 'class="main-svg"' in block, key
+    shot = tmp_path / "report.png"
+    subprocess.run([CHROMIUM, *flags, "--window-size=1200,2400", f"--screenshot={shot}",
+                    report.as_uri()], capture_output=True, timeout=180)  # fmt: skip
+    assert shot.stat().st_size > 10_000
+    Path(report.parent / "screenshot.png").write_bytes(shot.read_bytes())
