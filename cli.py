@@ -34,9 +34,7 @@ app = typer.Typer(
 DEMO_BENCH = "paper-2020-bench.toml"
 
 #: Commands of later stages: name -> (what it will do, the issue that builds it).
-RESERVED_COMMANDS: dict[str, tuple[str, int]] = {
-    "view": ("Send a run or its results to the Rerun viewer.", 6),
-}
+RESERVED_COMMANDS: dict[str, tuple[str, int]] = {}
 
 
 def _print_version(value: bool) -> None:
@@ -607,6 +605,25 @@ def report(
     path, figures = write_report(m, s, comparison, driveline, out, force=force)
     print(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB, {len(figures)} static figures in "
           f"{figures[0].parent if figures else '-'})")  # fmt: skip
+
+
+@app.command()
+def view(
+    file: Annotated[Path, typer.Argument(help="A run file or a results file (.h5).")],
+    rrd: Annotated[Path | None, typer.Option("--rrd", help="Save the stream to this file.")] = None,
+    viewer_url: Annotated[
+        str | None, typer.Option("--viewer-url", help="Stream to a running Rerun viewer.")
+    ] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing .rrd.")] = False,
+) -> None:
+    """Send a run or its results to the Rerun viewer (spawned unless --rrd or --viewer-url)."""
+    from torsionlab.reports.view import view as send
+
+    if rrd is not None:
+        refuse_existing(rrd, force=force)
+    sent = send(file, spawn=rrd is None and viewer_url is None, url=viewer_url, rrd=rrd)
+    where = ", ".join(str(x) for x in (rrd, viewer_url) if x) or "a spawned viewer"
+    print(f"{file}: {sent:,} values sent to {where}")
 
 
 @app.command()

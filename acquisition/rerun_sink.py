@@ -26,7 +26,7 @@ from torsionlab.acquisition.blocks import Block, CountBlock, EdgeBlock, SampledB
 from torsionlab.acquisition.channels import EncoderChannel
 from torsionlab.errors import SourceError
 
-__all__ = ["TIMELINE", "RerunSink"]
+__all__ = ["TIMELINE", "RerunSink", "open_stream", "spawn_viewer"]
 
 TIMELINE = "time"
 
@@ -47,6 +47,31 @@ def spawn_viewer(port: int = VIEWER_PORT) -> str:
         start_new_session=True,  # the viewer stays open after the recording ends
     )
     return f"rerun+http://127.0.0.1:{port}/proxy"
+
+
+def open_stream(
+    rr: Any,
+    application_id: str,
+    *,
+    spawn: bool = False,
+    url: str | None = None,
+    rrd: str | os.PathLike[str] | None = None,
+    recording_id: str | None = None,
+) -> Any:
+    """A Rerun recording stream to an ``.rrd`` file and/or a viewer (at ``url``, or one
+    spawned on 127.0.0.1)."""
+    recording = rr.RecordingStream(application_id, recording_id=recording_id)
+    sinks: list[Any] = []
+    if rrd is not None:
+        sinks.append(rr.FileSink(str(Path(rrd))))
+    if url is not None:
+        sinks.append(rr.GrpcSink(url))
+    elif spawn:
+        sinks.append(rr.GrpcSink(spawn_viewer()))
+    if not sinks:
+        raise ValueError("give spawn=True, a url or an rrd file")
+    recording.set_sinks(*sinks)
+    return recording
 
 
 class RerunSink:
@@ -86,17 +111,7 @@ class RerunSink:
         self.rr = rr
         self.encoders = dict(encoders)
         self.max_rate_hz = max_rate_hz
-        self.recording = rr.RecordingStream(application_id)
-        sinks: list[Any] = []
-        if rrd is not None:
-            sinks.append(rr.FileSink(str(Path(rrd))))
-        if url is not None:
-            sinks.append(rr.GrpcSink(url))
-        elif spawn:
-            sinks.append(rr.GrpcSink(spawn_viewer()))
-        if not sinks:
-            raise ValueError("give spawn=True, a url or an rrd file")
-        self.recording.set_sinks(*sinks)
+        self.recording = open_stream(rr, application_id, spawn=spawn, url=url, rrd=rrd)
         self._drops: dict[str, int] = {}
         self._last_t = 0.0
         self._edge_tail: dict[str, np.ndarray] = {}

@@ -1,0 +1,172 @@
+"""Recorded runs and their results in the Rerun viewer, sent in bulk.
+
+:func:`view` sends a run file or a results file to a spawned viewer, a running
+viewer at a URL, and/or an ``.rrd`` file:
+
+* a **run file**: every sampled channel (decimated to at most ``max_rate_hz``),
+  every encoder's input-referred speed per revolution and every decoded CAN signal,
+  each as whole columns (``send_columns``) on the ``time`` timeline (run time) and
+  on an ``rpm`` timeline (the input speed, rounded to whole rpm, from the encoder
+  on the input station or closest to it);
+* a **results file**: every station's RMS and order cut against speed on the
+  ``rpm`` timeline, its rpm-order map as a tensor (speed bins x orders), its
+  resonances as text on the rpm timeline, and the steady-speed spectra as bar
+  charts (one bar per frequency line) with their excitation lines as text.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from torsionlab.acquisition import runformat as fmt
+from torsionlab.acquisition.rerun_sink import open_stream
+from torsionlab.acquisition.runreader import open_hdf5, open_run
+from torsionlab.errors import RunFileError, SourceError
+
+__all__ = ["RPM_TIMELINE", "TIMELINE", "view"]
+
+TIMELINE = "time"
+RPM_TIMELINE = "rpm"
+
+
+def _rerun() -> Any:
+    try:
+        import rerun as rr
+    except ImportError:
+        raise SourceError(
+            "the Rerun view needs rerun-sdk: pip install 'torsionlab[view]'"
+        ) from None
+    return rr
+
+
+def _columns(rr: Any, recording: Any, entity: str, values: np.ndarray, *, t=None, rpm=None) -> None:  # type: ignore[no-untyped-def]
+    """One entity's scalars in bulk, on the time and/or rpm timelines."""
+    if values.size == 0:
+        return
+    indexes = []
+    if t is not None:
+        indexes.append(rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64)))
+    if rpm is not None:
+        finite = np.nan_to_num(np.asarray(rpm, dtype=np.float64), nan=0.0)
+        indexes.append(rr.TimeColumn(RPM_TIMELINE, sequence=np.rint(finite).astype(np.int64)))
+    rr.send_columns(
+        entity, indexes=indexes, columns=rr.Scalars.columns(scalars=values), recording=recording
+    )
+
+
+def _send_run(rr: Any, recording: Any, path: Path, max_rate_hz: float) -> int:
+    sent = 0
+    with open_run(path) as run:
+        speed_t = speed_rpm = None
+        encoders = list(run.encoders.values())
+        encoders.sort(key=lambda e: (e.spec.station != "input", abs(np.log(e.spec.speed_ratio))))
+        for k, encoder in enumerate(encoders):
+            t, rpm = encoder.spec.revolution_rpm(encoder.read())
+            rpm = rpm / encoder.spec.speed_ratio  # referred to the input
+            if k == 0:
+                speed_t, speed_rpm = t, rpm
+            _columns(rr, recording, f"speed/{encoder.spec.name}", rpm, t=t, rpm=rpm)
+            sent += rpm.size
+
+        def speed_at(times: np.ndarray) -> np.ndarray | None:
+            if speed_t is None or speed_rpm is None or speed_t.size < 2:
+                return None
+            return np.interp(times, speed_t, speed_rpm)
+
+        for channel in run.sampled.values():
+            for block in channel.iter_chunks(1 << 20):
+                step = max(1, int(np.ceil(block.fs / max_rate_hz)))
+                values = np.asarray(block.samples[::step], dtype=np.float64)
+                times = block.t0 + np.arange(values.size) * step / block.fs
+                _columns(rr, recording, f"sensors/{channel.spec.name}", values, t=times,
+                         rpm=speed_at(times))  # fmt: skip
+                sent += values.size
+        for bus in run.can.values():
+            for signal in bus.spec.signals:
+                t, values = bus.signal(signal.name)
+                _columns(rr, recording, f"can/{bus.spec.name}/{signal.name}",
+                         np.asarray(values, np.float64), t=t, rpm=speed_at(t))  # fmt: skip
+                sent += values.size
+    return sent
+
+
+def _send_results(rr: Any, recording: Any, path: Path) -> int:
+    sent = 0
+    file, _ = open_hdf5(path)
+    with file:
+        for name, group in file.get("stations", {}).items():
+            rpm, rms = group["rms_vs_rpm/rpm"][:], group["rms_vs_rpm/rms"][:]
+            _columns(rr, recording, f"rms_vs_rpm/{name}", rms, rpm=rpm)
+            sent += rms.size
+            if "order_cut" in group and group["order_cut/rpm"].shape[0]:
+                cut_rpm, cut = group["order_cut/rpm"][:], group["order_cut/magnitude"][:]
+                keep = np.isfinite(cut_rpm)
+                _columns(rr, recording, f"order_cut/{name}", cut[keep], rpm=cut_rpm[keep])
+            if "rpm_order_map" in group:
+                magnitude = group["rpm_order_map/magnitude"][:]
+                tensor = rr.Tensor(magnitude, dim_names=["rpm bin", "order"])
+                rr.log(f"rpm_order_map/{name}", tensor, static=True, recording=recording)
+            peaks = group["peaks"]
+            for k in range(peaks["rpm"].shape[0]):
+                recording.set_time(RPM_TIMELINE, sequence=round(float(peaks["rpm"][k])))
+                rr.log(
+                    f"resonances/{name}",
+                    rr.TextLog(
+                        f"{name}: {peaks['frequency_hz'][k]:.2f} Hz at {peaks['rpm'][k]:.0f} rpm"
+                    ),
+                    recording=recording,
+                )
+        for key, steady in file.get("steady", {}).items():
+            labels = json.loads(steady.attrs["line_labels"])
+            lines = ", ".join(
+                f"{label} {hz:.2f} Hz"
+                for label, hz in zip(labels, steady["line_hz"][:], strict=True)
+            )
+            text = rr.TextDocument(f"{steady.attrs['rpm']:.0f} rpm: {lines}")
+            rr.log(f"steady/{key}/lines", text, static=True, recording=recording)
+            for channel, item in steady.items():
+                if isinstance(item, h5py.Group):
+                    rr.log(f"steady/{key}/{channel}", rr.BarChart(item["amplitude"][:]),
+                           static=True, recording=recording)  # fmt: skip
+    return sent
+
+
+def view(
+    path: str | os.PathLike[str],
+    *,
+    spawn: bool = False,
+    url: str | None = None,
+    rrd: str | os.PathLike[str] | None = None,
+    max_rate_hz: float = 5000.0,
+) -> int:
+    """Send a run or results file to Rerun; returns the number of scalars sent.
+
+    Raises
+    ------
+    RunFileError
+        If the file is neither a run file nor a results file.
+    SourceError
+        If rerun-sdk is missing.
+    """
+    rr = _rerun()
+    path = Path(path)
+    file, _ = open_hdf5(path)
+    with file:
+        kind = file.attrs.get("format", b"")
+        kind = kind.decode() if isinstance(kind, bytes) else str(kind)
+    recording = open_stream(rr, "torsionlab", spawn=spawn, url=url, rrd=rrd, recording_id=path.name)
+    try:
+        if kind == fmt.RESULTS_FORMAT_NAME:
+            return _send_results(rr, recording, path)
+        if kind == fmt.FORMAT_NAME:
+            return _send_run(rr, recording, path, max_rate_hz)
+        raise RunFileError("neither a torsionlab run file nor a results file", where=path)
+    finally:
+        recording.flush()
+        recording.disconnect()
