@@ -588,6 +588,12 @@ def report(
     tolerance: Annotated[
         float, typer.Option("--tolerance", help="Largest frequency difference of a match, %.")
     ] = 15.0,
+    family: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--family", help="Results of a further run (e.g. another torque fluctuation)."
+        ),
+    ] = None,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing report.")] = False,
 ) -> None:
     """Self-contained HTML validation report (opens offline), with PNG/SVG figures beside it."""
@@ -602,7 +608,8 @@ def report(
     m, s = read_results(measured), read_results(simulated)
     driveline = load_driveline(model)
     comparison = compare_results(m, s, tolerance=tolerance / 100)
-    path, figures = write_report(m, s, comparison, driveline, out, force=force)
+    others = [read_results(f) for f in family or []]
+    path, figures = write_report(m, s, comparison, driveline, out, family=others, force=force)
     print(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB, {len(figures)} static figures in "
           f"{figures[0].parent if figures else '-'})")  # fmt: skip
 

@@ -129,6 +129,24 @@ def _figures(
     return figures
 
 
+def _family(measured: ResultsFile, family: list[ResultsFile]) -> list[tuple[str, str, object]]:
+    """One figure per station: its RMS curve in every run of the family."""
+    import plotly.graph_objects as go
+
+    runs = [measured, *family]
+    figures: list[tuple[str, str, object]] = []
+    for station in sorted({c.station for c in measured.stations.values()}):
+        figure = go.Figure()
+        for run in runs:
+            for curve in run.stations.values():
+                if curve.station == station:
+                    label = f"{run.path.stem}: {curve.name} ({curve.unit})"
+                    figure.add_trace(go.Scatter(x=curve.rpm, y=curve.rms, name=label))
+        figure.update_layout(xaxis_title="input speed (rpm)", yaxis_title="RMS", yaxis_type="log")
+        figures.append((f"family-{station}", f"{station} over the runs (Figs. 12-13)", figure))
+    return figures
+
+
 def _static(figures: list[tuple[str, str, object]], folder: Path) -> list[Path]:
     """PNG and SVG of every figure (matplotlib, from the plotly figures' data)."""
     import matplotlib
@@ -188,9 +206,13 @@ def write_report(
     driveline: Driveline,
     out: str | os.PathLike[str],
     *,
+    family: list[ResultsFile] | None = None,
     force: bool = False,
 ) -> tuple[Path, list[Path]]:
     """Write the report (atomically) and its static figures into ``<out stem>_figures/``.
+
+    ``family``: further measured results (e.g. runs at other torque fluctuations) whose
+    curves are drawn together per station (the paper's Figs. 12-13).
 
     Returns the report's path and the figures'.
     """
@@ -200,6 +222,8 @@ def write_report(
     target = Path(out)
     refuse_existing(target, force=force)
     figures = _figures(measured, simulated, comparison, driveline)
+    if family:
+        figures += _family(measured, family)
     blocks = []
     for key, title, figure in figures:
         div = pio.to_html(figure, include_plotlyjs=False, full_html=False, div_id=key)

@@ -23,8 +23,12 @@ def report(tmp_path_factory):
                             name="enc_rear_axle_input")  # fmt: skip
     simulated = results_file(folder / "simulated.h5", "rear_axle_input", "rad", [33.3, 53.3, 93.3],
                              kind="simulated")  # fmt: skip
+    # a second run of the family: the same bench at another torque fluctuation
+    other = results_file(folder / "td2-200.h5", "rear_axle_input", "rad",
+                         [f * 0.98 for f in MEASURED_HZ], name="enc_rear_axle_input")  # fmt: skip
     out = folder / "report.html"
-    assert main(["report", str(measured), str(simulated), "--out", str(out)]) == 0
+    assert main(["report", str(measured), str(simulated), "--out", str(out),
+                 "--family", str(other)]) == 0  # fmt: skip
     return out
 
 
@@ -34,7 +38,8 @@ def test_report_is_self_contained(report):
     assert not re.search(r"""<(script|link|img)[^>]+(src|href)\s*=\s*["']?(https?:)?//""", text)
     assert "url(http" not in text and "@import" not in text
     assert "Plotly" in text  # plotly.js inlined
-    for key in ("overlay", "stations", "campbell"):
+    assert "td2-200: enc_rear_axle_input" in text  # the family figure
+    for key in ("overlay", "stations", "campbell", "family-rear_axle_input"):
         assert f'id="{key}"' in text
         for ext in ("png", "svg"):
             assert (report.parent / "report_figures" / f"{key}.{ext}").stat().st_size > 1000
