@@ -108,6 +108,16 @@ def _window_rms(sums: np.ndarray) -> float:
 
 
 @njit(cache=True)
+def _scratch(states: int, nodes: int, work_size: int):  # type: ignore[no-untyped-def]
+    """The integrators' scratch: four RK4 stages and a state, the RHS's work, node states."""
+    return (
+        np.empty(states), np.empty(states), np.empty(states), np.empty(states),
+        np.empty(states), np.empty(work_size), np.empty(nodes), np.empty(nodes),
+        np.empty(nodes), np.empty(nodes),
+    )  # fmt: skip
+
+
+@njit(cache=True)
 def _rk4_step(t, y, h, k1, k2, k3, k4, tmp, work, params):
     (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run) = params
     rhs(t, y, k1, work, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
@@ -136,17 +146,7 @@ def _sweep_kernel(
     settled = np.zeros(points, dtype=np.bool_)
     for p in prange(points):
         y = y0[p].copy()
-        n = y.size
-        k1 = np.empty(n)
-        k2 = np.empty(n)
-        k3 = np.empty(n)
-        k4 = np.empty(n)
-        tmp = np.empty(n)
-        work = np.empty(work_size)
-        theta = np.empty(ng.size)
-        rate = np.empty(ng.size)
-        d1 = np.empty(ng.size)
-        d2 = np.empty(ng.size)
+        k1, k2, k3, k4, tmp, work, theta, rate, d1, d2 = _scratch(y.size, ng.size, work_size)
         run = runs[p]
         params = (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
         t = 0.0
@@ -373,17 +373,7 @@ def _runup_kernel(
     mb,
     dm,
 ):
-    n = y.size
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
-    work = np.empty(work_size)
-    theta = np.empty(ng.size)
-    rate = np.empty(ng.size)
-    d1 = np.empty(ng.size)
-    d2 = np.empty(ng.size)
+    k1, k2, k3, k4, tmp, work, theta, rate, d1, d2 = _scratch(y.size, ng.size, work_size)
     params = (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
     samples = steps // every + 1
     out = np.empty((samples, station_nodes.size))
