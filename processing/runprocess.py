@@ -355,7 +355,7 @@ def _torsional_result(
     for k, (t, theta) in windows.signals().items():
         # resampled evenly in time at one sample per pitch
         fs = spec.ppr * segments[k].rpm * spec.speed_ratio / 60.0
-        spectrum = _spectrum(t, theta, fs, p)
+        spectrum = _up_to(_spectrum(t, theta, fs, p), p.max_order * segments[k].rpm / 60.0)
         if spectrum is not None:
             spectra[k] = spectrum
     return StationResult(
@@ -400,6 +400,18 @@ class _SteadyWindows:
             k: (np.concatenate([t for t, _ in parts]), np.concatenate([x for _, x in parts]))
             for k, parts in self.parts.items()
         }
+
+
+def _up_to(
+    spectrum: tuple[np.ndarray, np.ndarray] | None, f_max: float
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """A spectrum cut at ``f_max`` (Hz): the orders processing keeps (``max_order`` of the
+    input), not the whole band of a 51.2 kHz channel."""
+    if spectrum is None:
+        return None
+    f, amplitude = spectrum
+    keep = f <= f_max
+    return f[keep], amplitude[keep]
 
 
 def _spectrum(
@@ -500,7 +512,7 @@ def _sampled_result(
         return None
     spectra = {}
     for k, segment in enumerate(segments):
-        spectrum = _sampled_spectrum(channel, segment, p)
+        spectrum = _up_to(_sampled_spectrum(channel, segment, p), p.max_order * segment.rpm / 60.0)
         if spectrum is not None:
             spectra[k] = spectrum
     return StationResult(
