@@ -34,7 +34,6 @@ app = typer.Typer(
 DEMO_BENCH = "paper-2020-bench.toml"
 
 #: Commands of later stages: name -> (what it will do, the issue that builds it).
-RESERVED_COMMANDS: dict[str, tuple[str, int]] = {}
 
 
 def _print_version(value: bool) -> None:
@@ -712,22 +711,6 @@ def _print_peaks(summary: dict[str, Any], run: Path) -> None:
             f"  steady {steady['rpm']:.0f} rpm "
             f"({steady['t_start']:.1f} - {steady['t_stop']:.1f} s): lines {lines}"
         )
-
-
-def _reserved(name: str, summary: str, issue: int) -> None:
-    def command(ctx: typer.Context) -> None:
-        raise TorsionlabError(
-            f"'torsionlab {name}' is not available yet (planned in issue {issue})"
-        )
-
-    command.__doc__ = f"{summary} [not available yet]"
-    app.command(name, context_settings={"allow_extra_args": True, "ignore_unknown_options": True})(
-        command
-    )
-
-
-for _name, (_summary, _issue) in RESERVED_COMMANDS.items():
-    _reserved(_name, _summary, _issue)
 
 
 def _error(message: str) -> None:

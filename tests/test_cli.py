@@ -12,7 +12,7 @@ import h5py
 import pytest
 
 import torsionlab
-from torsionlab.cli import RESERVED_COMMANDS, main
+from torsionlab.cli import main
 
 
 def run_cli(capsys, *args: str) -> tuple[int, str, str]:
@@ -34,7 +34,7 @@ def assert_one_line_error(code: int, err: str, *fragments: str) -> None:
 def test_help_lists_every_command(capsys):
     code, out, _ = run_cli(capsys, "--help")
     assert code == 0
-    for name in ("inspect", "demo", *RESERVED_COMMANDS):
+    for name in ("inspect", "demo", "process", "modal", "simulate", "compare", "report", "view"):
         assert name in out
 
 
@@ -119,12 +119,6 @@ def test_debug_shows_the_traceback(capsys, tmp_path):
     path.write_text("hello")
     with pytest.raises(torsionlab.RunFileError):
         main(["--debug", "inspect", str(path)])
-
-
-@pytest.mark.parametrize("name", sorted(RESERVED_COMMANDS))
-def test_reserved_commands_say_so(capsys, name):
-    code, _, err = run_cli(capsys, name, "--some-option", "value")
-    assert_one_line_error(code, err, f"torsionlab {name}", "not available yet")
 
 
 def test_demo_runs_the_whole_story(capsys, tmp_path):
