@@ -24,9 +24,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from torsionlab.errors import ConfigError, TorsionlabError
-from torsionlab.model.assembly import assemble
 from torsionlab.model.description import Driveline
-from torsionlab.model.equations import SPEED_CONTROL_S
+from torsionlab.model.response import harmonic_response, response_order
 from torsionlab.processing.peaks import find_resonances
 from torsionlab.processing.resultsfile import ResultsFile
 
@@ -42,27 +41,8 @@ def model_peaks(
 ) -> dict[str, list[float]]:
     """Resonance frequencies (Hz, sweep edges left out) of each station's linear RMS curve
     over input speeds ``rpm``."""
-    model = assemble(driveline)
-    damping = model.damping.copy()
-    total = sum(n.inertia for n in driveline.inertias)
-    for load in driveline.loads:
-        i = model.index(load.node)
-        damping[i, i] += total / SPEED_CONTROL_S / len(driveline.loads)
-    e = driveline.excitation
-    if e is None:
-        raise ConfigError("needs an [excitation] to compute resonances", where=driveline.name)
-    ratio_in = driveline.node(e.node).speed_ratio
-    order = e.order * ratio_in / driveline.input_speed_ratio  # of the input speed
-    force = np.zeros(model.mass.shape[0], complex)
-    force[model.index(e.node)] = ratio_in
-    node_of = {n.station: n for n in driveline.inertias if n.station}
-    curves = {s: np.empty(rpm.size) for s in stations}
-    for k, r in enumerate(rpm):
-        omega = order * r * 2 * np.pi / 60
-        x = np.linalg.solve(model.stiffness - omega**2 * model.mass + 1j * omega * damping, force)
-        for s in stations:
-            node = node_of[s]
-            curves[s][k] = node.speed_ratio * abs(x[model.index(node.name)])
+    order = response_order(driveline)
+    curves = harmonic_response(driveline, rpm)
     return {
         s: [p.frequency_hz for p in find_resonances(rpm, curves[s], order=order) if not p.at_edge]
         for s in stations

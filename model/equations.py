@@ -48,7 +48,14 @@ from scipy.linalg import eigh
 from torsionlab.model.assembly import BodyBlock, LinearModel, assemble, body_block, group_nodes
 from torsionlab.model.description import Driveline
 
-__all__ = ["SPEED_CONTROL_S", "Equations", "compile_equations", "node_state", "rhs"]
+__all__ = [
+    "SPEED_CONTROL_S",
+    "Equations",
+    "compile_equations",
+    "load_regulator",
+    "node_state",
+    "rhs",
+]
 
 #: Time constant (s) of the load regulator that keeps the mean speed on its nominal value.
 SPEED_CONTROL_S = 2.0
@@ -111,6 +118,13 @@ class Equations:
         return np.array(
             [omega0, alpha, ramp_s, accelerating, scale, 1.0 if self.use_damping_matrix else 0.0]
         )
+
+
+def load_regulator(driveline: Driveline) -> float:
+    """Damping (N m s/rad, frame) of each load's speed regulator: together they bring the
+    whole driveline's speed back with the time constant ``SPEED_CONTROL_S``."""
+    total = sum(n.inertia for n in driveline.inertias)
+    return total / SPEED_CONTROL_S / max(len(driveline.loads), 1)
 
 
 @njit(cache=True)
@@ -358,7 +372,7 @@ def compile_equations(driveline: Driveline) -> Equations:
             ]
         )
     loads = driveline.loads
-    cv = total / SPEED_CONTROL_S / max(len(loads), 1)
+    cv = load_regulator(driveline)
     for load in loads:
         node = index[load.node]
         physical = (

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from torsionlab.cli import main
-from torsionlab.model.assembly import assemble
 from torsionlab.model.description import Damping, load_driveline
-from torsionlab.model.equations import SPEED_CONTROL_S, compile_equations
+from torsionlab.model.equations import compile_equations
 from torsionlab.model.modal import modes
+from torsionlab.model.response import harmonic_response
 from torsionlab.model.simulate import (
     common_period_revolutions,
     reference_point,
@@ -47,24 +47,9 @@ def linear(paper):
 
 
 def harmonic_rms(driveline, rpm):
-    """Steady-state RMS of every station from the linear model's frequency response to the input
-    torque's harmonic (the loads' speed regulator included as a damper)."""
-    model = assemble(driveline)
-    equations = compile_equations(driveline)
-    damping = model.damping.copy()
-    cv = equations.total_inertia / SPEED_CONTROL_S / len(driveline.loads)
-    for load in driveline.loads:
-        damping[model.index(load.node), model.index(load.node)] += cv
-    e = driveline.excitation
-    ratio_in = driveline.node(e.node).speed_ratio
-    omega = e.order * rpm * 2 * np.pi / 60 * ratio_in / driveline.input_speed_ratio
-    force = np.zeros(model.mass.shape[0], complex)
-    force[model.index(e.node)] = ratio_in * e.torque_amplitude
-    x = np.linalg.solve(model.stiffness - omega**2 * model.mass + 1j * omega * damping, force)
+    """Steady-state RMS of every station from the linear model's frequency response."""
     return {
-        n.station: n.speed_ratio * abs(x[model.index(n.name)]) / np.sqrt(2)
-        for n in driveline.inertias
-        if n.station
+        station: float(v[0]) for station, v in harmonic_response(driveline, np.array([rpm])).items()
     }
 
 
