@@ -8,7 +8,13 @@ against a running median of the intervals, so
 * dropouts (an interval of two or more pitches) keep the angle right: the next
   edge is placed that many pitches on, and the gap is counted,
 * a missing-tooth wheel (60-2, 36-2) is recognised by its gap, which fixes
-  each edge's tooth number (and is not counted as a dropout).
+  each edge's tooth number (and is not counted as a dropout);
+* an interval of more than ``MAX_BRIDGED_PITCHES`` pitches is a pause (the shaft
+  stopped, or the recording has a gap), not a dropout: it counts as one pitch;
+* a coarse pickup (fewer than ``MIN_GEOMETRY_PPR`` pulses per revolution, a
+  keyphasor) is not repaired at all: every interval is one pitch, whatever its
+  length, since a shaft slowing to rest stretches its intervals by any factor and
+  a keyphasor's strong pulse does not drop out.
 
 :func:`estimate_tooth_errors` estimates the spacing error of every tooth (or
 tape stripe, including a tape's butt joint) from the data itself, by averaging
@@ -49,13 +55,44 @@ __all__ = [
     "count_edges",
     "edge_angles",
     "estimate_tooth_errors",
+    "geometry_supported",
     "pitch_sizes",
     "shaft_speed",
     "tooth_errors_from_sizes",
+    "torsional_order_limit",
 ]
 
 #: An interval below this share of the local pitch time is a double trigger.
 DOUBLE_TRIGGER_SHARE = 0.5
+
+#: Fewest tooth positions whose spacing errors are estimated from the data. A wheel's
+#: spacing errors are orders 1 ... ppr/2 of its shaft, the same orders synchronous
+#: vibration has; with fewer than this many pulses per revolution the excitation
+#: orders excluded from the estimate leave it nothing to tell them apart by, and a
+#: keyphasor (one pulse) has no spacing to estimate at all.
+MIN_GEOMETRY_PPR = 8
+
+#: An interval longer than this many pitches is a pause (a stop, a gap), not a dropout.
+MAX_BRIDGED_PITCHES = 16
+
+
+def geometry_supported(ppr: int) -> bool:
+    """Whether a wheel of ``ppr`` positions supports tooth-error estimation and compensation
+    (see :data:`MIN_GEOMETRY_PPR`)."""
+    return positive_int("ppr", ppr) >= MIN_GEOMETRY_PPR
+
+
+def torsional_order_limit(ppr: int) -> float:
+    """Highest order of its own shaft whose torsional vibration a wheel of ``ppr``
+    positions resolves: the angle is sampled once per pulse, so orders up to ``ppr / 2``
+    (the Nyquist order; a 1-pulse tacho resolves no vibration order at all: only speed).
+
+    Examples
+    --------
+    >>> torsional_order_limit(60), torsional_order_limit(1)
+    (30.0, 0.5)
+    """
+    return positive_int("ppr", ppr) / 2.0
 
 
 @dataclass(frozen=True)
@@ -213,13 +250,17 @@ def count_edges(
         raise ProcessingError("edge times go back in time; repair the recording first")
     t = t[np.concatenate([[True], np.diff(t) > 0])]  # exact duplicates
     duplicates = int(np.asarray(edges).size - t.size)
-    t, doubles = _remove_double_triggers(t, window)
+    repaired = ppr >= MIN_GEOMETRY_PPR
+    t, doubles = _remove_double_triggers(t, window) if repaired else (t, 0)
     dt = np.diff(t)
     missing = missing_teeth
     gap_pitches = len(missing) + 1
     # the pitch time of a missing-tooth wheel's ordinary intervals
     pitch = _local_pitch_time(dt, window)
     steps = np.maximum(1, np.rint(dt / pitch)).astype(np.int64)
+    steps[steps > MAX_BRIDGED_PITCHES] = 1  # a pause
+    if not repaired:
+        steps[:] = 1
     referenced = False
     tooth_of_first = 0
     if missing:

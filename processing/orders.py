@@ -147,16 +147,28 @@ class OrderSpectra:
         (blocks, orders) magnitudes, RMS or peak as ``scaling`` says.
     scaling : str
         ``"rms"`` or ``"peak"``.
+    t : numpy.ndarray or None
+        Mean time of each block, s (when the samples' times were given).
+    phase : numpy.ndarray or None
+        (blocks, orders) phase, rad, in (-pi, pi]: the order ``o`` component of the
+        block is ``cos(o * angle + phase)`` against the shaft angle the signal was
+        resampled in (when the samples' angles were given).
     """
 
     orders: np.ndarray
     rpm: np.ndarray
     magnitude: np.ndarray
     scaling: str
+    t: np.ndarray | None = None
+    phase: np.ndarray | None = None
+
+    def line(self, order: float) -> int:
+        """Index of the order line nearest ``order``."""
+        return int(np.argmin(np.abs(self.orders - order)))
 
     def cut(self, order: float) -> np.ndarray:
         """Magnitude of one order in every block (the nearest order line)."""
-        return self.magnitude[:, int(np.argmin(np.abs(self.orders - order)))]
+        return self.magnitude[:, self.line(order)]
 
 
 def order_spectra(
@@ -167,6 +179,8 @@ def order_spectra(
     overlap: float = 0.5,
     rpm: np.ndarray | None = None,
     scaling: str = "rms",
+    t: np.ndarray | None = None,
+    angle: np.ndarray | None = None,
 ) -> OrderSpectra:
     """Spectra against order of an angle-domain signal, block by block.
 
@@ -184,6 +198,10 @@ def order_spectra(
         Speed at each sample (rpm); the blocks' mean speeds.
     scaling : {"rms", "peak"}
         Magnitudes as RMS (amplitude / sqrt 2) or as amplitudes.
+    t : numpy.ndarray, optional
+        Time of each sample (s); the blocks' mean times.
+    angle : numpy.ndarray, optional
+        Shaft angle of each sample (rad); the phase of every order in every block.
     """
     samples_per_rev = positive_int("samples_per_rev", samples_per_rev)
     revolutions = positive_int("revolutions", revolutions)
@@ -200,20 +218,39 @@ def order_spectra(
     starts = np.arange(0, y.size - n + 1, hop)
     window = np.hanning(n + 1)[:-1]  # periodic Hann: exact on whole-revolution blocks
     blocks = np.lib.stride_tricks.sliding_window_view(y, n)[starts] * window
-    spectrum = np.abs(np.fft.rfft(blocks, axis=1)) * (2.0 / window.sum())
+    complex_spectrum = np.fft.rfft(blocks, axis=1)
+    spectrum = np.abs(complex_spectrum) * (2.0 / window.sum())
     spectrum[:, 0] /= 2.0
     if scaling == "rms":
         spectrum[:, 1:] /= np.sqrt(2.0)
     orders = np.arange(spectrum.shape[1]) / revolutions
-    speeds = np.full(starts.size, np.nan)
-    if rpm is not None:
-        rpm = np.asarray(rpm, dtype=np.float64)
-        unknown = ~np.isfinite(rpm)  # a block with a sample of unknown speed has none
-        cumulative = np.concatenate([[0.0], np.cumsum(np.where(unknown, 0.0, rpm))])
-        missing = np.concatenate([[0], np.cumsum(unknown)])
-        speeds = (cumulative[starts + n] - cumulative[starts]) / n
-        speeds[missing[starts + n] > missing[starts]] = np.nan
-    return OrderSpectra(orders, speeds, spectrum, scaling)
+    phase = None
+    if angle is not None:
+        # bin k of a block starting at angle a0 holds exp(i (o a0 + phase)) for o = k / revolutions
+        start_angle = np.asarray(angle, dtype=np.float64)[starts]
+        phase = np.angle(complex_spectrum * np.exp(-1j * np.outer(start_angle, orders)))
+    return OrderSpectra(
+        orders,
+        _block_means(rpm, starts, n),
+        spectrum,
+        scaling,
+        t=None if t is None else _block_means(t, starts, n),
+        phase=phase,
+    )
+
+
+def _block_means(values: np.ndarray | None, starts: np.ndarray, n: int) -> np.ndarray:
+    """Mean of ``values`` over each block of ``n`` samples from ``starts`` (NaN for a block
+    holding an unknown value, or when ``values`` is None)."""
+    if values is None:
+        return np.full(starts.size, np.nan)
+    values = np.asarray(values, dtype=np.float64)
+    unknown = ~np.isfinite(values)
+    cumulative = np.concatenate([[0.0], np.cumsum(np.where(unknown, 0.0, values))])
+    missing = np.concatenate([[0], np.cumsum(unknown)])
+    means = (cumulative[starts + n] - cumulative[starts]) / n
+    means[missing[starts + n] > missing[starts]] = np.nan
+    return means
 
 
 class OrderSpectraStream:
@@ -255,20 +292,33 @@ class OrderSpectraStream:
 
     def reset(self) -> None:
         """Forget the samples kept from the last piece (the signal has a gap)."""
-        self._y = np.empty(0)
-        self._rpm = np.empty(0)
+        self._kept: tuple[np.ndarray, ...] = ()
 
-    def add(self, y: np.ndarray, rpm: np.ndarray) -> OrderSpectra | None:
+    def add(
+        self,
+        y: np.ndarray,
+        rpm: np.ndarray,
+        *,
+        t: np.ndarray | None = None,
+        angle: np.ndarray | None = None,
+    ) -> OrderSpectra | None:
         """Spectra of the blocks this piece completes (None if it completes none).
 
         ``y`` continues the signal of the previous piece; ``rpm`` is the speed at
-        each sample.
+        each sample; ``t`` (s) and ``angle`` (rad) of each sample, when given to every
+        piece, give the blocks' times and phases (see :func:`order_spectra`).
         """
-        y = np.concatenate([self._y, np.asarray(y, dtype=np.float64)])
-        rpm = np.concatenate([self._rpm, np.asarray(rpm, dtype=np.float64)])
-        if y.size < self.block:
-            self._y, self._rpm = y, rpm
+        arrays = [np.asarray(a, dtype=np.float64) for a in (y, rpm, t, angle) if a is not None]
+        if self._kept and len(self._kept) != len(arrays):
+            raise ValueError("give t and angle with every piece or with none")
+        if self._kept:
+            arrays = [np.concatenate([k, a]) for k, a in zip(self._kept, arrays, strict=True)]
+        if arrays[0].size < self.block:
+            self._kept = tuple(arrays)
             return None
+        y, rpm, *rest = arrays
+        t_all = rest.pop(0) if t is not None else None
+        angle_all = rest.pop(0) if angle is not None else None
         spectra = order_spectra(
             y,
             samples_per_rev=self.samples_per_rev,
@@ -276,7 +326,9 @@ class OrderSpectraStream:
             overlap=self.overlap,
             rpm=rpm,
             scaling=self.scaling,
+            t=t_all,
+            angle=angle_all,
         )
         next_start = ((y.size - self.block) // self.hop + 1) * self.hop
-        self._y, self._rpm = y[next_start:], rpm[next_start:]
+        self._kept = tuple(a[next_start:] for a in arrays)
         return spectra

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -63,6 +63,22 @@ __all__ = [
 
 #: Edges per piece by default: about 75 s of a 60-tooth wheel at 3500 rpm.
 PIECE_EDGES = 1 << 18
+#: An edge interval this many times as long as both beside it is a pause (a stop, a gap).
+PAUSE_FACTOR = 4.0
+
+
+def _pauses(shaft: ShaftAngle, own: slice) -> np.ndarray:
+    """(angle, time) of the edge before each pause among the piece's own intervals."""
+    dt = np.diff(shaft.t)
+    if dt.size < 3:
+        return np.empty((0, 2))
+    before = np.concatenate([[np.inf], dt[:-1]])
+    after = np.concatenate([dt[1:], [np.inf]])
+    long = dt > PAUSE_FACTOR * np.minimum(before, after)
+    long[: own.start] = False
+    long[max(own.stop - 1, own.start) :] = False
+    k = np.flatnonzero(long)
+    return np.column_stack([shaft.angle[k], shaft.t[k]])
 
 
 def shaft_pieces(
@@ -221,12 +237,18 @@ class RecordSurvey:
         dropout was bridged).
     edges : int
         Edges in the record (after repair).
+    pauses : numpy.ndarray
+        (n, 2) angle (rad) and time (s) of the edge before each pause: an interval
+        more than ``PAUSE_FACTOR`` times as long as both intervals beside it (the
+        shaft stopped, or the recording has a gap). The mean rotation is left out
+        within the smoothing's reach of a pause (it would smear the stop).
     """
 
     errors: np.ndarray
     grid: np.ndarray
     smooth_t: np.ndarray
     edges: int
+    pauses: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
 
 
 def survey_record(
@@ -235,6 +257,7 @@ def survey_record(
     exclude_orders: Sequence[int] = (),
     revolutions: int = 4,
     keep_every: int = 1,
+    geometry: bool = True,
 ) -> RecordSurvey:
     """Tooth errors and mean rotation of a whole record, from its pieces.
 
@@ -249,6 +272,9 @@ def survey_record(
     keep_every : int
         Keep the mean rotation at every this many pitches (it is smooth over
         ``revolutions``; a few points per revolution describe it).
+    geometry : bool
+        Estimate the tooth errors; False gives zeros (a wheel too coarse for the
+        estimate, see :func:`~torsionlab.processing.encoder.geometry_supported`).
 
     Raises
     ------
@@ -266,11 +292,14 @@ def survey_record(
     edges = 0
     grids: list[np.ndarray] = []
     times: list[np.ndarray] = []
+    pauses: list[np.ndarray] = []
     for _, joined, own in with_margins(iterator, margin=_smoothing_margin(revolutions, ppr)):
-        s, c = pitch_sizes(joined, own=own)
-        sizes += s
-        counts += c
+        if geometry:
+            s, c = pitch_sizes(joined, own=own)
+            sizes += s
+            counts += c
         edges += own.stop - own.start
+        pauses.append(_pauses(joined, own))
         mean = _own_mean_rotation(joined, own, revolutions, first_piece=not grids)
         if mean is not None:
             grid, smooth_t, mine = mean
@@ -279,15 +308,29 @@ def survey_record(
             times.append(smooth_t[kept])
     if edges < 3 * ppr + 1:
         raise ProcessingError(f"need at least 3 revolutions of edges, got {edges}")
+    grid, smooth_t = np.concatenate(grids), np.concatenate(times)
+    found = np.concatenate(pauses)
+    if found.size:
+        # the smoothing (twice a triangle of two moving averages over `revolutions`)
+        # reaches this far on either side
+        reach = 2 * revolutions * 2 * np.pi + pitch
+        near = np.zeros(grid.size, dtype=bool)
+        for angle in found[:, 0]:
+            lo, hi = np.searchsorted(grid, [angle - reach, angle + reach])
+            near[lo:hi] = True
+        grid, smooth_t = grid[~near], smooth_t[~near]
+        if grid.size < 2:
+            raise ProcessingError("the record pauses too often to give a speed profile")
+    if not geometry:
+        return RecordSurvey(
+            errors=np.zeros(ppr), grid=grid, smooth_t=smooth_t, edges=edges, pauses=found
+        )
     errors = tooth_errors_from_sizes(sizes, counts, exclude_orders=exclude_orders)
     # compensation moves every edge by errors[tooth] - errors[first tooth]: on average
     # over a revolution, the mean rotation by this much
     shift = float(errors.mean() - errors[first.tooth[0]])
     return RecordSurvey(
-        errors=errors,
-        grid=np.concatenate(grids) + shift,
-        smooth_t=np.concatenate(times),
-        edges=edges,
+        errors=errors, grid=grid + shift, smooth_t=smooth_t, edges=edges, pauses=found
     )
 
 

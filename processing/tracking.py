@@ -1,0 +1,233 @@
+"""What a channel's samples accumulate into, sweep by sweep: RMS per rpm, order cuts, the map.
+
+A channel is read in pieces once; each piece's values go to every sweep whose
+time span they reach (:class:`SweepBins`: one RMS-per-rpm binner per sweep, with
+the sweep's direction), and its angle-domain blocks to :class:`OrderTracks`
+(order cuts with magnitude and phase at every tracked order, each block tagged
+with its time, so that each sweep gets its own part of every cut; and the
+rpm-order map of the whole run). :func:`sweep_curves` turns what was
+accumulated into each sweep's curves and resonances.
+
+Orders are orders of the input shaft; magnitudes RMS in the channel's unit;
+phases rad, of ``cos(order * angle + phase)`` against the reference shaft's angle.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from torsionlab.errors import ProcessingError
+from torsionlab.processing.orders import OrderSpectraStream
+from torsionlab.processing.peaks import Resonance, find_resonances
+from torsionlab.processing.reference import SpeedReference
+from torsionlab.processing.rpmbins import RpmBinner, RpmCurve, RpmMap, RpmMapResult
+from torsionlab.processing.sweeps import Sweep
+
+__all__ = ["OrderCut", "OrderTracks", "SweepBins", "SweepCurves", "order_label", "sweep_curves"]
+
+
+def order_label(order: float) -> str:
+    """``"4"``, ``"1.5"``: how an order names its cut (group names, tables)."""
+    return f"{order:g}"
+
+
+@dataclass(frozen=True)
+class OrderCut:
+    """One order's magnitude and phase against speed, block by block.
+
+    Attributes
+    ----------
+    order : float
+        Order of the input shaft.
+    t, rpm : numpy.ndarray
+        Mean time (s) and input speed (rpm) of each block.
+    magnitude : numpy.ndarray
+        RMS magnitude of the order in each block, in the channel's unit.
+    phase : numpy.ndarray
+        Phase of the order in each block, rad.
+    """
+
+    order: float
+    t: np.ndarray
+    rpm: np.ndarray
+    magnitude: np.ndarray
+    phase: np.ndarray
+
+    def within(self, sweep: Sweep) -> OrderCut:
+        """The blocks inside a sweep's time span."""
+        inside = (self.t >= sweep.t_start) & (self.t <= sweep.t_stop) & np.isfinite(self.rpm)
+        return OrderCut(
+            self.order, self.t[inside], self.rpm[inside], self.magnitude[inside], self.phase[inside]
+        )
+
+
+@dataclass
+class SweepCurves:
+    """A channel's curves over one sweep.
+
+    Attributes
+    ----------
+    sweep : Sweep
+    rms : RpmCurve or None
+        RMS per speed bin (None when no sample of the channel fell in the sweep).
+    peaks : list of Resonance
+        Resonances of the RMS curve (frequencies for the primary order).
+    cuts : dict of float to OrderCut
+        Each tracked order's cut within the sweep.
+    cut_peaks : dict of float to list of Resonance
+        Resonances of each order's cut (frequencies for that order).
+    """
+
+    sweep: Sweep
+    rms: RpmCurve | None
+    peaks: list[Resonance] = field(default_factory=list)
+    cuts: dict[float, OrderCut] = field(default_factory=dict)
+    cut_peaks: dict[float, list[Resonance]] = field(default_factory=dict)
+
+
+class SweepBins:
+    """RMS per rpm of one channel for every sweep (one binner each, in its direction).
+
+    Parameters
+    ----------
+    reference : SpeedReference
+    sweeps : sequence of Sweep
+    bin_rpm : float
+        Bin width, rpm.
+    """
+
+    def __init__(self, reference: SpeedReference, sweeps: Sequence[Sweep], bin_rpm: float) -> None:
+        self.sweeps = list(sweeps)
+        self.binners: list[RpmBinner | None] = []
+        for sweep in self.sweeps:
+            lo, hi = np.searchsorted(reference.t, [sweep.t_start, sweep.t_stop], side="left")
+            span = slice(int(lo), int(min(hi + 1, reference.t.size)))
+            try:
+                binner = reference.binner(bin_rpm, span=span, direction=sweep.direction)
+            except (ValueError, ProcessingError):  # a sweep too short for the profile's points
+                binner = None
+            self.binners.append(binner)
+
+    def add(self, x: np.ndarray, t: np.ndarray, *, samples_per_value: int = 1) -> None:
+        """Add a piece of the channel: values ``x`` at times ``t`` (s, increasing)."""
+        if t.size < 2:
+            return
+        for sweep, binner in zip(self.sweeps, self.binners, strict=True):
+            if binner is None or t[-1] < sweep.t_start or t[0] > sweep.t_stop:
+                continue
+            lo, hi = np.searchsorted(t, [sweep.t_start, sweep.t_stop])
+            binner.add(x[lo : hi + 1], t[lo : hi + 1], samples_per_value=samples_per_value)
+
+    def curves(self) -> list[RpmCurve | None]:
+        """Each sweep's RMS curve (None for a sweep no sample fell in)."""
+        out: list[RpmCurve | None] = []
+        for binner in self.binners:
+            try:
+                out.append(None if binner is None else binner.curve())
+            except ProcessingError:  # no samples in its bins
+                out.append(None)
+        return out
+
+
+class OrderTracks:
+    """Order cuts (magnitude and phase) at several orders and the rpm-order map of one
+    channel, accumulated block by block from its angle-domain signal.
+
+    Parameters
+    ----------
+    samples_per_rev : int
+        Angle-domain rate of the signal (samples per revolution of its shaft).
+    ratio : float
+        Speed of the signal's shaft over the input's (its orders times this are
+        orders of the input).
+    orders : sequence of float
+        Input orders to cut.
+    revolutions : int
+        Block length, revolutions of the signal's shaft.
+    max_order : float
+        Highest input order in the map.
+    reference : SpeedReference
+        Sets the map's speed range.
+    bin_rpm : float
+        Map's bin width, rpm.
+    """
+
+    def __init__(
+        self, *, samples_per_rev: int, ratio: float, orders: Sequence[float], revolutions: int,
+        max_order: float, reference: SpeedReference, bin_rpm: float,
+    ) -> None:  # fmt: skip
+        self.stream = OrderSpectraStream(samples_per_rev=samples_per_rev, revolutions=revolutions)
+        own_orders = np.arange(samples_per_rev * revolutions // 2 + 1) / revolutions
+        shown = own_orders * ratio <= max_order + 1e-9
+        low, high = reference.rpm_range
+        self.map = RpmMap(own_orders[shown] * ratio, bin_rpm=bin_rpm, rpm_min=low, rpm_max=high)
+        self.orders = tuple(orders)
+        self.lines = [int(np.argmin(np.abs(own_orders * ratio - o))) for o in self.orders]
+        self.own_orders = own_orders[self.lines]  # the cut lines, in this shaft's orders
+        self.parts: list[tuple[np.ndarray, ...]] = []
+
+    def add(self, y: np.ndarray, rpm: np.ndarray, t: np.ndarray, angle: np.ndarray) -> None:
+        """Add a piece of the angle-domain signal with each sample's input speed (rpm),
+        time (s) and angle of the signal's shaft (rad)."""
+        spectra = self.stream.add(y, rpm, t=t, angle=angle)
+        if spectra is None:
+            return
+        assert spectra.t is not None and spectra.phase is not None
+        self.map.add(spectra.rpm, spectra.magnitude)
+        lines = self.lines
+        self.parts.append(
+            (
+                spectra.t,
+                spectra.rpm,
+                spectra.magnitude[:, lines].copy(),  # not views of the whole spectra
+                spectra.phase[:, lines].copy(),
+            )
+        )
+
+    def reset(self) -> None:
+        """The signal has a gap: start the blocks afresh."""
+        self.stream.reset()
+
+    def cuts(self) -> dict[float, OrderCut]:
+        """Every order's cut over the whole run (empty when no block was complete)."""
+        if not self.parts:
+            return {}
+        t, rpm, magnitude, phase = (np.concatenate(a) for a in zip(*self.parts, strict=True))
+        return {
+            order: OrderCut(order, t, rpm, magnitude[:, k], phase[:, k])
+            for k, order in enumerate(self.orders)
+        }
+
+    def map_result(self) -> RpmMapResult | None:
+        """The rpm-order map of the whole run (None when no block had a known speed)."""
+        if not self.parts or not any(np.isfinite(p[1]).any() for p in self.parts):
+            return None
+        return self.map.result()
+
+
+def sweep_curves(
+    sweeps: Sequence[Sweep],
+    rms: Sequence[RpmCurve | None],
+    cuts: dict[float, OrderCut],
+    *,
+    primary_order: float,
+) -> list[SweepCurves]:
+    """Each sweep's RMS curve and order cuts, with their resonances."""
+    out = []
+    for sweep, curve in zip(sweeps, rms, strict=True):
+        result = SweepCurves(sweep, curve)
+        if curve is not None:
+            result.peaks = find_resonances(curve.rpm, curve.rms, order=primary_order)
+        for order, cut in cuts.items():
+            part = cut.within(sweep)
+            result.cuts[order] = part
+            # a coast-down's blocks come in falling speed: peaks want rising speed
+            ordering = np.argsort(part.rpm, kind="stable")
+            result.cut_peaks[order] = find_resonances(
+                part.rpm[ordering], part.magnitude[ordering], order=order
+            )
+        out.append(result)
+    return out
