@@ -197,6 +197,8 @@ def demo(
         )
     lone = sorted({round(float(u["frequency_hz"]), 1) for u in comparison.unmatched})
     print(f"  resonances without a partner (Hz): {', '.join(f'{f:g}' for f in lone) or 'none'}")
+    for lone_curve in comparison.not_comparable:
+        print(f"  not comparable: {lone_curve.measured.name}: {lone_curve.reason}")
     print(f"comparison: {out / 'comparison'}")
     from torsionlab.reports.report import write_report
 
@@ -300,19 +302,87 @@ def acquire(
     print(f"recorded {stats.elapsed:.1f} s to {path}: {per_channel}; drops {stats.dropped}")
 
 
+def _print_survey(surveys: Sequence[Any], console: Console) -> None:
+    """One table per replay file: its channels, how to bind them, rate, unit, length."""
+    for survey in surveys:
+        console.print(f"[bold]{survey.path}[/bold]  {survey.description}", highlight=False)
+        if survey.has_frames:
+            console.print('  CAN frames: bind a kind = "can" sensor (replay.channel: the bus)')
+        if not survey.channels:
+            continue
+        table = Table(show_header=True, header_style="bold")
+        for column in ("channel", "replay binding", "rate Hz", "unit", "length", "values"):
+            table.add_column(column)
+        for info in survey.channels:
+            channel, index = info.binding
+            binding = ", ".join(
+                ([f"channel = {json.dumps(channel)}"] if channel else [])
+                + ([f"column = {index}"] if index is not None else [])
+            )
+            table.add_row(
+                info.label,
+                binding,
+                _fmt(info.fs),
+                info.unit or "-",
+                "-" if info.length is None else str(info.length),
+                "edge times" if info.edges else "samples",
+            )
+        console.print(table)
+
+
 @app.command("import")
 def import_(
     sources: Annotated[
-        list[Path], typer.Argument(help="Replay files: CAN logs, MDF4, TDMS, UFF58, CSV.")
+        list[Path],
+        typer.Argument(help="Replay files: CAN logs, MDF4, TDMS, UFF58, text, MAT, WAV."),
     ],
-    config: Annotated[Path, typer.Option("--config", help="Bench configuration (TOML).")],
-    out: Annotated[Path, typer.Option("--out", help="Run file to write (.h5).")],
-    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing run file.")] = False,
+    config: Annotated[
+        Path | None, typer.Option("--config", help="Bench configuration (TOML).")
+    ] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="Run file to write (.h5).")] = None,
+    list_: Annotated[
+        bool, typer.Option("--list", help="Print the channels each file holds; no config needed.")
+    ] = False,
+    starter: Annotated[
+        Path | None,
+        typer.Option(
+            "--starter-config", help="Write a bench configuration binding every channel (TOML)."
+        ),
+    ] = None,
+    fs: Annotated[
+        float | None,
+        typer.Option("--fs", help="Sample rate (Hz) for --starter-config of files with none."),
+    ] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output.")] = False,
 ) -> None:
     """Bring replay files into one run file on one time axis (see docs/bench-config.md)."""
     from torsionlab.acquisition.benchconfig import load_bench_config
     from torsionlab.acquisition.importer import import_files
 
+    if fs is not None and not 0 < fs < float("inf"):
+        raise TorsionlabError(f"must be a positive sample rate in Hz, got {fs}", where="--fs")
+    if list_ or starter is not None:
+        if config is not None or out is not None:
+            raise TorsionlabError(
+                "--list and --starter-config only read the files: import with --config and "
+                "--out in a second call",
+                where="import",
+            )
+        from torsionlab._files import write_text_atomic
+        from torsionlab.acquisition.replay.starter import starter_config, survey
+
+        if list_:
+            _print_survey(survey(sources), _console())
+        if starter is not None:
+            refuse_existing(starter, force=force)  # before reading the files
+            write_text_atomic(starter, starter_config(sources, fs=fs), force=force)
+            print(f"starter configuration: {starter} (check the lines marked CHECK)")
+        return
+    if config is None or out is None:
+        missing = "--config" if config is None else "--out"
+        raise TorsionlabError(
+            f"{missing} is required to import (or --list, --starter-config)", where="import"
+        )
     summary = import_files(sources, load_bench_config(config), out, force=force)
     for sensor, files in summary.sources.items():
         names = ", ".join(Path(f).name for f in files)
@@ -326,11 +396,23 @@ def process(
     run: Annotated[Path, typer.Argument(help="Run file (.h5).")],
     out: Annotated[Path, typer.Option("--out", help="Results file to write (.h5).")],
     order: Annotated[
-        float, typer.Option("--order", help="Excitation order of the input shaft.")
-    ] = 2.0,
+        list[str] | None,
+        typer.Option(
+            "--order",
+            help="Orders of the input shaft to cut, e.g. 1,2,4 (or repeated); the first is "
+            "the primary one (the RMS curves' resonance frequencies). Default 2.",
+        ),
+    ] = None,
     bin_rpm: Annotated[
         float, typer.Option("--bin-rpm", help="Width of the speed bins, rpm.")
     ] = 25.0,
+    sweep_min_rpm: Annotated[
+        float | None,
+        typer.Option(
+            "--sweep-min-rpm",
+            help="Smallest speed span of a sweep, rpm (default: a quarter of the run's range).",
+        ),
+    ] = None,
     config: Annotated[
         Path | None,
         typer.Option(
@@ -349,15 +431,17 @@ def process(
     from torsionlab.acquisition.benchconfig import load_bench_config
     from torsionlab.processing.runprocess import ProcessingParameters, process_run, write_results
 
-    if not order > 0:
-        raise TorsionlabError(f"must be positive, got {order}", where="--order")
+    orders = _orders(order or ["2"])
     if not bin_rpm > 0:
         raise TorsionlabError(f"must be positive, got {bin_rpm}", where="--bin-rpm")
+    if sweep_min_rpm is not None and not 0 < sweep_min_rpm < float("inf"):
+        raise TorsionlabError(f"must be positive, got {sweep_min_rpm}", where="--sweep-min-rpm")
     refuse_existing(out, force=force)  # before the work, not after it
     driveline = load_bench_config(config).driveline if config is not None else None
-    results = process_run(
-        run, ProcessingParameters(order=order, bin_rpm=bin_rpm), driveline=driveline
+    parameters = ProcessingParameters(
+        order=orders[0], more_orders=orders[1:], bin_rpm=bin_rpm, sweep_min_rpm=sweep_min_rpm
     )
+    results = process_run(run, parameters, driveline=driveline)
     path = write_results(results, out, force=force)
     summary = results.summary()
     for warning in results.warnings:
@@ -367,6 +451,22 @@ def process(
         return
     _print_peaks(summary, run)
     print(f"results: {path}")
+
+
+def _orders(texts: list[str]) -> tuple[float, ...]:
+    """``--order 1,2,4`` or ``--order 1 --order 2``: positive finite orders, each once."""
+    orders: list[float] = []
+    for text in texts:
+        for part in text.split(","):
+            try:
+                value = float(part)
+            except ValueError:
+                raise TorsionlabError(f"not a number: {part.strip()!r}", where="--order") from None
+            if not 0 < value < float("inf"):
+                raise TorsionlabError(f"must be positive, got {value:g}", where="--order")
+            if value not in orders:
+                orders.append(value)
+    return tuple(orders)
 
 
 def _rpm_range(text: str) -> tuple[float, float]:
@@ -561,19 +661,25 @@ def compare(
     if as_json:
         print(json.dumps(summary, indent=2))
         return
-    print(f"{measured} against {simulated} (matches within {tolerance:g} %):")
-    print(f"  {'station':<24} {'measured':>12} {'simulated':>12} {'error':>8} {'amplitude':>10}")
+    print(f"{measured} against {simulated} (like quantities; matches within {tolerance:g} %):")
+    for pair in result.pairs:
+        shown = "-" if pair.correlation is None else f"{pair.correlation:.3f}"
+        print(
+            f"  compared {pair.measured.name} with {pair.simulated.name}: {pair.quantity} "
+            f"({pair.unit}), curve correlation {shown}"
+        )
+    for lone_curve in result.not_comparable:
+        m = lone_curve.measured
+        print(f"  not comparable: {m.name} ({m.quantity}, {m.unit}): {lone_curve.reason}")
+    print(f"  {'channel':<28} {'measured':>12} {'simulated':>12} {'error':>8} {'amplitude':>10}")
     for mode in result.modes:
         print(
-            f"  {mode.station:<24} {mode.measured.frequency_hz:9.2f} Hz "
+            f"  {mode.channel:<28} {mode.measured.frequency_hz:9.2f} Hz "
             f"{mode.simulated.frequency_hz:9.2f} Hz {mode.error_pct:+7.2f} % "
             f"{mode.amplitude_ratio:9.3g}x"
         )
     for lone in result.unmatched:
-        print(f"  unmatched {lone['side']}: {lone['station']} {lone['frequency_hz']:.2f} Hz")
-    for name, value in result.correlation.items():
-        shown = "-" if value is None else f"{value:.3f}"
-        print(f"  curve correlation {name}: {shown}")
+        print(f"  unmatched {lone['side']}: {lone['channel']} {lone['frequency_hz']:.2f} Hz")
 
 
 @app.command()
@@ -640,52 +746,45 @@ def calibrate(
     model: Annotated[
         str, typer.Option("--model", help="Built-in model name (paper-2020) or a model file.")
     ] = "paper-2020",
+    tolerance: Annotated[
+        float, typer.Option("--tolerance", help="Largest frequency difference of a pair, %.")
+    ] = 15.0,
+    min_mac: Annotated[
+        float,
+        typer.Option(
+            "--min-mac", help="Least shape MAC of a pair, 0-1 (0: pair by frequency alone)."
+        ),
+    ] = 0.8,
     as_json: Annotated[bool, typer.Option("--json", help="Print the fit as JSON.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
 ) -> None:
-    """Fit shaft stiffnesses of a model to measured resonance frequencies."""
-    import os
-    import tempfile
-
+    """Fit the shaft stiffnesses the measured resonances determine; the others stay fixed."""
     from torsionlab.model.calibrate import calibrate as fit
-    from torsionlab.model.calibrate import calibrated_text
+    from torsionlab.model.calibrate import report_lines, write_calibrated
     from torsionlab.model.description import load_driveline
     from torsionlab.processing.resultsfile import read_results
 
     names = [p.strip() for p in params.split(",") if p.strip()]
     if not names:
         raise TorsionlabError("name at least one shaft", where="--params")
+    if not 0 < tolerance < 100:
+        raise TorsionlabError(f"must be in (0, 100) %, got {tolerance}", where="--tolerance")
+    if not 0 <= min_mac <= 1:
+        raise TorsionlabError(f"must be in [0, 1], got {min_mac}", where="--min-mac")
     refuse_existing(out, force=force)
     driveline = load_driveline(model)
-    result = fit(driveline, read_results(measured), names)
-    text = calibrated_text(Path(driveline.source).read_text(encoding="utf-8"), result)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
-    with os.fdopen(handle, "w", encoding="utf-8") as f:
-        f.write(text)
-    os.replace(temporary, out)
-    for name in result.not_identifiable:
-        print(f"warning: {name} is not identifiable from these resonances", file=sys.stderr)
-    summary: dict[str, Any] = {
-        "factors": result.factors,
-        "modes": [
-            {"station": s, "measured_hz": hz, "error_before_pct": b, "error_after_pct": a}
-            for (s, hz), b, a in zip(
-                result.pairs, result.errors_before_pct, result.errors_after_pct, strict=True
-            )
-        ],
-        "not_identifiable": result.not_identifiable,
-        "out": str(out),
-    }
+    result = fit(
+        driveline, read_results(measured), names, tolerance=tolerance / 100, min_mac=min_mac
+    )
+    write_calibrated(result, out, force=force)
+    for name in result.at_bound:
+        print(f"warning: {name} ended on a bound (x{result.factors[name]:.4f})", file=sys.stderr)
     if as_json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps({**result.summary(), "out": str(out)}, indent=2))
         return
     print("factors: " + ", ".join(f"{n} x{f:.4f}" for n, f in result.factors.items()))
-    for mode in summary["modes"]:
-        print(
-            f"  {mode['station']:<24} {mode['measured_hz']:8.2f} Hz  error "
-            f"{mode['error_before_pct']:+6.2f} % -> {mode['error_after_pct']:+6.2f} %"
-        )
+    for line in report_lines(result):
+        print(line)
     print(f"written: {out}")
 
 
@@ -703,6 +802,22 @@ def _print_peaks(summary: dict[str, Any], run: Path) -> None:
             f"  {peak['channel']:<28} {peak['rpm']:7.0f} rpm {peak['frequency_hz']:7.2f} Hz  "
             f"{peak['amplitude']:.4g} {peak['unit']}  zeta {damping}{edge}"
         )
+    for sweep in summary.get("sweeps", []):
+        print(
+            f"  sweep {sweep['index'] + 1}: {sweep['direction']:<4} "
+            f"{sweep['rpm_start']:.0f} -> {sweep['rpm_stop']:.0f} rpm "
+            f"({sweep['t_start']:.1f} - {sweep['t_stop']:.1f} s, "
+            f"{sweep['rate_rpm_per_s']:+.1f} rpm/s)"
+        )
+        for peak in sweep["resonances"]:
+            if peak["curve"] != "order_cut" or peak["at_edge"]:
+                continue
+            print(
+                f"    {peak['channel']:<26} order {peak['order']:<5g} {peak['rpm']:7.0f} rpm "
+                f"{peak['frequency_hz']:7.2f} Hz  {peak['amplitude']:.4g} {peak['unit']}"
+            )
+    for note in summary.get("notes", []):
+        print(f"  note: {note}")
     for steady in summary["steady"]:
         lines = ", ".join(
             f"{line['label']} {line['frequency_hz']:.2f} Hz" for line in steady["lines"]

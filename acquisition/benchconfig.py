@@ -75,14 +75,15 @@ INPUT_STATION = "input"
 _RUN_KEYS = {"operator", "notes", "title"}
 _GEAR_KEYS = {"input", "output", "ratio", "teeth", "u_joints"}
 _SOURCE_KEYS = {"name", "type"}  # plus options of the source type
-_BINDING_KEYS = {"source", "channel", "file"}
+_BINDING_KEYS = {"source", "channel", "column", "file"}
 _COMMON_KEYS = {"name", "kind", "station", "speed_ratio", "live", "replay"}
 _SENSOR_KEYS: dict[str, set[str]] = {
     "encoder": _COMMON_KEYS | {"ppr", "missing_teeth", "timebase_hz", "edge"},
     "tacho": _COMMON_KEYS
-    | {"ppr", "missing_teeth", "edge", "fs", "unit", "threshold_low", "threshold_high", "serial"},
+    | {"ppr", "missing_teeth", "edge", "fs", "unit", "serial"}
+    | {"threshold_low", "threshold_high", "min_peak_to_peak"},
     "accelerometer": _COMMON_KEYS
-    | {"fs", "unit", "sensitivity", "sensitivity_unit", "serial", "dtype"},
+    | {"fs", "unit", "sensitivity", "sensitivity_unit", "serial", "dtype", "radius", "axis"},
     "analog": _COMMON_KEYS
     | {"fs", "unit", "quantity", "sensitivity", "sensitivity_unit", "serial", "dtype"},
     "can": {"name", "kind", "live", "replay", "database", "fd", "bitrate", "data_bitrate"},
@@ -95,13 +96,16 @@ class Binding:
 
     ``source`` names a live source (``[[source]]``); ``channel`` is the channel in
     that source or in the replay file (MDF4 channel, TDMS ``group/channel``, CSV
-    column, UFF record name, CAN log: unused); ``file`` a glob that picks the
-    replay file among the import sources.
+    column name, MATLAB variable, UFF record name; for a CAN log the logger's bus);
+    ``column`` the 1-based column of a replay file that addresses channels by
+    position (text column, WAV channel, UFF record, column of a MATLAB matrix);
+    ``file`` a glob that picks the replay file among the import sources.
     """
 
     source: str = ""
     channel: str = ""
     file: str = ""
+    column: int | None = None
 
 
 @dataclass(frozen=True)
@@ -119,7 +123,8 @@ class SensorConfig:
 
     ``spec`` is what the run file records for it; a tacho is recorded as an
     encoder (its edges detected from the sampled pulse train), with the pulse
-    train's sample rate and hysteresis levels kept here.
+    train's sample rate and hysteresis levels kept here (``None``: automatic
+    levels, no smaller than ``min_peak_to_peak`` allows).
     """
 
     name: str
@@ -130,6 +135,7 @@ class SensorConfig:
     fs: float | None = None
     threshold_low: float | None = None
     threshold_high: float | None = None
+    min_peak_to_peak: float = 0.0
     database_path: Path | None = None
 
 
@@ -274,6 +280,7 @@ def _binding(value: object, check: _Checker, field_name: str) -> Binding:
         source=check.string(table, "source", field_name, ""),
         channel=check.string(table, "channel", field_name, ""),
         file=check.string(table, "file", field_name, ""),
+        column=check.integer(table, "column", field_name),
     )
 
 
@@ -301,6 +308,35 @@ def _sensor(
         if isinstance(exc, ConfigError):
             raise
         raise check.fail(where, str(exc)) from None
+
+
+def _tacho_levels(
+    table: Mapping[str, Any], check: _Checker, where: str
+) -> tuple[float | None, float | None]:
+    """A tacho's hysteresis levels: two numbers, or ``(None, None)`` for automatic levels.
+
+    Automatic: both ``"auto"``, or both omitted (see docs/bench-config.md).
+    """
+    keys = ("threshold_low", "threshold_high")
+    auto = [key for key in keys if table.get(key, "auto") == "auto"]
+    if len(auto) == 2:
+        return None, None
+    if len(auto) == 1:
+        (missing,) = auto
+        (given,) = set(keys) - {missing}
+        what = "is required for a tacho" if missing not in table else "cannot be automatic"
+        raise check.fail(
+            f"{where}.{missing}",
+            f'{what} with {given} = {table[given]!r} (give both levels, or set both to "auto")',
+        )
+    low = check.number(table, "threshold_low", where, positive=False)
+    high = check.number(table, "threshold_high", where, positive=False)
+    assert low is not None and high is not None
+    if not low < high:
+        raise check.fail(
+            f"{where}.threshold_low", f"must be below threshold_high ({low} >= {high})"
+        )
+    return low, high
 
 
 def _build_sensor(
@@ -374,18 +410,27 @@ def _build_sensor(
         if kind == "encoder":
             return SensorConfig(name, kind, spec, live, replay)
         fs = check.number(table, "fs", where)
-        low = check.number(table, "threshold_low", where, positive=False)
-        high = check.number(table, "threshold_high", where, positive=False)
-        for key, value in (("fs", fs), ("threshold_low", low), ("threshold_high", high)):
-            if value is None:  # levels guessed from the data fail on a shaft at rest
-                raise check.fail(f"{where}.{key}", "is required for a tacho")
-        assert low is not None and high is not None
-        if not low < high:
+        if fs is None:
+            raise check.fail(f"{where}.fs", "is required for a tacho")
+        low, high = _tacho_levels(table, check, where)
+        swing = check.number(table, "min_peak_to_peak", where, positive=False)
+        if swing is not None and swing < 0:
+            raise check.fail(f"{where}.min_peak_to_peak", f"must be >= 0, got {swing!r}")
+        if swing is not None and low is not None:
             raise check.fail(
-                f"{where}.threshold_low", f"must be below threshold_high ({low} >= {high})"
+                f"{where}.min_peak_to_peak",
+                "goes with automatic thresholds only (threshold_low and threshold_high are given)",
             )
         return SensorConfig(
-            name, kind, spec, live, replay, fs=fs, threshold_low=low, threshold_high=high
+            name,
+            kind,
+            spec,
+            live,
+            replay,
+            fs=fs,
+            threshold_low=low,
+            threshold_high=high,
+            min_peak_to_peak=swing or 0.0,
         )
 
     fs = check.number(table, "fs", where)
@@ -416,6 +461,8 @@ def _build_sensor(
         sensitivity_unit=check.string(table, "sensitivity_unit", where, ""),
         serial=check.string(table, "serial", where, ""),
         dtype=dtype,
+        radius=check.number(table, "radius", where),
+        axis=check.string(table, "axis", where, ""),
     )
     return SensorConfig(name, kind, spec, live, replay, fs=fs)
 

@@ -38,6 +38,7 @@ from torsionlab._validate import (
 )
 
 __all__ = [
+    "ACCELERATION_AXES",
     "QUANTITIES",
     "SAMPLE_DTYPES",
     "CanBus",
@@ -58,6 +59,7 @@ QUANTITIES: tuple[str, ...] = (
     "displacement",
     "angle",
     "angular_velocity",
+    "angular_acceleration",
     "torque",
     "force",
     "sound_pressure",
@@ -67,6 +69,10 @@ QUANTITIES: tuple[str, ...] = (
     "temperature",
     "other",
 )
+
+#: How an acceleration channel's sensitive axis lies: along the circumference at
+#: ``radius`` (``"tangential"``), or along a gear body's x, y or z axis (docs/model.md).
+ACCELERATION_AXES: tuple[str, ...] = ("tangential", "x", "y", "z")
 
 #: Which encoder edges are time-stamped.
 EDGE_POLARITIES: tuple[str, ...] = ("rising", "falling", "both")
@@ -96,6 +102,12 @@ class SampledChannel:
         Serial number of the sensor.
     dtype : str
         Stored sample type, one of :data:`SAMPLE_DTYPES`.
+    radius : float, optional
+        An acceleration channel's distance from its station's shaft axis, m: it measures
+        the tangential acceleration ``radius * d2theta/dt2`` of the torsional vibration.
+    axis : str
+        An acceleration channel's axis, one of :data:`ACCELERATION_AXES`, or empty
+        when unknown; ``"tangential"`` (implied by ``radius``) needs ``radius``.
     """
 
     kind: ClassVar[str] = "sampled"
@@ -109,12 +121,30 @@ class SampledChannel:
     sensitivity_unit: str = ""
     serial: str = ""
     dtype: str = "float32"
+    radius: float | None = None
+    axis: str = ""
 
     def __post_init__(self) -> None:
         identifier("name", self.name)
         object.__setattr__(self, "fs", positive_finite("fs", self.fs))
         one_of("quantity", self.quantity, QUANTITIES)
         one_of("dtype", self.dtype, SAMPLE_DTYPES)
+        if self.radius is not None or self.axis:
+            if self.quantity != "acceleration":
+                raise ValueError(
+                    f"radius and axis describe an acceleration channel, not {self.quantity!r}"
+                )
+            if self.axis:
+                one_of("axis", self.axis, ACCELERATION_AXES)
+        if self.radius is not None:
+            object.__setattr__(self, "radius", positive_finite("radius", self.radius))
+            if self.axis not in ("", "tangential"):
+                raise ValueError(
+                    f"radius={self.radius!r} is for the tangential axis, not axis={self.axis!r}"
+                )
+            object.__setattr__(self, "axis", "tangential")
+        elif self.axis == "tangential":
+            raise ValueError("axis='tangential' needs the radius (m)")
         if self.sensitivity is not None:
             object.__setattr__(self, "sensitivity", finite("sensitivity", self.sensitivity))
 

@@ -12,7 +12,13 @@ pulse trains become edges, CAN frames are decoded with the bus's database, all
 through the same pipeline as live recording. Any error removes the unfinished
 output: an import can always be repeated, and no half-written run file is left.
 
-Encoder sensors read from a data channel take its values as edge times in s.
+A binding names a channel (``replay.channel``), a 1-based column (``replay.column``:
+text columns, WAV channels, UFF records), or both (a column of a MATLAB matrix). Files
+without a time base take the sensor's ``fs``. Encoder sensors read from a data channel
+take its values as edge times in s (a one-column edge list, a time vector).
+
+What files hold, and a bench configuration binding all of it (``torsionlab import
+--list`` and ``--starter-config``), are in :mod:`torsionlab.acquisition.replay.starter`.
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torsionlab.acquisition.benchconfig import BenchConfig, SensorConfig
+from torsionlab.acquisition.benchconfig import BenchConfig, Binding, SensorConfig
 from torsionlab.acquisition.blocks import (
     Block,
     CountBlock,
@@ -64,6 +70,14 @@ def _candidates(sensor: SensorConfig, files: list[ReplayFile], *, frames: bool) 
     return chosen
 
 
+def _binding_text(binding: Binding) -> str:
+    """A replay binding as errors name it: ``channel 'acc'``, ``column 2``, or both."""
+    parts = [f"channel {binding.channel!r}"] if binding.channel else []
+    if binding.column is not None:
+        parts.append(f"column {binding.column}")
+    return " ".join(parts)
+
+
 def _assign(config: BenchConfig, files: list[ReplayFile]) -> dict[str, list[ReplayFile]]:
     """The file(s) each sensor's data come from."""
     where = str(config.path or "bench config")
@@ -77,27 +91,27 @@ def _assign(config: BenchConfig, files: list[ReplayFile]) -> dict[str, list[Repl
                 )
             assignment[sensor.name] = logs
             continue
-        if sensor.replay is None or not sensor.replay.channel:
+        if sensor.replay is None or not (sensor.replay.channel or sensor.replay.column):
             raise ConfigError(
-                'has no replay channel (add replay = { channel = "..." })',
+                'has no replay channel (add replay = { channel = "..." } or { column = N })',
                 where=f"{where}: sensor {sensor.name!r}",
             )
-        channel = sensor.replay.channel
+        channel, column = sensor.replay.channel, sensor.replay.column
+        what = _binding_text(sensor.replay)
         data_files = _candidates(sensor, files, frames=False)
-        holding = [f for f in data_files if channel in f.channels()]
+        holding = [f for f in data_files if f.holds(channel, column)]
         if len(holding) > 1:
             names = ", ".join(f.path.name for f in holding)
             raise ConfigError(
-                f"channel {channel!r} is in several sources ({names}); pick one with replay.file",
+                f"{what} is in several sources ({names}); pick one with replay.file",
                 where=f"{where}: sensor {sensor.name!r}",
             )
         if not holding:
             if len(data_files) == 1:
-                raise data_files[0].missing(channel, sensor.name)
+                raise data_files[0].missing(channel, sensor.name, column)
             names = ", ".join(f.path.name for f in data_files) or "none"
             raise SourceError(
-                f"channel {channel!r} of sensor {sensor.name!r} is in none of the sources "
-                f"({names})",
+                f"{what} of sensor {sensor.name!r} is in none of the sources ({names})",
                 where=where,
             )
         assignment[sensor.name] = holding
@@ -114,10 +128,10 @@ def _sensor_blocks(sensor: SensorConfig, file: ReplayFile, offset: float) -> Ite
             yield FrameBlock(sensor.name, frames)
         return
     assert sensor.replay is not None
-    channel = sensor.replay.channel
+    channel, column = sensor.replay.channel, sensor.replay.column
     finite = 0
     if isinstance(spec, EncoderChannel) and sensor.kind == "encoder":
-        for values in file.read_values(channel, sensor=sensor.name):
+        for values in file.read_values(channel, sensor=sensor.name, column=column):
             usable = np.isfinite(values)
             finite += int(np.count_nonzero(usable))
             if not usable.all():
@@ -131,19 +145,21 @@ def _sensor_blocks(sensor: SensorConfig, file: ReplayFile, offset: float) -> Ite
                     sensor.name, ticks, timebase_hz=spec.timebase_hz, tick_offset=spec.tick_offset
                 )
     else:
-        for piece in file.read_channel(channel, sensor=sensor.name):
+        declared = spec.fs if isinstance(spec, SampledChannel) else sensor.fs
+        pieces = file.read_channel(channel, sensor=sensor.name, column=column, fs=declared)
+        for piece in pieces:
             finite += int(np.count_nonzero(np.isfinite(piece.samples)))
-            declared = spec.fs if isinstance(spec, SampledChannel) else sensor.fs
             if declared is not None and not np.isclose(piece.fs, declared, rtol=1e-6):
                 raise SourceError(
-                    f"channel {channel!r} is sampled at {piece.fs:.9g} Hz, sensor {sensor.name!r} "
-                    f"declares fs={declared:.9g} Hz",
+                    f"{_binding_text(sensor.replay)} is sampled at {piece.fs:.9g} Hz, "
+                    f"sensor {sensor.name!r} declares fs={declared:.9g} Hz",
                     where=file.path,
                 )
             yield SampledBlock(sensor.name, piece.t0 + offset, piece.fs, piece.samples)
     if finite == 0:
         raise SourceError(
-            f"channel {channel!r} of sensor {sensor.name!r} holds no finite value", where=file.path
+            f"{_binding_text(sensor.replay)} of sensor {sensor.name!r} holds no finite value",
+            where=file.path,
         )
 
 
@@ -202,6 +218,9 @@ def import_files(
                             writer.write(processed)
                             if not isinstance(processed, SignalBlock):  # frames, not values
                                 count += block_size(processed)
+                for processed in pipeline.flush(sensor.name):  # edges a tacho held back
+                    writer.write(processed)
+                    count += block_size(processed)
                 summary.counts[sensor.name] = count
             pipeline.finish()
         except BaseException:

@@ -1,7 +1,11 @@
 """What happens to blocks between a source and the sinks, for live recording and import alike.
 
 * A tacho's sampled pulse train becomes edge times (two-level hysteresis,
-  sub-sample interpolation; :mod:`~torsionlab.acquisition.pulses`).
+  sub-sample interpolation, given or automatic levels;
+  :mod:`~torsionlab.acquisition.pulses`). With automatic levels, edges are held
+  back until the pulse train is recognised: :meth:`SensorPipeline.flush` hands
+  over the rest at the end of a stream, :meth:`SensorPipeline.finish` also refuses
+  a tacho that never gave a pulse.
 * Raw CAN frames are kept and, where the bus has a signal database, decoded
   into signal series; unknown ids and decoding failures are counted.
 * Blocks for channels the configuration does not declare are refused.
@@ -80,6 +84,7 @@ class SensorPipeline:
                 low=sensor.threshold_low,
                 high=sensor.threshold_high,
                 edge=getattr(sensor.spec, "edge", "rising"),
+                min_peak_to_peak=sensor.min_peak_to_peak,
                 name=sensor.name,
             )
             self._tachos[sensor.name] = detector
@@ -103,7 +108,36 @@ class SensorPipeline:
             out.append(CountBlock(bus, "decode_errors", result.errors))
         return out
 
-    def finish(self) -> None:
-        """Checks at the end of a recording or import (a database that never matched)."""
+    def flush(self, channel: str | None = None) -> list[Block]:
+        """Edge blocks the tachos (or the tacho ``channel``) still hold, at the end of a stream.
+
+        Raises
+        ------
+        SourceError
+            If a tacho's pulses are not resolved by its sample rate.
+        """
+        names = list(self._tachos) if channel is None else [channel]
+        out: list[Block] = []
+        for name in names:
+            detector = self._tachos.get(name)
+            edges = detector.flush() if detector is not None else np.empty(0)
+            if edges.size:
+                out.append(EdgeBlock(name, edges))
+        return out
+
+    def finish(self) -> list[Block]:
+        """Checks at the end of a recording or import; the edge blocks still held back.
+
+        Raises
+        ------
+        SourceError
+            If a tacho never gave a pulse (the shaft never turned, or its levels are wrong).
+        ConfigError
+            If a CAN database never matched a frame.
+        """
+        out = self.flush()
+        for detector in self._tachos.values():
+            detector.finish()  # what flush held back has come out: only the check is left
         for decoder in self._decoders.values():
             decoder.check()
+        return out

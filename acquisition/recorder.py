@@ -161,7 +161,10 @@ class Recorder:
             self._drops[key] = self._drops.get(key, 0) + block_size(block)
 
     def _dispatch(self, block: Block) -> None:
-        for out in self.pipeline.process(block):
+        self._deliver(self.pipeline.process(block))
+
+    def _deliver(self, blocks: list[Block]) -> None:
+        for out in blocks:
             for sink in self.sinks:
                 sink.write(out)
             self.stats.add(out, self._encoders)
@@ -234,6 +237,7 @@ class Recorder:
                 source.stop()
             while not self._queue.empty():  # what the readers delivered before they stopped
                 self._dispatch(self._queue.get_nowait())
+            self._deliver(self.pipeline.flush())  # edges a tacho held back
             self._flush_drops()
         if self._errors:
             error = self._errors[0]

@@ -5,7 +5,12 @@ virtual encoder (edge times where its physical angle passes each of ``ppr``
 even positions, float seconds) and the input torque a sampled channel, so
 ``torsionlab process`` treats it as it treats the bench. A stepped sweep
 becomes a results file (``docs/results-format.md``) with each station's RMS per
-speed point and its resonances, its provenance the model.
+speed point and its resonances, its provenance the model: per station the
+torsional angle (curve ``<station>``, rad), angular velocity
+(``<station>.angular_velocity``, rad/s) and acceleration
+(``<station>.angular_acceleration``, rad/s^2), and per gear body the translation
+acceleration along each axis (``<body>.<x|y|z>.acceleration``, m/s^2, station
+``<body>``, attribute ``axis``), each curve with its ``quantity``.
 
 Both carry the model's name, the SHA-256 of its text and its assumptions.
 """
@@ -26,6 +31,7 @@ from torsionlab.model.description import Driveline
 from torsionlab.model.modal import excitation_orders
 from torsionlab.model.simulate import RunupResult, SweepResult
 from torsionlab.processing.peaks import find_resonances
+from torsionlab.processing.quantities import UNITS
 from torsionlab.processing.rpmbins import RpmCurve
 from torsionlab.processing.runprocess import (
     ProcessingParameters,
@@ -107,32 +113,54 @@ def write_sweep(
     spectra: tuple[float, float, dict[str, tuple[np.ndarray, np.ndarray]]] | None = None,
     force: bool = False,
 ) -> tuple[Path, RunResults]:
-    """A results file of a stepped sweep: RMS per speed point and resonances per station,
-    and with ``spectra = (rpm, window_s, {station: (f_hz, amplitude)})`` the fixed-speed
-    spectra at that speed with the model's excitation lines."""
+    """A results file of a stepped sweep: RMS per speed point and resonances of every
+    station's angle, angular velocity and acceleration and of every gear body's
+    translation accelerations (see the module notes), and with ``spectra = (rpm,
+    window_s, {station: (f_hz, amplitude)})`` the fixed-speed spectra at that speed with
+    the model's excitation lines."""
     order = driveline.excitation.order if driveline.excitation else 2.0
     step = float(np.median(np.diff(result.rpm))) if result.rpm.size > 1 else 0.0
-    stations = []
-    for k, station in enumerate(result.stations):
-        rms = result.rms[:, k]
-        curve = RpmCurve(
-            rpm=result.rpm,
-            rms=rms,
-            count=result.windows,
-            spread=np.full(rms.size, np.nan),
-            bin_rpm=step,
-            direction="up",
+
+    def curve(
+        name: str, station: str, quantity: str, rms: np.ndarray, **extra: str
+    ) -> StationResult:
+        return StationResult(
+            name=name,
+            kind="simulated",
+            station=station,
+            unit=UNITS[quantity],
+            rms=RpmCurve(
+                rpm=result.rpm,
+                rms=rms,
+                count=result.windows,
+                spread=np.full(rms.size, np.nan),
+                bin_rpm=step,
+                direction="up",
+            ),
+            order_rpm=np.empty(0),
+            order_magnitude=np.empty(0),
+            peaks=find_resonances(result.rpm, rms, order=order),
+            attributes={"quantity": quantity, **extra},
         )
+
+    stations = [curve(s, s, "angle", result.rms[:, k]) for k, s in enumerate(result.stations)]
+    for quantity, values in (
+        ("angular_velocity", result.velocity_rms),
+        ("angular_acceleration", result.acceleration_rms),
+    ):
+        stations += [
+            curve(f"{s}.{quantity}", s, quantity, values[:, k])
+            for k, s in enumerate(result.stations)
+        ]
+    for k, translation in enumerate(result.body_translations):
+        body, axis = translation.rsplit(".", 1)
         stations.append(
-            StationResult(
-                name=station,
-                kind="simulated",
-                station=station,
-                unit="rad",
-                rms=curve,
-                order_rpm=np.empty(0),
-                order_magnitude=np.empty(0),
-                peaks=find_resonances(result.rpm, rms, order=order),
+            curve(
+                f"{translation}.acceleration",
+                body,
+                "acceleration",
+                result.body_acceleration_rms[:, k],
+                axis=axis,
             )
         )
     provenance = model_provenance(driveline)

@@ -18,6 +18,8 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from torsionlab.errors import ConfigError
@@ -25,7 +27,7 @@ from torsionlab.model.assembly import assemble
 from torsionlab.model.description import Driveline
 from torsionlab.model.equations import load_regulator
 
-__all__ = ["harmonic_response", "response_order"]
+__all__ = ["harmonic_response", "response_order", "response_solver"]
 
 
 def response_order(driveline: Driveline) -> float:
@@ -36,8 +38,10 @@ def response_order(driveline: Driveline) -> float:
     return e.order * driveline.node(e.node).speed_ratio / driveline.input_speed_ratio
 
 
-def harmonic_response(driveline: Driveline, rpm: np.ndarray) -> dict[str, np.ndarray]:
-    """RMS torsional angle (rad, physical) of every station at each input speed (rpm)."""
+def response_solver(driveline: Driveline) -> Callable[[np.ndarray], dict[str, np.ndarray]]:
+    """The linear model assembled once: a function from input speeds (rpm) to the RMS
+    torsional angle (rad, physical) of every station, for evaluating many speeds of one
+    driveline (a calibration refines its peaks with it)."""
     e = driveline.excitation
     order = response_order(driveline)
     assert e is not None
@@ -50,11 +54,20 @@ def harmonic_response(driveline: Driveline, rpm: np.ndarray) -> dict[str, np.nda
     ratio_in = driveline.node(e.node).speed_ratio
     force = np.zeros(model.mass.shape[0], complex)
     force[model.index(e.node)] = ratio_in * e.torque_amplitude  # frame torque
-    stations = [n for n in driveline.inertias if n.station]
-    rms = {n.station: np.empty(np.size(rpm)) for n in stations}
-    for k, r in enumerate(np.atleast_1d(rpm)):
-        omega = order * r * 2 * np.pi / 60
-        x = np.linalg.solve(model.stiffness - omega**2 * model.mass + 1j * omega * damping, force)
-        for n in stations:
-            rms[n.station][k] = n.speed_ratio * abs(x[model.index(n.name)]) / np.sqrt(2)
-    return rms
+    stations = [
+        (n.station, model.index(n.name), n.speed_ratio) for n in driveline.inertias if n.station
+    ]
+
+    def solve(rpm: np.ndarray) -> dict[str, np.ndarray]:
+        omega = order * np.atleast_1d(np.asarray(rpm, dtype=np.float64)) * 2 * np.pi / 60
+        w = omega[:, None, None]
+        matrices = model.stiffness - w**2 * model.mass + 1j * w * damping
+        x = np.linalg.solve(matrices, np.broadcast_to(force, (omega.size, force.size))[..., None])
+        return {s: ratio * np.abs(x[:, i, 0]) / np.sqrt(2) for s, i, ratio in stations}
+
+    return solve
+
+
+def harmonic_response(driveline: Driveline, rpm: np.ndarray) -> dict[str, np.ndarray]:
+    """RMS torsional angle (rad, physical) of every station at each input speed (rpm)."""
+    return response_solver(driveline)(rpm)

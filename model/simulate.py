@@ -6,7 +6,11 @@ stiffness and error harmonics) ramp in smoothly over ``ramp_s``, and the RMS of
 each station's torsional angle (physical angle about its nominal rotation,
 linear trend removed) is taken over whole common periods of the excitations
 (model notes I-27: T0 = 27 input revolutions for the paper's ratios), window
-after window until two consecutive ones agree within ``tolerance``. All points
+after window until two consecutive ones agree within ``tolerance``. The same
+windows give each station's RMS angular velocity and acceleration about the
+nominal rotation (velocities are states; accelerations come from the equations
+of motion at each step, no finite differences) and every gear body's RMS
+translation acceleration along x, y and z. All points
 are integrated at once by a compiled fixed-step RK4 (numba, in parallel over
 the points); the step is the smaller of ``2 / omega_max`` of the linearization
 (RK4 stays stable below 2.8) and 40 steps per period of the fastest excitation
@@ -29,6 +33,7 @@ from fractions import Fraction
 import numpy as np
 from numba import njit, prange
 
+from torsionlab.model.assembly import body_block
 from torsionlab.model.description import Driveline
 from torsionlab.model.equations import Equations, compile_equations, node_state, rhs
 from torsionlab.model.modal import excitation_orders
@@ -74,6 +79,13 @@ class SweepResult:
     stations : list of str
     rms : numpy.ndarray
         (points, stations) RMS torsional angle, rad (physical angle of each station).
+    velocity_rms, acceleration_rms : numpy.ndarray
+        (points, stations) RMS angular velocity (rad/s) and acceleration (rad/s^2) of
+        each station's physical angle about its nominal rotation, over the same windows.
+    body_translations : list of str
+        ``"body.x"``, ``"body.y"``, ``"body.z"`` of every gear body.
+    body_acceleration_rms : numpy.ndarray
+        (points, translations) RMS translation acceleration of the bodies, m/s^2.
     windows : numpy.ndarray
         Common periods integrated per point before the RMS settled.
     settled : numpy.ndarray
@@ -94,6 +106,17 @@ class SweepResult:
     rhs_evaluations: int
     wall_s: float
     step_s: np.ndarray
+    velocity_rms: np.ndarray
+    acceleration_rms: np.ndarray
+    body_translations: list[str]
+    body_acceleration_rms: np.ndarray
+
+
+@njit(cache=True)
+def _spread(total: float, squares: float, n: float) -> float:
+    """RMS about the mean of ``n`` samples of sum ``total`` and sum of squares ``squares``."""
+    mean = total / n
+    return math.sqrt(max(squares / n - mean * mean, 0.0))
 
 
 @njit(cache=True)
@@ -137,15 +160,22 @@ def _rk4_step(t, y, h, k1, k2, k3, k4, tmp, work, params):
 @njit(cache=True, parallel=True)
 def _sweep_kernel(
     y0, steps_settle, steps_window, h, runs, max_windows, tolerance, station_nodes,
-    station_ratio, work_size, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm,
+    station_ratio, body_coordinates, work_size, ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm,
+    bk, bc, mb, dm,
 ):  # fmt: skip
     points = y0.shape[0]
     stations = station_nodes.size
+    translations = body_coordinates.size
     rms = np.zeros((points, stations))
+    velocity = np.zeros((points, stations))
+    acceleration = np.zeros((points, stations))
+    body_acceleration = np.zeros((points, translations))
     windows = np.zeros(points, dtype=np.int64)
     settled = np.zeros(points, dtype=np.bool_)
     for p in prange(points):
         y = y0[p].copy()
+        total = y.size // 2
+        first_body = total - bm.size  # the bodies' coordinates follow the torsional ones
         k1, k2, k3, k4, tmp, work, theta, rate, d1, d2 = _scratch(y.size, ng.size, work_size)
         run = runs[p]
         params = (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
@@ -156,31 +186,60 @@ def _sweep_kernel(
         previous = np.full(stations, -1.0)
         current = np.zeros(stations)
         offset = np.zeros(stations)
+        rate_offset = np.zeros(stations)
         for w in range(max_windows):
             sums = np.zeros((stations, 6))
+            # sums and sums of squares: angular velocity, angular acceleration; bodies
+            moments = np.zeros((stations, 4))
+            body_moments = np.zeros((translations, 2))
             t_start = t
-            # each station's angle about its nominal rotation at the window's start: the sums
-            # then hold small numbers (a static wind-up of 0.1 rad would drown 1e-7 rad)
+            # each station's angle and rate about its nominal rotation at the window's start:
+            # the sums then hold small numbers (a static wind-up of 0.1 rad would drown 1e-7 rad)
             node_state(y, ng, cl, ch, theta, rate, d1, d2, run[4])
             nominal = run[0] * t + 0.5 * run[1] * t * t
+            speed = run[0] + run[1] * t
             for s in range(stations):
                 offset[s] = station_ratio[s] * (theta[station_nodes[s]] - nominal)
+                rate_offset[s] = station_ratio[s] * (rate[station_nodes[s]] - speed)
             for _ in range(steps_window[p]):
-                _rk4_step(t, y, h[p], k1, k2, k3, k4, tmp, work, params)
-                t += h[p]
+                # every sample at a step's start: the step's first stage k1 is the state's
+                # derivative there (k1[g] = q', k1[total + g] = q'' of coordinate g)
                 node_state(y, ng, cl, ch, theta, rate, d1, d2, run[4])
+                _rk4_step(t, y, h[p], k1, k2, k3, k4, tmp, work, params)
                 nominal = run[0] * t + 0.5 * run[1] * t * t
+                speed = run[0] + run[1] * t
                 tau = t - t_start
                 for s in range(stations):
-                    x = station_ratio[s] * (theta[station_nodes[s]] - nominal) - offset[s]
+                    node = station_nodes[s]
+                    g = ng[node]
+                    x = station_ratio[s] * (theta[node] - nominal) - offset[s]
                     sums[s, 0] += 1.0
                     sums[s, 1] += tau
                     sums[s, 2] += tau * tau
                     sums[s, 3] += x
                     sums[s, 4] += x * tau
                     sums[s, 5] += x * x
+                    v = station_ratio[s] * (rate[node] - speed) - rate_offset[s]
+                    # theta'' = Phi'' q'^2 + Phi' q'' (the node's angle through its U-joints)
+                    a = station_ratio[s] * (
+                        d2[node] * k1[g] * k1[g] + d1[node] * k1[total + g] - run[1]
+                    )
+                    moments[s, 0] += v
+                    moments[s, 1] += v * v
+                    moments[s, 2] += a
+                    moments[s, 3] += a * a
+                for b in range(translations):
+                    a = k1[total + first_body + body_coordinates[b]]
+                    body_moments[b, 0] += a
+                    body_moments[b, 1] += a * a
+                t += h[p]
+            n_samples = float(steps_window[p])
             for s in range(stations):
                 current[s] = _window_rms(sums[s])
+                velocity[p, s] = _spread(moments[s, 0], moments[s, 1], n_samples)
+                acceleration[p, s] = _spread(moments[s, 2], moments[s, 3], n_samples)
+            for b in range(translations):
+                body_acceleration[p, b] = _spread(body_moments[b, 0], body_moments[b, 1], n_samples)
             windows[p] = w + 1
             done = w > 0
             largest = 0.0
@@ -198,7 +257,7 @@ def _sweep_kernel(
                 break
         for s in range(stations):
             rms[p, s] = current[s]
-    return rms, windows, settled
+    return rms, velocity, acceleration, body_acceleration, windows, settled
 
 
 def _frame_speed(equations: Equations, rpm: float) -> float:
@@ -230,7 +289,8 @@ def stepped_sweep(
     max_windows: int = 6,
     equations: Equations | None = None,
 ) -> SweepResult:
-    """RMS torsional angle of every station at each input speed, at steady state.
+    """RMS torsional angle, angular velocity and acceleration of every station and the gear
+    bodies' translation accelerations at each input speed, at steady state.
 
     Parameters
     ----------
@@ -263,14 +323,20 @@ def stepped_sweep(
     h = window_s / steps_window  # whole periods exactly
     steps_settle = np.ceil(max(settle_s, ramp_s) / h).astype(np.int64)
     runs = np.array([equations.run_vector(_frame_speed(equations, r), 0.0, ramp_s) for r in rpm])
+    bodies = body_block(driveline).names  # "body.dof", in the order of their coordinates
+    translations = [name for name in bodies if name.rsplit(".", 1)[1] in ("x", "y", "z")]
+    body_coordinates = np.array([bodies.index(name) for name in translations], dtype=np.int64)
     start = time.perf_counter()
-    rms, windows, settled = _sweep_kernel(
+    rms, velocity, acceleration, body_acceleration, windows, settled = _sweep_kernel(
         y0, steps_settle, steps_window, h, runs, max_windows, tolerance, station_nodes,
-        station_ratio, equations.work_size(), *equations.params,
+        station_ratio, body_coordinates, equations.work_size(), *equations.params,
     )  # fmt: skip
     wall = time.perf_counter() - start
     evaluations = int(4 * np.sum(steps_settle + windows * steps_window))
-    return SweepResult(rpm, stations, rms, windows, settled, evaluations, wall, h)
+    return SweepResult(
+        rpm, stations, rms, windows, settled, evaluations, wall, h, velocity, acceleration,
+        translations, body_acceleration,
+    )  # fmt: skip
 
 
 def reference_point(

@@ -36,7 +36,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.signal import butter, resample_poly, sosfiltfilt
@@ -149,10 +149,9 @@ class OrderSpectra:
         ``"rms"`` or ``"peak"``.
     t : numpy.ndarray or None
         Mean time of each block, s (when the samples' times were given).
-    phase : numpy.ndarray or None
-        (blocks, orders) phase, rad, in (-pi, pi]: the order ``o`` component of the
-        block is ``cos(o * angle + phase)`` against the shaft angle the signal was
-        resampled in (when the samples' angles were given).
+    start_angle : numpy.ndarray or None
+        Shaft angle of each block's first sample, rad (when the samples' angles were
+        given): what :meth:`phase` refers to.
     """
 
     orders: np.ndarray
@@ -160,7 +159,26 @@ class OrderSpectra:
     magnitude: np.ndarray
     scaling: str
     t: np.ndarray | None = None
-    phase: np.ndarray | None = None
+    start_angle: np.ndarray | None = None
+    complex_spectrum: np.ndarray | None = field(default=None, repr=False)
+
+    def phase(self, order: float) -> np.ndarray:
+        """Phase of one order in every block, rad in (-pi, pi]: the block's order ``o``
+        component is ``cos(o * angle + phase)`` against the shaft angle the signal was
+        resampled in.
+
+        Raises
+        ------
+        ValueError
+            If the spectra were made without the samples' angles.
+        """
+        if self.start_angle is None or self.complex_spectrum is None:
+            raise ValueError("phase needs the samples' angles (order_spectra(..., angle=))")
+        k = self.line(order)
+        # bin k of a block starting at angle a0 holds exp(i (o a0 + phase)), o = orders[k]
+        return np.angle(
+            self.complex_spectrum[:, k] * np.exp(-1j * self.orders[k] * self.start_angle)
+        )
 
     def line(self, order: float) -> int:
         """Index of the order line nearest ``order``."""
@@ -224,18 +242,15 @@ def order_spectra(
     if scaling == "rms":
         spectrum[:, 1:] /= np.sqrt(2.0)
     orders = np.arange(spectrum.shape[1]) / revolutions
-    phase = None
-    if angle is not None:
-        # bin k of a block starting at angle a0 holds exp(i (o a0 + phase)) for o = k / revolutions
-        start_angle = np.asarray(angle, dtype=np.float64)[starts]
-        phase = np.angle(complex_spectrum * np.exp(-1j * np.outer(start_angle, orders)))
+    with_angle = angle is not None
     return OrderSpectra(
         orders,
         _block_means(rpm, starts, n),
         spectrum,
         scaling,
         t=None if t is None else _block_means(t, starts, n),
-        phase=phase,
+        start_angle=np.asarray(angle, dtype=np.float64)[starts] if with_angle else None,
+        complex_spectrum=complex_spectrum if with_angle else None,
     )
 
 

@@ -31,19 +31,27 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import h5py
 import numpy as np
 
 from torsionlab.acquisition import runformat as fmt
 from torsionlab.acquisition.runreader import open_hdf5
 from torsionlab.errors import RunFileError
 from torsionlab.processing.peaks import Resonance
+from torsionlab.processing.quantities import station_quantity
+from torsionlab.processing.sweeps import Sweep
 
-__all__ = ["ResultsFile", "StationCurve", "read_results"]
+__all__ = ["ResultsFile", "StationCurve", "SweepPeak", "read_results"]
 
 
 @dataclass(frozen=True)
 class StationCurve:
-    """One channel's RMS curve and resonances from a results file."""
+    """One channel's RMS curve and resonances from a results file.
+
+    ``quantity`` is what the curve measures (:mod:`~torsionlab.processing.quantities`;
+    from the kind and unit for files without the attribute); ``radius`` (m) and
+    ``axis`` tell how an accelerometer sits, where the bench configuration said.
+    """
 
     name: str
     station: str
@@ -52,6 +60,21 @@ class StationCurve:
     rpm: np.ndarray
     rms: np.ndarray
     peaks: list[Resonance]
+    quantity: str = ""
+    radius: float | None = None
+    axis: str = ""
+    sweep_peaks: tuple[SweepPeak, ...] = ()
+
+
+@dataclass(frozen=True)
+class SweepPeak:
+    """A resonance of one sweep's curve: the RMS curve (``curve = "rms"``, frequency for
+    the primary order) or an order's cut (``curve = "order_cut"``)."""
+
+    sweep: int
+    curve: str
+    order: float
+    peak: Resonance
 
 
 @dataclass(frozen=True)
@@ -62,6 +85,7 @@ class ResultsFile:
     order: float
     stations: dict[str, StationCurve]
     attributes: dict[str, object]
+    sweeps: tuple[Sweep, ...] = ()
 
 
 def _text(value: object) -> str:
@@ -89,26 +113,56 @@ def read_results(path: str | os.PathLike[str]) -> ResultsFile:
         parameters = json.loads(_text(file.attrs.get("parameters", "{}")))
         stations = {}
         for name, group in file.get("stations", {}).items():
-            peaks_group = group["peaks"]
-            damping = peaks_group["damping_ratio"][:]
-            peaks = [
-                Resonance(
-                    rpm=float(peaks_group["rpm"][k]),
-                    frequency_hz=float(peaks_group["frequency_hz"][k]),
-                    amplitude=float(peaks_group["amplitude"][k]),
-                    prominence=float(peaks_group["prominence"][k]),
-                    damping_ratio=None if np.isnan(damping[k]) else float(damping[k]),
-                    at_edge=bool(peaks_group["at_edge"][k]),
-                )
-                for k in range(peaks_group["rpm"].shape[0])
-            ]
+            peaks = _peaks(group["peaks"])
+            kind, unit = _text(group.attrs.get("kind", "")), _text(group.attrs.get("unit", ""))
+            radius = group.attrs.get("radius")
             stations[name] = StationCurve(
                 name=name,
                 station=_text(group.attrs.get("station", "")) or name,
-                kind=_text(group.attrs.get("kind", "")),
-                unit=_text(group.attrs.get("unit", "")),
+                kind=kind,
+                unit=unit,
                 rpm=group["rms_vs_rpm/rpm"][:],
                 rms=group["rms_vs_rpm/rms"][:],
                 peaks=peaks,
+                quantity=_text(group.attrs.get("quantity", "")) or station_quantity(kind, unit),
+                radius=None if radius is None else float(radius),
+                axis=_text(group.attrs.get("axis", "")),
+                sweep_peaks=_sweep_peaks(group, float(parameters.get("order", 2.0))),
             )
-    return ResultsFile(path, float(parameters.get("order", 2.0)), stations, attributes)
+        sweeps = _sweeps(file["sweeps"]) if "sweeps" in file else ()
+    order = float(parameters.get("order", 2.0))
+    return ResultsFile(path, order, stations, attributes, sweeps)
+
+
+def _peaks(group: h5py.Group) -> list[Resonance]:
+    damping = group["damping_ratio"][:]
+    return [
+        Resonance(
+            rpm=float(group["rpm"][k]),
+            frequency_hz=float(group["frequency_hz"][k]),
+            amplitude=float(group["amplitude"][k]),
+            prominence=float(group["prominence"][k]),
+            damping_ratio=None if np.isnan(damping[k]) else float(damping[k]),
+            at_edge=bool(group["at_edge"][k]),
+        )
+        for k in range(group["rpm"].shape[0])
+    ]
+
+
+def _sweep_peaks(station: h5py.Group, primary: float) -> tuple[SweepPeak, ...]:
+    """The resonances of every sweep's curves of one station (none in files before sweeps)."""
+    found: list[SweepPeak] = []
+    for key, sweep in station.get("sweeps", {}).items():
+        k = int(key)
+        found += [SweepPeak(k, "rms", primary, p) for p in _peaks(sweep["peaks"])]
+        for cut in sweep.get("order_peaks", {}).values():
+            order = float(cut.attrs["order"])
+            found += [SweepPeak(k, "order_cut", order, p) for p in _peaks(cut)]
+    return tuple(found)
+
+
+def _sweeps(group: h5py.Group) -> tuple[Sweep, ...]:
+    """The run's sweeps, from the /sweeps table."""
+    directions = json.loads(_text(group.attrs.get("directions", "[]")))
+    columns = [group[c][:] for c in ("t_start", "t_stop", "rpm_start", "rpm_stop")]
+    return tuple(Sweep(k, d, *(float(c[k]) for c in columns)) for k, d in enumerate(directions))

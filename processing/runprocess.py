@@ -26,10 +26,10 @@ import json
 import os
 import tempfile
 from collections.abc import Iterator
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import h5py
 import numpy as np
@@ -40,16 +40,29 @@ from torsionlab.acquisition import runformat as fmt
 from torsionlab.acquisition.benchconfig import Driveline, parse_driveline
 from torsionlab.acquisition.runreader import EncoderReader, RunReader, SampledReader, open_run
 from torsionlab.errors import ConfigError, ProcessingError, refuse_existing
-from torsionlab.processing.encoder import ShaftAngle
-from torsionlab.processing.orders import OrderSpectraStream, angle_from_rpm, angle_resample
-from torsionlab.processing.peaks import Resonance, find_resonances
+from torsionlab.processing.encoder import (
+    MIN_GEOMETRY_PPR,
+    ShaftAngle,
+    geometry_supported,
+    torsional_order_limit,
+)
+from torsionlab.processing.orders import angle_resample
+from torsionlab.processing.peaks import Resonance
 from torsionlab.processing.pieces import (
     RecordSurvey,
     shaft_pieces,
     survey_record,
     torsional_pieces,
 )
-from torsionlab.processing.rpmbins import RpmBinner, RpmCurve, RpmMap, RpmMapResult, speed_rising
+from torsionlab.processing.quantities import channel_attributes, station_quantity
+from torsionlab.processing.reference import (
+    PROFILE_POINTS_PER_REV,
+    SpeedReference,
+    can_reference,
+    encoder_reference,
+    reference_encoder,
+)
+from torsionlab.processing.rpmbins import RpmCurve, RpmMapResult
 from torsionlab.processing.spectra import (
     Line,
     SteadySegment,
@@ -57,11 +70,19 @@ from torsionlab.processing.spectra import (
     excitation_lines,
     steady_segments,
 )
+from torsionlab.processing.sweeps import Sweep, detect_sweeps
+from torsionlab.processing.tracking import (
+    OrderCut,
+    OrderTracks,
+    SweepBins,
+    SweepCurves,
+    order_label,
+    sweep_curves,
+)
 
 __all__ = [
     "ProcessingParameters",
     "RunResults",
-    "SpeedReference",
     "StationResult",
     "SteadyResult",
     "process_run",
@@ -76,13 +97,17 @@ _SPEED_DISAGREEMENT = 0.01
 class ProcessingParameters:
     """Choices of a processing run (stored with the results).
 
-    ``order`` is relative to the input shaft; ``bin_rpm`` the width of the speed
-    bins; ``revolutions`` the block length of order spectra. Stretches where the
+    ``order`` is relative to the input shaft (the primary order: the frequencies of
+    the RMS curves' resonances, the first order cut); ``more_orders`` further orders
+    cut with their resonances; ``bin_rpm`` the width of the speed bins;
+    ``revolutions`` the block length of order spectra; ``sweep_min_rpm`` the
+    smallest speed span of a sweep (see :mod:`~torsionlab.processing.sweeps`). Stretches where the
     speed stays within ``+- steady_tolerance`` for ``steady_min_s`` s or more get
     fixed-speed spectra at ``resolution_hz``.
     """
 
     order: float = 2.0
+    more_orders: tuple[float, ...] = ()
     bin_rpm: float = 25.0
     revolutions: int = 8
     max_order: float = 20.0
@@ -90,6 +115,12 @@ class ProcessingParameters:
     steady_tolerance: float = 0.002
     steady_min_s: float = 4.0
     resolution_hz: float = 0.5
+    sweep_min_rpm: float | None = None
+
+    @property
+    def orders(self) -> tuple[float, ...]:
+        """Every order cut: the primary one first, each once."""
+        return tuple(dict.fromkeys((self.order, *self.more_orders)))
 
 
 @dataclass
@@ -109,6 +140,29 @@ class StationResult:
     order_peaks: list[Resonance] = field(default_factory=list)
     dropouts: int = 0
     double_triggers: int = 0
+    cuts: dict[float, OrderCut] = field(default_factory=dict)
+    sweeps: list[SweepCurves] = field(default_factory=list)
+    order_phase: np.ndarray = field(default_factory=lambda: np.empty(0))
+    #: further station attributes: ``quantity`` (derived from kind and unit when absent),
+    #: an accelerometer's ``radius`` (m) and ``axis`` (processing/quantities.py)
+    attributes: dict[str, str | float] = field(default_factory=dict)
+
+    def use_sweeps(self, sweeps: list[SweepCurves], primary: int, order: float) -> None:
+        """Set the per-sweep curves; the station's own curves and resonances become
+        those of sweep ``primary`` (the RMS curve and the cut at ``order``)."""
+        self.sweeps = sweeps
+        main = sweeps[primary]
+        if main.rms is not None:
+            self.rms = main.rms
+            self.peaks = main.peaks
+        cut = main.cuts.get(order)
+        if cut is not None:
+            self.order_rpm, self.order_magnitude, self.order_phase = (
+                cut.rpm,
+                cut.magnitude,
+                cut.phase,
+            )
+            self.order_peaks = main.cut_peaks[order]
 
 
 @dataclass
@@ -145,6 +199,8 @@ class RunResults:
     warnings: list[str]
     steady: list[SteadyResult] = field(default_factory=list)
     provenance: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    sweeps: list[Sweep] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         """The JSON summary: peaks per station and order, and the speed range covered."""
@@ -183,7 +239,35 @@ class RunResults:
                 }
                 for r in self.steady
             ],
+            "sweeps": [
+                {
+                    **sweep.as_dict(),
+                    "resonances": [
+                        {
+                            "channel": st.name,
+                            "station": st.station or st.name,
+                            "unit": st.unit,
+                            "curve": "rms" if order is None else "order_cut",
+                            "order": self.parameters.order if order is None else order,
+                            "rpm": p.rpm,
+                            "frequency_hz": p.frequency_hz,
+                            "amplitude": p.amplitude,
+                            "damping_ratio": p.damping_ratio,
+                            "at_edge": p.at_edge,
+                        }
+                        for st in self.stations
+                        if k < len(st.sweeps)
+                        for order, found in [
+                            (None, st.sweeps[k].peaks),
+                            *st.sweeps[k].cut_peaks.items(),
+                        ]
+                        for p in found
+                    ],
+                }
+                for k, sweep in enumerate(self.sweeps)
+            ],
             "warnings": self.warnings,
+            "notes": self.notes,
         }
 
 
@@ -193,12 +277,11 @@ CHUNK_EDGES = 1 << 18
 #: that the anti-alias filter's transients stay in.
 CHUNK_SAMPLES = 1 << 21
 MARGIN_SAMPLES = 1 << 13
+#: At most this long a chunk of a sampled channel (s): a low-rate channel is not taken
+#: whole, whose speed range would set a low anti-alias filter for all of it.
+CHUNK_S = 40.0
 #: Samples whose mean square enters the speed bins as one value (1.25 ms at 51.2 kHz).
 ENERGY_BLOCK = 64
-#: Points per revolution the input speed profile keeps (it is smooth over revolutions).
-PROFILE_POINTS_PER_REV = 4
-#: Largest ratio of top to bottom speed the angle-domain rate is sized for.
-MAX_SPEED_SPAN = 16.0
 
 
 def _pieces(encoder: EncoderReader) -> Iterator[ShaftAngle]:
@@ -209,135 +292,131 @@ def _pieces(encoder: EncoderReader) -> Iterator[ShaftAngle]:
 
 
 def _survey(encoder: EncoderReader, p: ProcessingParameters) -> RecordSurvey:
-    """Tooth errors (kept out of the excitation orders of this shaft) and mean rotation."""
+    """Tooth errors (kept out of the excitation orders of this shaft; none for a wheel
+    too coarse to estimate them) and mean rotation."""
     spec = encoder.spec
-    own = p.order / spec.speed_ratio  # the excitation order on this shaft
-    exclude = [k * round(own) for k in (1, 2) if abs(own - round(own)) < 0.05 and round(own)]
+    exclude = []
+    for order in p.orders:
+        own = order / spec.speed_ratio  # the excitation order on this shaft
+        if abs(own - round(own)) < 0.05 and round(own):
+            exclude += [k * round(own) for k in (1, 2)]
     return survey_record(
         _pieces(encoder),
-        exclude_orders=exclude,
+        exclude_orders=sorted(set(exclude)),
         keep_every=max(1, spec.ppr // PROFILE_POINTS_PER_REV),
+        geometry=p.compensate_geometry and geometry_supported(spec.ppr),
     )
+
+
+def _pickup_notes(encoder: EncoderReader, p: ProcessingParameters) -> tuple[list[str], bool]:
+    """What an encoder's pulse count cannot support, and whether it gives torsional results."""
+    spec = encoder.spec
+    notes = []
+    pulses = f"{spec.name} ({spec.ppr} per revolution)"
+    if p.compensate_geometry and not geometry_supported(spec.ppr):
+        notes.append(
+            f"{pulses}: tooth geometry not estimated or compensated "
+            f"(needs at least {MIN_GEOMETRY_PPR} pulses per revolution)"
+        )
+    highest = max(p.orders) / spec.speed_ratio  # on this shaft
+    limit = torsional_order_limit(spec.ppr)
+    torsional = highest < limit
+    if not torsional:
+        notes.append(
+            f"{pulses} resolves torsional vibration below order {limit:g} of its shaft only "
+            f"(order {highest:g} asked): no torsional results, speed only"
+        )
+    return notes, torsional
+
+
+_T = TypeVar("_T")
+
+
+def _named(job: Future[_T], run: RunReader, channel: EncoderReader | SampledReader) -> _T:
+    """A channel's job's result; its processing error names the run and the channel."""
+    try:
+        return job.result()
+    except ProcessingError as exc:
+        if exc.where is not None:
+            raise
+        raise ProcessingError(
+            exc.message, where=f"{run.path}: channel {channel.spec.name!r}"
+        ) from None
+
+
+def _primary_sweep(sweeps: list[Sweep]) -> int:
+    """The sweep whose curves are the stations' own: the widest in speed (the first of
+    those within 5 % of the widest)."""
+    spans = np.array([np.ptp(s.rpm_range) for s in sweeps])
+    return int(np.flatnonzero(spans >= 0.95 * spans.max())[0])
+
+
+def _sweeps(reference: SpeedReference, p: ProcessingParameters, notes: list[str]) -> list[Sweep]:
+    """The run's sweeps, or the whole run as one when its speed never sweeps."""
+    sweeps = detect_sweeps(reference.t, reference.rpm, min_span_rpm=p.sweep_min_rpm)
+    if sweeps:
+        notes.append("sweeps: " + "; ".join(s.label for s in sweeps))
+        return sweeps
+    rpm = reference.rpm[np.isfinite(reference.rpm)]
+    rising = rpm.size < 2 or rpm[-1] >= rpm[0]
+    notes.append("no sweep found (the speed does not run up or down): the run is binned as one")
+    return [
+        Sweep(
+            0, "up" if rising else "down", float(reference.t[0]), float(reference.t[-1]),
+            float(rpm[0]) if rpm.size else np.nan, float(rpm[-1]) if rpm.size else np.nan,
+        )
+    ]  # fmt: skip
 
 
 @dataclass(frozen=True)
-class SpeedReference:
-    """The input shaft's speed profile that every channel is binned and tracked against.
+class _Plan:
+    """What every channel of a run is processed against."""
 
-    Attributes
-    ----------
-    name : str
-        Where it comes from (an encoder, or ``bus/signal`` of a CAN speed).
-    t, rpm, angle : numpy.ndarray
-        Times (s), input speed (rpm) and input shaft angle (rad) at them.
-    """
+    reference: SpeedReference
+    sweeps: list[Sweep]
+    primary: int  # the sweep whose curves are the stations' own
+    segments: list[SteadySegment]
+    p: ProcessingParameters
 
-    name: str
-    t: np.ndarray
-    rpm: np.ndarray
-    angle: np.ndarray
-    rising: np.ndarray = field(init=False)
+    def tracks(self, samples_per_rev: int, ratio: float) -> OrderTracks:
+        p = self.p
+        return OrderTracks(
+            samples_per_rev=samples_per_rev, ratio=ratio, orders=p.orders,
+            revolutions=p.revolutions, max_order=p.max_order, reference=self.reference,
+            bin_rpm=p.bin_rpm,
+        )  # fmt: skip
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "rising", speed_rising(self.t, self.rpm))
-
-    def binner(self, p: ProcessingParameters) -> RpmBinner:
-        """Speed bins for one channel's RMS per rpm (run-up)."""
-        return RpmBinner(speed_t=self.t, speed_rpm=self.rpm, bin_rpm=p.bin_rpm, rising=self.rising)
-
-    def rpm_at(self, t: np.ndarray) -> np.ndarray:
-        """Input speed (rpm) at times ``t`` (NaN outside the profile)."""
-        return np.interp(t, self.t, self.rpm, left=np.nan, right=np.nan)
-
-    @property
-    def rpm_range(self) -> tuple[float, float]:
-        return float(np.nanmin(self.rpm)), float(np.nanmax(self.rpm))
-
-    def samples_per_rev(self, max_order: float) -> int:
-        """Angle-domain rate for order tracking over the whole run (see
-        :func:`~torsionlab.processing.orders.angle_resample`): enough for ``max_order``
-        over the run's speed range, which counts from its 1st percentile and at most
-        ``MAX_SPEED_SPAN`` to one (slower stretches keep fewer orders)."""
-        low, high = float(np.nanpercentile(self.rpm, 1)), self.rpm_range[1]
-        span = min(high / max(low, 1e-9), MAX_SPEED_SPAN)
-        return 1 << int(np.ceil(np.log2(2.5 * max_order * span)))
+    def finish(
+        self, result: StationResult, bins: SweepBins, tracks: OrderTracks
+    ) -> StationResult | None:
+        """The station's per-sweep curves and resonances (None if no sweep has any)."""
+        result.cuts = tracks.cuts()
+        result.order_map = tracks.map_result()
+        curves = sweep_curves(self.sweeps, bins.curves(), result.cuts, primary_order=self.p.order)
+        if all(c.rms is None for c in curves):
+            return None
+        primary = (
+            self.primary
+            if curves[self.primary].rms is not None
+            else next(k for k, c in enumerate(curves) if c.rms is not None)
+        )
+        result.use_sweeps(curves, primary, self.p.order)
+        return result
 
 
-def _encoder_reference(encoder: EncoderReader, survey: RecordSurvey) -> SpeedReference:
-    angle = survey.grid / encoder.spec.speed_ratio
-    rpm = np.gradient(angle, survey.smooth_t) * 60 / (2 * np.pi)
-    return SpeedReference(encoder.spec.name, survey.smooth_t, rpm, angle)
-
-
-def _can_reference(run: RunReader) -> SpeedReference | None:
-    """The first CAN signal in rpm with enough positive values, as the speed reference
-    of a run without encoders."""
-    for bus in run.can.values():
-        for signal in bus.spec.signals:
-            if signal.unit.strip().lower() != "rpm":
-                continue
-            t, values = bus.signal(signal.name)
-            ok = np.isfinite(values) & (values > 0)
-            t, values = t[ok], values[ok]
-            if t.size >= 10 and np.all(np.diff(t) > 0):
-                _, angle = angle_from_rpm(t, values)
-                return SpeedReference(f"{bus.spec.name}/{signal.name}", t, values, angle)
-    return None
-
-
-def _reference_encoder(run: RunReader) -> EncoderReader | None:
-    if not run.encoders:
-        return None
-    on_input = [e for e in run.encoders.values() if e.spec.station == "input"]
-    if on_input:
-        return on_input[0]
-    return min(run.encoders.values(), key=lambda e: abs(np.log(e.spec.speed_ratio)))
-
-
-class _OrderTracks:
-    """Order cut at the chosen order and rpm-order map, accumulated block by block."""
-
-    def __init__(
-        self, *, samples_per_rev: int, ratio: float, reference: SpeedReference,
-        p: ProcessingParameters,
-    ) -> None:  # fmt: skip
-        self.stream = OrderSpectraStream(samples_per_rev=samples_per_rev, revolutions=p.revolutions)
-        self.ratio = ratio  # orders of the tracked shaft -> orders of the input
-        self.order = p.order
-        own_orders = np.arange(samples_per_rev * p.revolutions // 2 + 1) / p.revolutions
-        shown = own_orders * ratio <= p.max_order + 1e-9
-        low, high = reference.rpm_range
-        self.map = RpmMap(own_orders[shown] * ratio, bin_rpm=p.bin_rpm, rpm_min=low, rpm_max=high)
-        self.line = int(np.argmin(np.abs(own_orders * ratio - p.order)))
-        self.rpm: list[np.ndarray] = []
-        self.cut: list[np.ndarray] = []
-
-    def add(self, y: np.ndarray, rpm: np.ndarray) -> None:
-        spectra = self.stream.add(y, rpm)
-        if spectra is not None:
-            self.rpm.append(spectra.rpm)
-            self.cut.append(spectra.magnitude[:, self.line].copy())  # not a view of it all
-            self.map.add(spectra.rpm, spectra.magnitude)
-
-    def result(self) -> tuple[np.ndarray, np.ndarray, RpmMapResult | None]:
-        if not self.rpm:
-            return np.empty(0), np.empty(0), None
-        rpm, cut = np.concatenate(self.rpm), np.concatenate(self.cut)
-        return rpm, cut, self.map.result() if np.isfinite(rpm).any() else None
+_NO_CURVE = RpmCurve(np.empty(0), np.empty(0), np.empty(0, np.int64), np.empty(0), 1.0, "up")
 
 
 def _torsional_result(
-    encoder: EncoderReader, errors: np.ndarray | None, reference: SpeedReference,
-    segments: list[SteadySegment], p: ProcessingParameters,
-) -> StationResult:  # fmt: skip
-    """RMS per rpm, order cut, rpm-order map and steady-speed spectra of an encoder
-    station's torsional vibration, piece by piece."""
+    encoder: EncoderReader, errors: np.ndarray | None, plan: _Plan
+) -> StationResult | None:
+    """RMS per rpm, order cuts, rpm-order map and steady-speed spectra of an encoder
+    station's torsional vibration, piece by piece, per sweep."""
     spec = encoder.spec
-    binner = reference.binner(p)
+    reference, segments, p = plan.reference, plan.segments, plan.p
+    bins = SweepBins(reference, plan.sweeps, p.bin_rpm)
     # the vibration at every pitch of the mean rotation: even in this shaft's angle
-    tracks = _OrderTracks(
-        samples_per_rev=spec.ppr, ratio=spec.speed_ratio, reference=reference, p=p
-    )
+    tracks = plan.tracks(spec.ppr, spec.speed_ratio)
     windows = _SteadyWindows(segments)
     dropouts = double_triggers = 0
     for piece in torsional_pieces(_pieces(encoder), errors=errors):
@@ -345,12 +424,9 @@ def _torsional_result(
         double_triggers += piece.double_triggers
         if piece.t.size == 0:
             continue
-        rpm = reference.rpm_at(piece.t)
-        ok = np.isfinite(rpm)
-        binner.add(piece.theta[ok], piece.t[ok])
-        tracks.add(piece.theta_grid, reference.rpm_at(piece.smooth_t))
+        bins.add(piece.theta, piece.t)
+        tracks.add(piece.theta_grid, reference.rpm_at(piece.smooth_t), piece.smooth_t, piece.grid)
         windows.add(piece.smooth_t, piece.theta_grid)
-    order_rpm, order_cut, order_map = tracks.result()
     spectra = {}
     for k, (t, theta) in windows.signals().items():
         # resampled evenly in time at one sample per pitch
@@ -358,19 +434,19 @@ def _torsional_result(
         spectrum = _up_to(_spectrum(t, theta, fs, p), p.max_order * segments[k].rpm / 60.0)
         if spectrum is not None:
             spectra[k] = spectrum
-    return StationResult(
+    result = StationResult(
         name=spec.name,
         kind="torsional",
         station=spec.station,
         unit="rad",
-        rms=binner.curve(),
-        order_rpm=order_rpm,
-        order_magnitude=order_cut,
-        order_map=order_map,
+        rms=_NO_CURVE,
+        order_rpm=np.empty(0),
+        order_magnitude=np.empty(0),
         steady_spectra=spectra,
         dropouts=dropouts,
         double_triggers=double_triggers,
     )
+    return plan.finish(result, bins, tracks)
 
 
 #: At most this many steady stretches get spectra (the first ones of the run), each from
@@ -444,88 +520,86 @@ def _mean_square_blocks(x: np.ndarray, t0: float, fs: float) -> tuple[np.ndarray
     return rms, middle
 
 
-def _sampled_result(
-    channel: SampledReader,
-    reference: SpeedReference,
-    segments: list[SteadySegment],
-    p: ProcessingParameters,
-) -> StationResult | None:
+def _sampled_result(channel: SampledReader, plan: _Plan) -> StationResult | None:
     """RMS per rpm, order cut and rpm-order map of a sampled channel, chunk by chunk.
 
     Each chunk is filtered and resampled with margins of its neighbours' samples
     and keeps the even angles of its own time span, so the angle-domain signal
     continues from chunk to chunk as if resampled whole (it restarts after a gap).
     """
-    binner = reference.binner(p)
+    reference, segments, p = plan.reference, plan.segments, plan.p
+    bins = SweepBins(reference, plan.sweeps, p.bin_rpm)
     spr = reference.samples_per_rev(p.max_order)
-    tracks = _OrderTracks(samples_per_rev=spr, ratio=1.0, reference=reference, p=p)
-    t_first, t_last = float(reference.t[0]), float(reference.t[-1])
-    previous_stop: tuple[float, float] | None = None  # (time, angle) where the last chunk ended
-    for block, own in channel.iter_chunks_with_margins(CHUNK_SAMPLES, MARGIN_SAMPLES):
+    tracks = plan.tracks(spr, 1.0)
+    previous_stop: tuple[float, float] | None = None  # (time, angle) where the last span ended
+    chunk = max(1 << 16, min(CHUNK_SAMPLES, round(channel.spec.fs * CHUNK_S)))
+    for block, own in channel.iter_chunks_with_margins(chunk, MARGIN_SAMPLES):
         fs = block.fs
         x = np.asarray(block.samples, dtype=np.float64)
-        # this chunk's own samples within the speed profile
-        lo = max(own.start, int(np.ceil((t_first - block.t0) * fs)))
-        hi = min(own.stop, int(np.floor((t_last - block.t0) * fs)) + 1)
-        if hi - lo < 2:
-            previous_stop = None
-            tracks.stream.reset()
-            continue
-        binner.add(
-            *_mean_square_blocks(x[lo:hi], block.t0 + lo / fs, fs), samples_per_value=ENERGY_BLOCK
-        )
-        x = np.where(np.isfinite(x), x, 0.0)  # a lost sample must not spread through the filter
-        t_start, t_stop = block.t0 + own.start / fs, block.t0 + own.stop / fs
-        if previous_stop is not None and abs(previous_stop[0] - t_start) < 0.5 / fs:
-            start = previous_stop[1]
-        else:  # after a gap, or the first chunk
-            start = -np.inf
-            tracks.stream.reset()
-        stop = float(np.interp(t_stop, reference.t, reference.angle)) if t_stop < t_last else np.inf
-        previous_stop = (t_stop, stop)
-        # the part of the profile around this chunk (no temporaries the size of the run)
-        near = slice(
-            max(0, int(np.searchsorted(reference.t, block.t0)) - 2),
-            int(np.searchsorted(reference.t, block.t_end)) + 2,
-        )
-        # at the lowest speeds of a run (a start from rest) fewer orders are alias-free
-        profile_rpm = reference.rpm[near]
-        if profile_rpm.size < 2 or not np.all(profile_rpm > 0):
-            previous_stop = None
-            tracks.stream.reset()
-            continue
-        orders = min(p.max_order, 0.4 * spr * float(profile_rpm.min() / profile_rpm.max()))
-        try:
-            theta, y = angle_resample(
-                x, fs, t0=block.t0, t_angle=reference.t[near], angle=reference.angle[near],
-                max_order=orders, samples_per_rev=spr,
-            )  # fmt: skip
-        except ProcessingError:  # too short a stretch of the speed profile
-            previous_stop = None
-            tracks.stream.reset()
-            continue
-        mine = (theta >= start) & (theta < stop)
-        theta, y = theta[mine], y[mine]
-        tracks.add(y, np.interp(theta, reference.angle[near], reference.rpm[near]))
-    order_rpm, order_cut, order_map = tracks.result()
-    if order_map is None:
+        filtered = np.where(np.isfinite(x), x, 0.0)  # a lost sample must not spread
+        for lo, hi, near in reference.spans(block.t0, fs, own):
+            if hi - lo < 2:
+                previous_stop = None
+                tracks.reset()
+                continue
+            bins.add(
+                *_mean_square_blocks(x[lo:hi], block.t0 + lo / fs, fs),
+                samples_per_value=ENERGY_BLOCK,
+            )
+            t_start, t_stop = block.t0 + lo / fs, block.t0 + hi / fs
+            if previous_stop is not None and abs(previous_stop[0] - t_start) < 0.5 / fs:
+                start = previous_stop[1]
+            else:  # after a gap, or the first chunk
+                start = -np.inf
+                tracks.reset()
+            ends = t_stop < float(reference.t[near][-1])
+            stop = (
+                float(np.interp(t_stop, reference.t[near], reference.angle[near]))
+                if ends
+                else np.inf
+            )
+            previous_stop = (t_stop, stop)
+            # at the lowest speeds of a run (a start from rest) fewer orders are alias-free
+            profile_rpm = reference.rpm[near]
+            if profile_rpm.size < 2 or not np.all(profile_rpm > 0):
+                previous_stop = None
+                tracks.reset()
+                continue
+            # (5 % short of the limit: the resampler judges the speed between profile points)
+            orders = min(p.max_order, 0.38 * spr * float(profile_rpm.min() / profile_rpm.max()))
+            try:
+                theta, y = angle_resample(
+                    filtered, fs, t0=block.t0, t_angle=reference.t[near],
+                    angle=reference.angle[near], max_order=orders, samples_per_rev=spr,
+                )  # fmt: skip
+            except ProcessingError:  # too short a stretch of the speed profile
+                previous_stop = None
+                tracks.reset()
+                continue
+            mine = (theta >= start) & (theta < stop)
+            theta, y = theta[mine], y[mine]
+            t_theta = np.interp(theta, reference.angle[near], reference.t[near])
+            rpm = np.interp(theta, reference.angle[near], reference.rpm[near])
+            tracks.add(y, rpm, t_theta, theta)
+    if tracks.map_result() is None:
         return None
     spectra = {}
     for k, segment in enumerate(segments):
         spectrum = _up_to(_sampled_spectrum(channel, segment, p), p.max_order * segment.rpm / 60.0)
         if spectrum is not None:
             spectra[k] = spectrum
-    return StationResult(
+    result = StationResult(
         steady_spectra=spectra,
         name=channel.spec.name,
+        attributes=channel_attributes(channel.spec),
         kind="sampled",
         station=channel.spec.station,
         unit=channel.spec.unit,
-        rms=binner.curve(),
-        order_rpm=order_rpm,
-        order_magnitude=order_cut,
-        order_map=order_map,
+        rms=_NO_CURVE,
+        order_rpm=np.empty(0),
+        order_magnitude=np.empty(0),
     )
+    return plan.finish(result, bins, tracks)
 
 
 def _sampled_spectrum(
@@ -601,38 +675,52 @@ def process_run(
     source = Path(path)
     with open_run(source) as run, ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         warnings: list[str] = []
+        notes: list[str] = []
         digest = pool.submit(sha256_file, source)
-        encoder = _reference_encoder(run)
+        encoder = reference_encoder(run)
         # every encoder's geometry at once (the reference's is needed first)
         surveys = {name: pool.submit(_survey, e, p) for name, e in run.encoders.items()}
         if encoder is not None:
-            reference = _encoder_reference(encoder, surveys[encoder.spec.name].result())
+            reference = encoder_reference(encoder, _named(surveys[encoder.spec.name], run, encoder))
         else:
-            can_reference = _can_reference(run)
-            if can_reference is None:
+            can_speed = can_reference(run)
+            if can_speed is None:
                 raise ProcessingError(
                     "the run has no encoder, tacho or CAN speed signal (rpm) to give the speed",
                     where=run.path,
                 )
-            reference = can_reference
+            reference = can_speed
             warnings.append(f"no encoder: the speed reference is the CAN signal {reference.name}")
-        compensate = p.compensate_geometry
         segments = steady_segments(
             reference.t, reference.rpm, tolerance=p.steady_tolerance, min_duration=p.steady_min_s
         )[:MAX_STEADY_SEGMENTS]
+        sweeps = _sweeps(reference, p, notes)
+        plan = _Plan(reference, sweeps, _primary_sweep(sweeps), segments, p)
+        torsional_encoders = []
+        for e in run.encoders.values():
+            pickup_notes, resolves = _pickup_notes(e, p)
+            notes += pickup_notes
+            if e is not encoder and (failed := surveys[e.spec.name].exception()) is not None:
+                notes.append(f"{e.spec.name}: skipped: {failed}")
+            elif resolves:
+                torsional_encoders.append(e)
 
-        def torsional(e: EncoderReader) -> StationResult:
+        def torsional(e: EncoderReader) -> StationResult | None:
+            compensate = p.compensate_geometry and geometry_supported(e.spec.ppr)
             errors = surveys[e.spec.name].result().errors if compensate else None
-            return _torsional_result(e, errors, reference, segments, p)
+            return _torsional_result(e, errors, plan)
 
         # channels in parallel: filtering, interpolation, inflating and FFTs release the GIL
         # the longest jobs first, so that neither thread is left with a long one at the end
-        sampled = [
-            pool.submit(_sampled_result, c, reference, segments, p) for c in run.sampled.values()
-        ]
-        encoders = [pool.submit(torsional, e) for e in run.encoders.values()]
-        stations = [job.result() for job in encoders]
-        stations += [result for job in sampled if (result := job.result()) is not None]
+        sampled = {c.spec.name: pool.submit(_sampled_result, c, plan) for c in run.sampled.values()}
+        encoders = {e.spec.name: pool.submit(torsional, e) for e in torsional_encoders}
+        stations = []
+        for name, job in (encoders | sampled).items():
+            result = _named(job, run, run.channels[name])
+            if result is None:
+                notes.append(f"{name}: no samples within the run's sweeps: no curves")
+            else:
+                stations.append(result)
         for bus in run.can.values():
             for signal in bus.spec.signals:
                 if (
@@ -650,12 +738,6 @@ def process_run(
                             f"speed sources disagree: {bus.spec.name}/{signal.name} differs from "
                             f"{reference.name} by {100 * difference:.3g} % (median)"
                         )
-        for s in stations:
-            s.peaks = find_resonances(s.rms.rpm, s.rms.rms, order=p.order)
-            finite = np.isfinite(s.order_rpm)
-            s.order_peaks = find_resonances(
-                s.order_rpm[finite], s.order_magnitude[finite], order=p.order
-            )
         if driveline is None:
             driveline = _stored_driveline(run, warnings)
         steady = _steady_results(segments, stations, driveline, p)
@@ -670,6 +752,8 @@ def process_run(
             speed_rpm=reference.rpm,
             stations=stations,
             warnings=warnings,
+            notes=notes,
+            sweeps=sweeps,
         )
 
 
@@ -696,6 +780,56 @@ def _peaks(group: h5py.Group, peaks: list[Resonance]) -> None:
         )
 
 
+def _sweep_table(group: h5py.Group, sweeps: list[Sweep]) -> None:
+    """The run's sweeps: one row each."""
+    group.attrs["directions"] = json.dumps([s.direction for s in sweeps])
+    for name, unit, values in (
+        ("t_start", "s", [s.t_start for s in sweeps]),
+        ("t_stop", "s", [s.t_stop for s in sweeps]),
+        ("rpm_start", "rpm", [s.rpm_start for s in sweeps]),
+        ("rpm_stop", "rpm", [s.rpm_stop for s in sweeps]),
+        ("rate", "rpm/s", [s.rate_rpm_per_s for s in sweeps]),
+    ):
+        _dataset(group, name, np.asarray(values, dtype=np.float64), unit)
+
+
+def _order_cuts(group: h5py.Group, s: StationResult) -> None:
+    """Every order's cut over the whole run, each block tagged with its sweep."""
+    for order, cut in s.cuts.items():
+        g = group.create_group(order_label(order))
+        g.attrs.update({"order": order, "unit": s.unit, "scaling": "rms"})
+        sweep_of = np.full(cut.t.size, -1, dtype=np.int64)
+        for k, sw in enumerate(s.sweeps):
+            sweep_of[(cut.t >= sw.sweep.t_start) & (cut.t <= sw.sweep.t_stop)] = k
+        _dataset(g, "t", cut.t, "s")
+        _dataset(g, "rpm", cut.rpm, "rpm")
+        _dataset(g, "magnitude", cut.magnitude, s.unit)
+        _dataset(g, "phase", cut.phase, "rad")
+        _dataset(g, "sweep", sweep_of, "1")
+
+
+def _station_sweeps(group: h5py.Group, s: StationResult) -> None:
+    """Each sweep's RMS curve and the resonances of its RMS curve and order cuts."""
+    for k, sw in enumerate(s.sweeps):
+        g = group.create_group(str(k))
+        g.attrs.update(sw.sweep.as_dict())
+        if sw.rms is not None:
+            rms = g.create_group("rms_vs_rpm")
+            rms.attrs.update({"unit": s.unit, "bin_rpm": sw.rms.bin_rpm})
+            rms.attrs["direction"] = sw.rms.direction
+            _dataset(rms, "rpm", sw.rms.rpm, "rpm")
+            _dataset(rms, "rms", sw.rms.rms, s.unit)
+            _dataset(rms, "count", sw.rms.count, "1")
+        peaks = g.create_group("peaks")
+        peaks.attrs["unit"] = s.unit
+        _peaks(peaks, sw.peaks)
+        cut_peaks = g.create_group("order_peaks", track_order=True)
+        for order, found in sw.cut_peaks.items():
+            pg = cut_peaks.create_group(order_label(order))
+            pg.attrs.update({"unit": s.unit, "order": order})
+            _peaks(pg, found)
+
+
 def write_results(results: RunResults, out: str | os.PathLike[str], *, force: bool = False) -> Path:
     """Write a results file atomically (temporary file, then rename); refuses to replace an
     existing file unless ``force``."""
@@ -718,6 +852,8 @@ def write_results(results: RunResults, out: str | os.PathLike[str], *, force: bo
             f.attrs["parameters"] = json.dumps(asdict(results.parameters))
             f.attrs["reference"] = results.reference
             f.attrs["warnings"] = json.dumps(results.warnings)
+            f.attrs["notes"] = json.dumps(results.notes)
+            _sweep_table(f.create_group("sweeps"), results.sweeps)
             for key, value in results.provenance.items():
                 f.attrs[key] = value
             speed = f.create_group("speed")
@@ -735,6 +871,8 @@ def write_results(results: RunResults, out: str | os.PathLike[str], *, force: bo
                     }
                 )
                 group.attrs.update({"dropouts": s.dropouts, "double_triggers": s.double_triggers})
+                group.attrs["quantity"] = station_quantity(s.kind, s.unit)
+                group.attrs.update(s.attributes)
                 rms = group.create_group("rms_vs_rpm")
                 rms.attrs["unit"] = s.unit
                 rms.attrs["bin_rpm"] = s.rms.bin_rpm
@@ -746,8 +884,12 @@ def write_results(results: RunResults, out: str | os.PathLike[str], *, force: bo
                 cut = group.create_group("order_cut")
                 cut.attrs["unit"] = s.unit
                 cut.attrs["scaling"] = "rms"
+                cut.attrs["order"] = results.parameters.order
                 _dataset(cut, "rpm", s.order_rpm, "rpm")
                 _dataset(cut, "magnitude", s.order_magnitude, s.unit)
+                _dataset(cut, "phase", s.order_phase, "rad")
+                _order_cuts(group.create_group("order_cuts", track_order=True), s)
+                _station_sweeps(group.create_group("sweeps", track_order=True), s)
                 if s.order_map is not None:
                     rpm_order = group.create_group("rpm_order_map")
                     rpm_order.attrs["unit"] = s.unit

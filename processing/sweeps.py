@@ -113,7 +113,7 @@ def _parts(t: np.ndarray, rpm: np.ndarray, smoothing_s: float) -> list[tuple[np.
     breaks = np.flatnonzero(np.diff(t) > max(GAP_S, 2 * smoothing_s)) + 1
     step = smoothing_s / 4
     span = 4  # points of the centred mean: smoothing_s
-    parts = []
+    parts: list[tuple[np.ndarray, ...]] = []
     for ti, vi in zip(np.split(t, breaks), np.split(rpm, breaks), strict=True):
         if ti.size < 2 or ti[-1] - ti[0] < smoothing_s:
             continue

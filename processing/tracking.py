@@ -175,15 +175,15 @@ class OrderTracks:
         spectra = self.stream.add(y, rpm, t=t, angle=angle)
         if spectra is None:
             return
-        assert spectra.t is not None and spectra.phase is not None
+        assert spectra.t is not None
         self.map.add(spectra.rpm, spectra.magnitude)
-        lines = self.lines
+        phases = [spectra.phase(o) for o in spectra.orders[self.lines]]
         self.parts.append(
             (
                 spectra.t,
                 spectra.rpm,
-                spectra.magnitude[:, lines].copy(),  # not views of the whole spectra
-                spectra.phase[:, lines].copy(),
+                spectra.magnitude[:, self.lines].copy(),  # not views of the whole spectra
+                np.column_stack(phases),
             )
         )
 

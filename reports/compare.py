@@ -1,8 +1,20 @@
-"""Measured against simulated: matched resonances, frequency errors, curve correlation.
+"""Measured against simulated, like with like: matched resonances, frequency errors, curve
+correlation.
 
-:func:`compare` pairs the stations two results files share (a measured channel at a
-station with the simulated one of the same name, preferring channels in the same
-unit), then for each station:
+:func:`compare` pairs every measured curve with the model's curve of the same quantity
+at the same station (:mod:`~torsionlab.processing.quantities`):
+
+* an encoder's torsional angle (rad) with the model's angle of that station; an angular
+  velocity or acceleration channel with the model's angular velocity or acceleration;
+* an accelerometer with ``radius`` r (m, from the bench configuration) with the
+  tangential acceleration ``r * d2theta/dt2`` of the station's torsional vibration (the
+  model's angular acceleration curve times r); an accelerometer with ``axis`` x, y or z
+  at a gear body's station (the body's name) with that body's translation acceleration;
+* anything else is listed as *not comparable* with the reason (an accelerometer without
+  radius or axis, a station the model lacks, a quantity the model does not export,
+  units that differ), never matched.
+
+For each pair it then
 
 * matches resonances by frequency (:func:`match_resonances`): the closest pairs first,
   each peak used once, a pair only if the frequencies differ by at most
@@ -10,7 +22,7 @@ unit), then for each station:
   forced into pairs; peaks at a sweep's edge take part only with ``include_edges``;
 * reports per matched mode the measured and simulated frequency and speed, the error
   ``(simulated - measured) / measured`` in %, the amplitude ratio
-  (simulated / measured) and both damping estimates;
+  (simulated / measured, both in the pair's unit) and both damping estimates;
 * gives the Pearson correlation of the two RMS curves over their common speed range
   (a curve-shape measure: 1 for the same shape at any scale).
 
@@ -40,12 +52,16 @@ import numpy as np
 
 from torsionlab.errors import TorsionlabError, refuse_existing
 from torsionlab.processing.peaks import Resonance
+from torsionlab.processing.quantities import ANGULAR_QUANTITIES, UNITS
 from torsionlab.processing.resultsfile import ResultsFile, StationCurve
 
 __all__ = [
     "Comparison",
+    "CurvePair",
     "ModeMatch",
+    "NotComparable",
     "compare",
+    "counterpart",
     "curve_correlation",
     "match_resonances",
     "write_comparison",
@@ -53,6 +69,9 @@ __all__ = [
 
 #: Resonances further apart than this (relative frequency) are not the same mode.
 TOLERANCE = 0.15
+
+#: A gear body's translation axes (docs/model.md).
+BODY_AXES = ("x", "y", "z")
 
 
 def match_resonances(
@@ -96,13 +115,149 @@ def curve_correlation(
     return float(np.corrcoef(x, y)[0, 1])
 
 
+def _tangential(angular: StationCurve, radius: float) -> StationCurve:
+    """The model's tangential acceleration at ``radius`` (m) from its angular acceleration
+    curve (rad/s^2): every RMS value and peak amplitude times the radius."""
+    return replace(
+        angular,
+        name=f"{angular.name} * {radius:g} m",
+        unit=UNITS["acceleration"],
+        quantity="acceleration",
+        rms=angular.rms * radius,
+        peaks=[
+            replace(p, amplitude=p.amplitude * radius, prominence=p.prominence * radius)
+            for p in angular.peaks
+        ],
+        radius=radius,
+        axis="tangential",
+    )
+
+
+def _not_exported(quantity: str, station: str) -> str:
+    return f"the model's results hold no {quantity} at {station!r} (simulate them again)"
+
+
+def counterpart(measured: StationCurve, model: Sequence[StationCurve]) -> StationCurve | str:
+    """The model's curve of the measured curve's quantity, in its unit, from the model's
+    curves at its station (``model``); or why there is none.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rpm = np.array([1000.0, 2000.0])
+    >>> acc = StationCurve("acc", "gearbox", "sampled", "m/s^2", rpm, rpm, [],
+    ...                    quantity="acceleration")
+    >>> angle = StationCurve("gearbox", "gearbox", "simulated", "rad", rpm, rpm, [],
+    ...                      quantity="angle")
+    >>> print(counterpart(acc, [angle]))  # doctest: +ELLIPSIS
+    an accelerometer without radius (m) or axis ... no gear-body translation at 'gearbox'
+    >>> counterpart(replace(acc, radius=0.05), [angle]).startswith("the model's results hold no")
+    True
+    """
+    station, quantity = measured.station, measured.quantity
+    if not model:
+        return f"station {station!r} is not in the model"
+    if quantity == "acceleration" and measured.axis in BODY_AXES:
+        found = [c for c in model if c.quantity == "acceleration" and c.axis == measured.axis]
+        if not found:
+            return f"the model has no gear-body translation along {measured.axis} at {station!r}"
+        simulated = found[0]
+    elif quantity == "acceleration" and measured.radius is not None:
+        found = [c for c in model if c.quantity == "angular_acceleration"]
+        if not found:
+            return _not_exported("angular_acceleration", station)
+        if found[0].unit != UNITS["angular_acceleration"]:
+            return f"the model's angular acceleration is in {found[0].unit!r}, not rad/s^2"
+        simulated = _tangential(found[0], measured.radius)
+    elif quantity == "acceleration":
+        if any(c.quantity == "acceleration" and c.axis for c in model):
+            return (
+                "an accelerometer without axis (x, y or z of the gear body "
+                f"{station!r}) in the bench configuration"
+            )
+        return (
+            "an accelerometer without radius (m) or axis in the bench configuration, and the "
+            f"model has no gear-body translation at {station!r}"
+        )
+    elif quantity in ANGULAR_QUANTITIES:
+        found = [c for c in model if c.quantity == quantity]
+        if not found:
+            return _not_exported(quantity, station)
+        simulated = found[0]
+    else:
+        return f"the model has no {quantity!r} (it exports {', '.join(UNITS)})"
+    if simulated.unit != measured.unit:
+        return f"units differ: measured {measured.unit!r}, model {simulated.unit!r}"
+    return simulated
+
+
+@dataclass(frozen=True)
+class CurvePair:
+    """A measured curve and the model's curve of the same quantity and unit at its station
+    (for a tangential accelerometer, the model's angular acceleration times its radius)."""
+
+    measured: StationCurve
+    simulated: StationCurve
+    correlation: float | None
+
+    @property
+    def station(self) -> str:
+        return self.measured.station
+
+    @property
+    def quantity(self) -> str:
+        return self.measured.quantity
+
+    @property
+    def unit(self) -> str:
+        return self.measured.unit
+
+    @property
+    def overlay(self) -> str:
+        """File name of the pair's overlay CSV."""
+        return f"overlay_{self.measured.name}.csv"
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "station": self.station,
+            "measured": self.measured.name,
+            "simulated": self.simulated.name,
+            "quantity": self.quantity,
+            "unit": self.unit,
+            "radius_m": self.measured.radius,
+            "correlation": self.correlation,
+            "overlay": self.overlay,
+        }
+
+
+@dataclass(frozen=True)
+class NotComparable:
+    """A measured curve the model has nothing of the same quantity for, and why."""
+
+    measured: StationCurve
+    reason: str
+
+    def as_dict(self) -> dict[str, object]:
+        m = self.measured
+        return {
+            "station": m.station,
+            "measured": m.name,
+            "quantity": m.quantity,
+            "unit": m.unit,
+            "reason": self.reason,
+        }
+
+
 @dataclass(frozen=True)
 class ModeMatch:
-    """A resonance found in both the measurement and the model, at one station."""
+    """A resonance found in both the measurement and the model, in one pair of curves."""
 
     station: str
     measured: Resonance
     simulated: Resonance
+    channel: str = ""
+    quantity: str = ""
+    unit: str = ""
 
     @property
     def error_pct(self) -> float:
@@ -111,12 +266,15 @@ class ModeMatch:
 
     @property
     def amplitude_ratio(self) -> float:
-        """Simulated / measured peak amplitude."""
+        """Simulated / measured peak amplitude (one quantity and unit)."""
         return self.simulated.amplitude / self.measured.amplitude
 
     def as_dict(self) -> dict[str, object]:
         return {
             "station": self.station,
+            "channel": self.channel,
+            "quantity": self.quantity,
+            "unit": self.unit,
             "measured_hz": self.measured.frequency_hz,
             "simulated_hz": self.simulated.frequency_hz,
             "error_pct": self.error_pct,
@@ -134,61 +292,67 @@ class Comparison:
 
     Attributes
     ----------
-    pairs : list of (StationCurve, StationCurve)
-        The measured and simulated curve of each station compared.
+    pairs : list of CurvePair
+        The measured and simulated curves compared, one quantity each.
     modes : list of ModeMatch
     unmatched : list of dict
-        ``{side, station, frequency_hz, rpm}`` of the resonances without a partner.
-    correlation : dict of str to float or None
-        Curve-shape correlation per station.
+        ``{side, station, channel, quantity, frequency_hz, rpm}`` of the resonances
+        without a partner.
+    not_comparable : list of NotComparable
+        The measured curves with no counterpart of their quantity in the model.
     tolerance : float
     """
 
-    pairs: list[tuple[StationCurve, StationCurve]]
+    pairs: list[CurvePair]
     modes: list[ModeMatch]
     unmatched: list[dict[str, Any]]
-    correlation: dict[str, float | None]
+    not_comparable: list[NotComparable]
     tolerance: float
 
+    @property
+    def correlation(self) -> dict[str, float | None]:
+        """Curve-shape correlation of each pair, by measured channel."""
+        return {p.measured.name: p.correlation for p in self.pairs}
+
     def summary(self) -> dict[str, object]:
-        """The JSON summary: modes, unmatched peaks, correlation (mean over stations)."""
-        values = [c for c in self.correlation.values() if c is not None]
+        """The JSON summary: pairs, modes, unmatched peaks, the curves not comparable,
+        correlation (mean over the pairs)."""
+        values = [p.correlation for p in self.pairs if p.correlation is not None]
         return {
+            "pairs": [p.as_dict() for p in self.pairs],
+            "not_comparable": [n.as_dict() for n in self.not_comparable],
             "modes": [m.as_dict() for m in self.modes],
             "unmatched": self.unmatched,
             "correlation": float(np.mean(values)) if values else None,
-            "correlation_by_station": self.correlation,
             "tolerance_pct": 100 * self.tolerance,
-            "stations": [{"measured": m.name, "simulated": s.name} for m, s in self.pairs],
         }
 
 
-def _pairs(
+def _curves(
     measured: ResultsFile, simulated: ResultsFile, stations: Sequence[str] | None
-) -> list[tuple[StationCurve, StationCurve]]:
-    by_station: dict[str, list[StationCurve]] = {}
-    for curve in measured.stations.values():
-        by_station.setdefault(curve.station, []).append(curve)
-    pairs = []
-    for sim in simulated.stations.values():
-        if stations and sim.station not in stations:
-            continue
-        candidates = by_station.get(sim.station, [])
-        if candidates:
-            same_unit = [c for c in candidates if c.unit == sim.unit]
-            pairs.append(((same_unit or candidates)[0], sim))
+) -> list[tuple[StationCurve, StationCurve | str]]:
+    """Every measured curve (of ``stations``) with its counterpart or the reason for none."""
+    model: dict[str, list[StationCurve]] = {}
+    for curve in simulated.stations.values():
+        model.setdefault(curve.station, []).append(curve)
+    chosen = sorted(measured.stations.values(), key=lambda c: (c.station, c.name))
+    for name in stations or []:
+        if not any(c.station == name for c in chosen):
+            known = ", ".join(sorted({c.station for c in chosen})) or "none"
+            raise TorsionlabError(
+                f"station {name!r} is not in the measured file (its stations: {known})",
+                where="--station",
+            )
     if stations:
-        missing = sorted(set(stations) - {s.station for _, s in pairs})
-        if missing:
-            raise TorsionlabError(f"station {missing[0]!r} is not in both files", where="--station")
-    if not pairs:
+        chosen = [c for c in chosen if c.station in stations]
+    if not any(c.station in model for c in chosen):
         raise TorsionlabError(
             "the files share no station (measured: "
-            f"{', '.join(sorted(by_station)) or 'none'}; simulated: "
-            f"{', '.join(sorted(s.station for s in simulated.stations.values())) or 'none'})",
+            f"{', '.join(sorted({c.station for c in chosen})) or 'none'}; simulated: "
+            f"{', '.join(sorted(model)) or 'none'})",
             where=str(simulated.path),
         )
-    return pairs
+    return [(c, counterpart(c, model.get(c.station, []))) for c in chosen]
 
 
 def compare(
@@ -200,7 +364,8 @@ def compare(
     tolerance: float = TOLERANCE,
     include_edges: bool = False,
 ) -> Comparison:
-    """Compare a measured and a simulated results file (see the module notes).
+    """Compare a measured and a simulated results file, like with like (see the module
+    notes).
 
     ``order`` (of the input) recomputes the peaks' frequencies from their speeds;
     by default each file's own order.
@@ -208,48 +373,57 @@ def compare(
     Raises
     ------
     TorsionlabError
-        If the files share no station, or a requested one.
+        If the files share no station, or a requested one is not in the measured file.
     """
-    pairs = _pairs(measured, simulated, stations)
+    found = _curves(measured, simulated, stations)
 
     def peaks(curve: StationCurve, own_order: float) -> list[Resonance]:
-        found = [p for p in curve.peaks if include_edges or not p.at_edge]
+        kept = [p for p in curve.peaks if include_edges or not p.at_edge]
         if order is None or order == own_order:
-            return found
-        return [replace(p, frequency_hz=order * p.rpm / 60.0) for p in found]
+            return kept
+        return [replace(p, frequency_hz=order * p.rpm / 60.0) for p in kept]
 
+    pairs: list[CurvePair] = []
     modes: list[ModeMatch] = []
     unmatched: list[dict[str, Any]] = []
-    correlation: dict[str, float | None] = {}
-    for m, s in pairs:
+    not_comparable: list[NotComparable] = []
+    for m, s in found:
+        if isinstance(s, str):
+            not_comparable.append(NotComparable(m, s))
+            continue
+        pairs.append(CurvePair(m, s, curve_correlation(m.rpm, m.rms, s.rpm, s.rms)))
         matched, lone_m, lone_s = match_resonances(
             peaks(m, measured.order), peaks(s, simulated.order), tolerance=tolerance
         )
-        modes += [ModeMatch(s.station, a, b) for a, b in matched]
+        modes += [ModeMatch(m.station, a, b, m.name, m.quantity, m.unit) for a, b in matched]
         for side, lone in (("measured", lone_m), ("simulated", lone_s)):
             unmatched += [
-                {"side": side, "station": s.station, "frequency_hz": p.frequency_hz, "rpm": p.rpm}
+                {"side": side, "station": m.station, "channel": m.name, "quantity": m.quantity,
+                 "frequency_hz": p.frequency_hz, "rpm": p.rpm}
                 for p in lone
-            ]
-        correlation[s.station] = curve_correlation(m.rpm, m.rms, s.rpm, s.rms)
-    return Comparison(pairs, modes, unmatched, correlation, tolerance)
+            ]  # fmt: skip
+    return Comparison(pairs, modes, unmatched, not_comparable, tolerance)
 
 
 def write_comparison(
     result: Comparison, folder: str | os.PathLike[str], *, force: bool = False
 ) -> Path:
-    """``compare.json`` (the summary) and one overlay CSV per station (rpm, measured RMS,
-    simulated RMS interpolated on the measured speeds) into ``folder``, each written
-    atomically; existing files are kept unless ``force``."""
+    """``compare.json`` (the summary) and one overlay CSV per pair (``overlay_<measured
+    channel>.csv``: rpm, measured RMS, simulated RMS interpolated on the measured speeds,
+    both in the pair's one unit) into ``folder``, each written atomically; existing files
+    are kept unless ``force``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     outputs = {folder / "compare.json": json.dumps(result.summary(), indent=2) + "\n"}
-    for m, s in result.pairs:
-        rpm = m.rpm
-        simulated = np.interp(rpm, s.rpm, s.rms, left=np.nan, right=np.nan)
-        lines = [f"rpm,measured_{m.unit.replace(' ', '_')},simulated_{s.unit.replace(' ', '_')}"]
-        lines += [f"{r:.6g},{a:.6g},{b:.6g}" for r, a, b in zip(rpm, m.rms, simulated, strict=True)]
-        outputs[folder / f"overlay_{s.station}.csv"] = "\n".join(lines) + "\n"
+    for pair in result.pairs:
+        m, s = pair.measured, pair.simulated
+        simulated = np.interp(m.rpm, s.rpm, s.rms, left=np.nan, right=np.nan)
+        unit = pair.unit.replace(" ", "_")
+        lines = [f"rpm,measured_{unit},simulated_{unit}"]
+        lines += [
+            f"{r:.6g},{a:.6g},{b:.6g}" for r, a, b in zip(m.rpm, m.rms, simulated, strict=True)
+        ]
+        outputs[folder / pair.overlay] = "\n".join(lines) + "\n"
     for path in outputs:
         refuse_existing(path, force=force)
     for path, text in outputs.items():

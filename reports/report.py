@@ -10,7 +10,8 @@ the model description:
   steady stretch);
 * the Campbell diagram: the model's natural frequencies against input speed with the
   excitation orders and their crossings;
-* tables of the natural frequencies and of the matched resonances with their errors;
+* tables of the natural frequencies, of the curves compared (one quantity each) and those
+  not comparable with the reason, and of the matched resonances with their errors;
 * run metadata and provenance: file paths and SHA-256, software version, parameters,
   the model's assumptions.
 
@@ -71,12 +72,12 @@ def _figures(
 
     figures: list[tuple[str, str, object]] = []
     overlay = go.Figure()
-    for m, s in comparison.pairs:
-        overlay.add_trace(go.Scatter(x=m.rpm, y=m.rms, name=f"{m.station} measured ({m.unit})"))
+    for pair in comparison.pairs:
+        m, s = pair.measured, pair.simulated
+        label = f"{m.name}: {pair.quantity} ({pair.unit})"
+        overlay.add_trace(go.Scatter(x=m.rpm, y=m.rms, name=f"{label} measured"))
         overlay.add_trace(
-            go.Scatter(
-                x=s.rpm, y=s.rms, name=f"{s.station} model ({s.unit})", line={"dash": "dash"}
-            )
+            go.Scatter(x=s.rpm, y=s.rms, name=f"{label} model", line={"dash": "dash"})
         )
     overlay.update_layout(xaxis_title="input speed (rpm)", yaxis_title="RMS", yaxis_type="log")
     figures.append(("overlay", "Measured and simulated RMS against input speed (Fig. 11)", overlay))
@@ -199,6 +200,30 @@ th { background: #f3f3f3; } td:first-child, th:first-child { text-align: left; }
 """
 
 
+def _sweeps_section(measured: ResultsFile) -> str:
+    """The measurement's sweeps (direction, range, rate) and each one's resonances per
+    channel and order cut: what a tracked run-up / run-down shows."""
+    if not measured.sweeps:
+        return "<p>The measured results hold no sweep table (processed before sweeps).</p>"
+    table = _table(
+        ["sweep", "direction", "from (rpm)", "to (rpm)", "rate (rpm/s)", "time (s)"],
+        [[str(s.index + 1), s.direction, f"{s.rpm_start:.0f}", f"{s.rpm_stop:.0f}",
+          f"{s.rate_rpm_per_s:+.1f}", f"{s.t_start:.1f} - {s.t_stop:.1f}"]
+         for s in measured.sweeps],
+    )  # fmt: skip
+    rows = [
+        [str(found.sweep + 1), curve.name, f"{found.order:g}", f"{found.peak.rpm:.0f}",
+         f"{found.peak.frequency_hz:.2f}", f"{found.peak.amplitude:.4g} {curve.unit}"]
+        for curve in measured.stations.values()
+        for found in curve.sweep_peaks
+        if found.curve == "order_cut" and not found.peak.at_edge
+    ]  # fmt: skip
+    resonances = _table(
+        ["sweep", "channel", "order", "rpm", "frequency (Hz)", "amplitude (RMS)"], rows
+    )
+    return table + "<h3>Order-cut resonances per sweep</h3>" + resonances
+
+
 def write_report(
     measured: ResultsFile,
     simulated: ResultsFile,
@@ -235,16 +260,26 @@ def write_report(
          for m in found if m.frequency_hz > 0][:12],
     )  # fmt: skip
     errors = _table(
-        ["station", "measured (Hz)", "model (Hz)", "error (%)", "measured rpm", "model rpm",
-         "amplitude ratio"],
-        [[m.station, f"{m.measured.frequency_hz:.2f}", f"{m.simulated.frequency_hz:.2f}",
-          f"{m.error_pct:+.2f}", f"{m.measured.rpm:.0f}", f"{m.simulated.rpm:.0f}",
-          f"{m.amplitude_ratio:.3g}"] for m in comparison.modes],
+        ["station", "measured channel", "quantity (unit)", "measured (Hz)", "model (Hz)",
+         "error (%)", "measured rpm", "model rpm", "amplitude ratio"],
+        [[m.station, m.channel, f"{m.quantity} ({m.unit})", f"{m.measured.frequency_hz:.2f}",
+          f"{m.simulated.frequency_hz:.2f}", f"{m.error_pct:+.2f}", f"{m.measured.rpm:.0f}",
+          f"{m.simulated.rpm:.0f}", f"{m.amplitude_ratio:.3g}"] for m in comparison.modes],
     )  # fmt: skip
     unmatched = _table(
-        ["side", "station", "frequency (Hz)", "rpm"],
-        [[str(u["side"]), str(u["station"]), f"{u['frequency_hz']:.2f}", f"{u['rpm']:.0f}"]
-         for u in comparison.unmatched],
+        ["side", "station", "measured channel", "quantity", "frequency (Hz)", "rpm"],
+        [[str(u["side"]), str(u["station"]), str(u["channel"]), str(u["quantity"]),
+          f"{u['frequency_hz']:.2f}", f"{u['rpm']:.0f}"] for u in comparison.unmatched],
+    )  # fmt: skip
+    pairs = _table(
+        ["station", "measured channel", "model curve", "quantity (unit)", "correlation"],
+        [[p.station, p.measured.name, p.simulated.name, f"{p.quantity} ({p.unit})",
+          "-" if p.correlation is None else f"{p.correlation:.3f}"] for p in comparison.pairs],
+    )  # fmt: skip
+    not_comparable = _table(
+        ["station", "measured channel", "quantity (unit)", "reason"],
+        [[n.measured.station, n.measured.name, f"{n.measured.quantity} ({n.measured.unit})",
+          n.reason] for n in comparison.not_comparable],
     )  # fmt: skip
     provenance = _table(
         ["item", "value"],
@@ -260,17 +295,19 @@ def write_report(
         ],
     )  # fmt: skip
     assumptions = "".join(f"<li>{html.escape(a)}</li>" for a in driveline.assumptions)
-    correlations = html.escape(
-        ", ".join(f"{k} {v:.3f}" for k, v in comparison.correlation.items() if v is not None)
-    )
+    sweeps = _sweeps_section(measured)
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>torsionlab validation report</title>
 <style>{_STYLE}</style>
 <script>{get_plotlyjs()}</script>
 </head><body>
 <h1>Validation report: {html.escape(driveline.name)} against the measurement</h1>
-<p>Matches within {100 * comparison.tolerance:g} % in frequency; error = (model - measured) /
-measured. Curve correlation per station: {correlations}.</p>
+<p>Each measured curve is compared with the model's curve of the same quantity at its
+station; matches within {100 * comparison.tolerance:g} % in frequency; error = (model -
+measured) / measured.</p>
+<h2>Measured sweeps</h2>{sweeps}
+<h2>Curves compared</h2>{pairs}
+<h2>Not comparable</h2>{not_comparable}
 <h2>Matched resonances</h2>{errors}
 <h2>Resonances without a partner</h2>{unmatched}
 <h2>Natural frequencies of the model</h2>{natural}

@@ -8,7 +8,7 @@ record them).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from pathlib import Path
 
 import can
@@ -32,7 +32,11 @@ class CanLogFile(ReplayFile):
     def __init__(self, path: Path) -> None:
         super().__init__(path)
         self._check_complete()
-        first = next(iter(self._messages()), None)
+        messages = self._messages()
+        try:
+            first = next(messages, None)
+        finally:
+            messages.close()  # closes the reader's file
         if first is None:
             raise SourceError("CAN log holds no frames", where=path)
         # Formats without a date (ASC without one, relative logs) start near 0: no absolute clock.
@@ -66,12 +70,15 @@ class CanLogFile(ReplayFile):
                     "truncated ASC: no 'End TriggerBlock' at its end", where=self.path
                 )
 
-    def _messages(self) -> Iterator[can.Message]:
+    def _messages(self) -> Generator[can.Message, None, None]:
         try:
+            reader: can.io.generic.MessageReader
             if self.path.suffix.lower() == ".asc":  # its date line gives absolute times
-                yield from can.ASCReader(self.path, relative_timestamp=False)
+                reader = can.ASCReader(self.path, relative_timestamp=False)
             else:
-                yield from can.LogReader(self.path)
+                reader = can.LogReader(self.path)
+            with reader:
+                yield from reader
         except (ValueError, IndexError, KeyError, EOFError, OSError, can.CanError) as exc:
             raise SourceError(
                 f"corrupt or truncated CAN log: {type(exc).__name__}: {exc}", where=self.path

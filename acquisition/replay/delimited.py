@@ -1,111 +1,309 @@
-"""Delimited text (CSV, TSV): one time column and one column per channel.
+"""Delimited text (CSV, TSV, TXT, DAT): columns of numbers, with or without header and time.
 
-The time column is the first column whose name is ``time``, ``t``, ``timestamp``
-or starts with ``time`` (any case, e.g. ``"Time [s]"``), else the first column;
-times are seconds. The separator is sniffed (comma, semicolon, tab); with a
-semicolon, a decimal comma in the first row is recognised. UTF-8 with or without
-a byte-order mark is read; undecodable bytes are replaced. Columns are read in
-chunks with pandas, so large exports are never loaded whole.
+The layout (separator, decimal mark, comment lines and free text before the
+header, a unit row, quotes, trailing delimiters) is found by
+:mod:`~torsionlab.acquisition.replay.textlayout`. A channel is a column, named by
+its header or by its 1-based position (``replay = { column = 2 }``; a headerless
+file has only positions).
+
+The time column is the first whose name is ``time``, ``t``, ``timestamp``, ``t_s``,
+``t_ms`` or starts with ``time`` (any case, ``"Time [s]"``), or whose unit is a time
+unit (``s``, ``ms``, ``us``), in a file of two or more columns with a header; its
+values are converted to s. Without one (a headerless file, or no such name), the
+sample rate is the sensor's ``fs`` and the first row is at t = 0. A one-column file
+is a channel, never a time column; read as an encoder's edges, its values are edge
+times (converted to s when its unit says ms or us).
+
+The file is read in blocks of whole lines; every row is checked to have the
+data's field count (a ragged row is an error naming its line) and to hold
+numbers (text is an error naming the line and the column; empty fields and
+``nan`` are NaN), and parsed by pandas. Memory does not grow with the file.
 """
 
 from __future__ import annotations
 
-import csv
-import re
+import io
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from torsionlab.acquisition.replay import CHUNK_SAMPLES, ReplayFile, SampledPiece, uniform_rate
+from torsionlab.acquisition.replay import (
+    CHUNK_SAMPLES,
+    ChannelInfo,
+    ReplayFile,
+    SampledPiece,
+    TimeAxis,
+)
+from torsionlab.acquisition.replay.textlayout import ragged, sniff_layout, split_fields
 from torsionlab.errors import SourceError
 
 __all__ = ["DelimitedFile"]
 
-
-def _is_time(name: str) -> bool:
-    lowered = name.strip().lower()
-    return lowered in ("t", "time", "timestamp", "t_s") or lowered.startswith("time")
+_IS_SPACE = np.zeros(256, bool)
+_IS_SPACE[[ord(" "), ord("\t"), ord("\r"), ord("\n"), 0]] = True
 
 
 class DelimitedFile(ReplayFile):
-    """A CSV or TSV file."""
+    """A delimited text file.
+
+    Attributes
+    ----------
+    layout : TextLayout
+        Separator, decimal mark, header, units and time column as found in the file.
+    """
 
     has_channels = True
+    by_column = True
 
     def __init__(self, path: Path) -> None:
         super().__init__(path)
-        try:
-            with path.open(newline="", encoding="utf-8-sig", errors="replace") as f:
-                head = f.read(65536)
-            dialect = csv.Sniffer().sniff(head.splitlines()[0] if head else ",", delimiters=",;\t")
-            self.separator = dialect.delimiter
-            self._columns = [c.strip() for c in next(csv.reader([head.splitlines()[0]], dialect))]
-        except (csv.Error, IndexError, StopIteration, OSError) as exc:
-            raise SourceError(
-                f"cannot read the header of the delimited file: {exc}", where=path
-            ) from None
-        # European exports: ';' between fields and ',' as the decimal mark
-        first_row = head.splitlines()[1] if len(head.splitlines()) > 1 else ""
-        self.decimal = "," if self.separator == ";" and re.search(r"\d,\d", first_row) else "."
-        time_columns = [c for c in self._columns if _is_time(c)]
-        self.time_column = time_columns[0] if time_columns else self._columns[0]
+        self.layout = sniff_layout(path)
+        names, time = self.layout.names, self.layout.time_index
+        self.time_column = names[time] if names is not None and time is not None else None
+
+    # -- addressing ---------------------------------------------------------------------
 
     def channels(self) -> list[str]:
-        return [c for c in self._columns if c != self.time_column]
+        names = self.layout.names or ()
+        return [n for k, n in enumerate(names) if n and k != self.layout.time_index]
 
-    def read_channel(self, name: str, *, sensor: str) -> Iterator[SampledPiece]:
+    def _index(self, name: str, column: int | None) -> int | None:
+        """0-based index of the column a binding names, None when the file has none such."""
+        names = self.layout.names
+        if column is not None:
+            if not 1 <= column <= self.layout.n_columns:
+                return None
+            if name and (names is None or names[column - 1] != name):
+                return None
+            return column - 1
+        if names is None or names.count(name) != 1:
+            return None
+        return names.index(name)
+
+    def _unique_name(self, index: int) -> str:
+        """A column's name when it names that column alone, else ""."""
+        names = self.layout.names
+        if names is None or names.count(names[index]) != 1:
+            return ""
+        return names[index]
+
+    def holds(self, name: str, column: int | None = None) -> bool:
+        return self._index(name, column) is not None
+
+    def missing(self, name: str, sensor: str, column: int | None = None) -> SourceError:
+        n, names = self.layout.n_columns, self.layout.names
+        if column is not None and not 1 <= column <= n:
+            message = f"column {column} of sensor {sensor!r} is out of range (the file has {n})"
+        elif column is not None:
+            actual = names[column - 1] if names is not None else "unnamed"
+            message = f"column {column} of sensor {sensor!r} is {actual!r}, not {name!r}"
+        elif names is None:
+            message = (
+                f"the file has no header, so no channel {name!r}: bind sensor {sensor!r} by "
+                f"column, replay = {{ column = N }} with N in 1-{n}"
+            )
+        elif names.count(name) > 1:
+            message = (
+                f"{names.count(name)} columns are named {name!r}: bind sensor {sensor!r} by "
+                "replay.column"
+            )
+        else:
+            return super().missing(name, sensor)
+        return SourceError(message, where=self.path)
+
+    # -- reading ------------------------------------------------------------------------
+
+    def read_channel(
+        self, name: str, *, sensor: str, column: int | None = None, fs: float | None = None
+    ) -> Iterator[SampledPiece]:
+        index = self._index(name, column)
+        if index is None:
+            raise self.missing(name, sensor, column)
+        time = self.layout.time_index
+        if time is None or time == index:
+            if fs is None:
+                raise self.no_rate(sensor)
+            done = 0
+            for values in self._blocks([index]):
+                yield SampledPiece(done / fs, fs, values[:, 0])
+                done += values.shape[0]
+            return
+        scale = self.layout.seconds_per_unit(time) or 1.0
+        axis = TimeAxis(where=self.path, sensor=sensor)
+        for values in self._blocks([time, index]):
+            t = values[:, 0] * scale
+            yield SampledPiece(float(t[0]), axis.piece(t), values[:, 1])
+
+    def read_values(
+        self, name: str, *, sensor: str, column: int | None = None
+    ) -> Iterator[np.ndarray]:
+        """A column's values in pieces; in s when its unit is a time unit (edge times)."""
+        index = self._index(name, column)
+        if index is None:
+            raise self.missing(name, sensor, column)
+        scale = self.layout.seconds_per_unit(index) or 1.0
+        for values in self._blocks([index]):
+            yield values[:, 0] * scale if scale != 1.0 else values[:, 0]
+
+    def _blocks(self, columns: list[int] | None) -> Iterator[np.ndarray]:
+        """The data rows in blocks of whole lines: the values of ``columns`` (rows x columns),
+        or, with ``columns=None``, an empty array per block whose length is its row count."""
+        block_bytes = max(1 << 12, CHUNK_SAMPLES * 2)
+        line = self.layout.data_line
+        carry = b""
+        with self.path.open("rb") as f:
+            f.seek(self.layout.data_offset)
+            while True:
+                chunk = f.read(block_bytes)
+                data = carry + chunk
+                if not data:
+                    return
+                if chunk:
+                    cut = data.rfind(b"\n") + 1
+                    if cut == 0:
+                        carry = data
+                        continue
+                    block, carry = data[:cut], data[cut:]
+                else:
+                    block, carry = data, b""
+                row_lines, n_lines = self._row_lines(block, line)
+                if row_lines.size:
+                    if columns is None:
+                        yield np.empty(row_lines.size)
+                    else:
+                        yield self._parse(block, columns, row_lines)
+                line += n_lines
+                if not chunk:
+                    return
+
+    def _row_lines(self, block: bytes, first_line: int) -> tuple[np.ndarray, int]:
+        """Line numbers of the rows (non-blank lines) of a block, and its number of lines.
+
+        Raises
+        ------
+        SourceError
+            If a row has another number of fields than the data (naming the line).
+        """
+        buf = np.frombuffer(block, np.uint8)
+        if not buf.size:
+            return np.empty(0, np.int64), 0
+        # line k is buf[starts[k]:starts[k + 1]], its newline included
+        starts = np.flatnonzero(buf[:-1] == 10) + 1
+        starts = np.concatenate([[0], starts])
+        space = _IS_SPACE[buf]
+        rows = np.add.reduceat(~space, starts, dtype=np.int64) > 0
+        separator = self.layout.separator
+        if b'"' in block:  # a quoted field may hold the separator
+            lines = block.decode("utf-8", errors="replace").split("\n")[: starts.size]
+            counts = np.array([len(split_fields(x.rstrip("\r"), separator)) for x in lines])
+        elif separator == " ":
+            field_start = ~space & np.concatenate([[True], space[:-1]])
+            counts = np.add.reduceat(field_start, starts, dtype=np.int64)
+        else:
+            counts = np.add.reduceat(buf == ord(separator), starts, dtype=np.int64) + 1
+        allowed = (self.layout.n_fields, self.layout.n_columns)
+        bad = rows & ~np.isin(counts, allowed)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise ragged(
+                int(counts[k]), self.layout.n_fields, where=f"{self.path}: line {first_line + k}"
+            )
+        return first_line + np.flatnonzero(rows), int(starts.size)
+
+    def _parse(self, block: bytes, columns: list[int], row_lines: np.ndarray) -> np.ndarray:
         import pandas as pd
 
-        if name not in self.channels():
-            raise self.missing(name, sensor)
-        fs: float | None = None
-        previous: float | None = None
+        wanted = sorted(set(columns))
+        options = {
+            "sep": r"\s+" if self.layout.separator == " " else self.layout.separator,
+            "header": None,
+            "usecols": wanted,
+            "decimal": self.layout.decimal,
+            "skipinitialspace": True,
+            "skip_blank_lines": True,
+            "engine": "c",
+            "encoding": "utf-8",
+            "encoding_errors": "replace",
+        }
+        error: SourceError | None = None
         try:
-            reader = pd.read_csv(
-                self.path,
-                sep=self.separator,
-                usecols=lambda c: c.strip() in (self.time_column, name),
-                chunksize=CHUNK_SAMPLES,
-                skipinitialspace=True,
-                encoding="utf-8-sig",
-                encoding_errors="replace",
-                decimal=self.decimal,
+            frame = pd.read_csv(io.BytesIO(block), dtype=np.float64, **options)
+        except pd.errors.ParserError as exc:
+            error = SourceError(
+                f"cannot read the rows: {exc}", where=f"{self.path}: line {row_lines[0]}"
             )
-            for chunk in reader:
-                chunk.columns = [c.strip() for c in chunk.columns]
-                t = pd.to_numeric(chunk[self.time_column], errors="coerce").to_numpy(np.float64)
-                values = pd.to_numeric(chunk[name], errors="coerce").to_numpy(np.float64)
-                t_check = t if previous is None else np.concatenate([[previous], t])
-                if not np.all(np.isfinite(t)):
-                    raise SourceError(
-                        f"the time column {self.time_column!r} has non-numeric values",
-                        where=self.path,
-                    )
-                rate = (
-                    uniform_rate(t_check, where=self.path, sensor=sensor)
-                    if t_check.size > 1
-                    else fs
-                )
-                if fs is not None and rate is not None and not np.isclose(rate, fs, rtol=1e-3):
-                    raise SourceError(
-                        f"sample rate of sensor {sensor!r} changes from {fs:.6g} to {rate:.6g} Hz "
-                        f"at t={t[0]:.9g} s",
-                        where=self.path,
-                    )
-                fs = fs or rate
-                previous = float(t[-1])
-                if fs is None:
-                    raise SourceError(
-                        f"sensor {sensor!r} has fewer than 2 samples", where=self.path
-                    )
-                yield SampledPiece(float(t[0]), fs, values)
-        except SourceError:
-            raise
-        except Exception as exc:
+        except ValueError:  # a field that is not a number
+            as_text = pd.read_csv(io.BytesIO(block), dtype=str, **options)
+            error = self._text_error(as_text, row_lines)
+        if error is not None:
+            raise error
+        if len(frame) != row_lines.size:
             raise SourceError(
-                f"cannot read column {name!r}: {type(exc).__name__}: {exc}", where=self.path
-            ) from None
+                f"{len(frame)} rows parsed from {row_lines.size} lines",
+                where=f"{self.path}: line {row_lines[0]}",
+            )
+        return np.column_stack([frame[c].to_numpy(np.float64) for c in columns])
+
+    def _text_error(self, frame: object, row_lines: np.ndarray) -> SourceError:
+        """The error naming the first field of a block that is not a number."""
+        import pandas as pd
+
+        assert isinstance(frame, pd.DataFrame)
+        names = self.layout.names
+        for row, values in enumerate(frame.itertuples(index=False)):
+            for column, value in zip(frame.columns, values, strict=True):
+                if isinstance(value, str):
+                    try:
+                        float(value.replace(self.layout.decimal, "."))
+                    except ValueError:
+                        label = f" ({names[column]!r})" if names is not None else ""
+                        return SourceError(
+                            f"column {column + 1}{label} holds text {value!r} among numbers",
+                            where=f"{self.path}: line {row_lines[row]}",
+                        )
+        return SourceError("holds text among numbers", where=self.path)
+
+    # -- what the file holds --------------------------------------------------------------
+
+    def list_channels(self) -> list[ChannelInfo]:
+        layout = self.layout
+        rows = sum(block.shape[0] for block in self._blocks(None))
+        time = layout.time_index
+        fs = None
+        if time is not None:
+            first = next(self._blocks([time]))[:, 0] * (layout.seconds_per_unit(time) or 1.0)
+            fs = TimeAxis(where=self.path, sensor=str(self.time_column)).piece(first)
+        edges = False
+        if layout.n_columns == 1:
+            head = next(self._blocks([0]))[:, 0]
+            named = layout.names is not None and "edge" in layout.names[0].lower()
+            edges = named or (head.size > 1 and bool(np.all(np.diff(head) > 0)))
+        return [
+            ChannelInfo(
+                name=self._unique_name(k),
+                column=k + 1,
+                fs=None if edges else fs,
+                unit=layout.units[k] or ("s" if edges else ""),
+                length=rows,
+                edges=edges,
+            )
+            for k in range(layout.n_columns)
+            if k != time
+        ]
 
     def describe(self) -> str:
-        return f"delimited text ({len(self._columns) - 1} columns beside {self.time_column!r})"
+        layout = self.layout
+        decimal = ", decimal comma" if layout.decimal == "," else ""
+        time = (
+            f"time column {self.time_column!r}"
+            if self.time_column is not None
+            else "no time column"
+        )
+        columns = (
+            "one column"
+            if layout.n_columns == 1
+            else f"{layout.n_columns} columns separated by {layout.separator_name}"
+        )
+        header = "no header" if layout.names is None else layout.preamble
+        return f"delimited text ({columns}{decimal}; {header}; {time})"

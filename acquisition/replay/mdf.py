@@ -16,7 +16,13 @@ from typing import Any, TypeVar
 import numpy as np
 
 from torsionlab.acquisition.blocks import FRAME_DTYPE
-from torsionlab.acquisition.replay import CHUNK_SAMPLES, ReplayFile, SampledPiece, uniform_rate
+from torsionlab.acquisition.replay import (
+    ChannelInfo,
+    ReplayFile,
+    SampledPiece,
+    TimeAxis,
+    uniform_rate,
+)
 from torsionlab.errors import SourceError
 
 __all__ = ["MdfFile"]
@@ -73,11 +79,31 @@ class MdfFile(ReplayFile):
     def channels(self) -> list[str]:
         return list(self._channels)
 
-    def read_channel(self, name: str, *, sensor: str) -> Iterator[SampledPiece]:
-        if name not in self._mdf.channels_db:
-            raise self.missing(name, sensor)
-        previous_end: float | None = None
-        fs: float | None = None
+    def list_channels(self) -> list[ChannelInfo]:
+        """Names, units, lengths and rates (from the first steps of each group's master)."""
+        infos = []
+        for name in self._channels:
+            group, index = self._mdf.channels_db[name][0]
+            fs = None
+            with contextlib.suppress(Exception):  # a master that does not say: no rate shown
+                t = np.asarray(self._mdf.get_master(group, record_offset=0, record_count=16))
+                fs = uniform_rate(t, where=self.path, sensor=name) if t.size > 1 else None
+            infos.append(
+                ChannelInfo(
+                    name,
+                    fs=fs,
+                    unit=str(self._mdf.groups[group].channels[index].unit or ""),
+                    length=int(self._mdf.groups[group].channel_group.cycles_nr),
+                )
+            )
+        return infos
+
+    def read_channel(
+        self, name: str, *, sensor: str, column: int | None = None, fs: float | None = None
+    ) -> Iterator[SampledPiece]:
+        if name not in self._mdf.channels_db or column is not None:
+            raise self.missing(name, sensor, column)
+        axis = TimeAxis(where=self.path, sensor=sensor)
         try:
             pieces = _quietly(
                 lambda: list(self._mdf.iter_get(name)), f"cannot read channel {name!r}", self.path
@@ -87,22 +113,7 @@ class MdfFile(ReplayFile):
                 samples = np.asarray(signal.samples)
                 if t.size == 0:
                     continue
-                if fs is None:
-                    fs = uniform_rate(t[:CHUNK_SAMPLES], where=self.path, sensor=sensor)
-                if previous_end is not None and t[0] <= previous_end:
-                    raise SourceError(
-                        f"time of sensor {sensor!r} does not increase", where=self.path
-                    )
-                if t.size > 1:
-                    rate = uniform_rate(t, where=self.path, sensor=sensor)
-                    if not np.isclose(rate, fs, rtol=1e-3):
-                        raise SourceError(
-                            f"sample rate of sensor {sensor!r} changes from {fs:.6g} to "
-                            f"{rate:.6g} Hz at t={t[0]:.9g} s",
-                            where=self.path,
-                        )
-                previous_end = float(t[-1])
-                yield SampledPiece(float(t[0]), fs, samples.astype(np.float64))
+                yield SampledPiece(float(t[0]), axis.piece(t), samples.astype(np.float64))
         except SourceError:
             raise
         except Exception as exc:
@@ -110,9 +121,11 @@ class MdfFile(ReplayFile):
                 f"cannot read channel {name!r}: {type(exc).__name__}: {exc}", where=self.path
             ) from None
 
-    def read_values(self, name: str, *, sensor: str) -> Iterator[np.ndarray]:
-        if name not in self._mdf.channels_db:
-            raise self.missing(name, sensor)
+    def read_values(
+        self, name: str, *, sensor: str, column: int | None = None
+    ) -> Iterator[np.ndarray]:
+        if name not in self._mdf.channels_db or column is not None:
+            raise self.missing(name, sensor, column)
         try:
             signals = _quietly(
                 lambda: list(self._mdf.iter_get(name)), f"cannot read channel {name!r}", self.path

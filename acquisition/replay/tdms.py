@@ -12,7 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from torsionlab.acquisition.replay import CHUNK_SAMPLES, ReplayFile, SampledPiece, snap_rate
+from torsionlab.acquisition.replay import (
+    CHUNK_SAMPLES,
+    ChannelInfo,
+    ReplayFile,
+    SampledPiece,
+    snap_rate,
+)
 from torsionlab.errors import SourceError
 
 __all__ = ["TdmsReplay"]
@@ -53,17 +59,36 @@ class TdmsReplay(ReplayFile):
     def channels(self) -> list[str]:
         return list(self._channels)
 
-    def read_channel(self, name: str, *, sensor: str) -> Iterator[SampledPiece]:
+    def _rate(self, name: str) -> float | None:
+        increment = self._channels[name].properties.get("wf_increment")
+        return snap_rate(1.0 / float(increment)) if increment and increment > 0 else None
+
+    def list_channels(self) -> list[ChannelInfo]:
+        return [
+            ChannelInfo(
+                name,
+                fs=self._rate(name),
+                unit=str(channel.properties.get("unit_string", "")),
+                length=len(channel),
+            )
+            for name, channel in self._channels.items()
+        ]
+
+    def read_channel(
+        self, name: str, *, sensor: str, column: int | None = None, fs: float | None = None
+    ) -> Iterator[SampledPiece]:
         channel = self._channels.get(name)
-        if channel is None:
-            raise self.missing(name, sensor)
-        increment = channel.properties.get("wf_increment")
-        if not increment or increment <= 0:
+        if channel is None or column is not None:
+            raise self.missing(name, sensor, column)
+        rate = self._rate(name)
+        if rate is None and fs is None:
             raise SourceError(
-                f"channel {name!r} of sensor {sensor!r} has no wf_increment (sample interval)",
+                f"channel {name!r} of sensor {sensor!r} has no wf_increment (sample interval) "
+                "and the sensor no fs",
                 where=self.path,
             )
-        fs = snap_rate(1.0 / float(increment))
+        fs = rate or fs
+        assert fs is not None
         start = _epoch(channel.properties.get("wf_start_time"))
         t0 = float(channel.properties.get("wf_start_offset", 0.0))
         if start is not None and self.start_epoch is not None:

@@ -1,7 +1,9 @@
 """Universal File Format dataset 58 (function at nodal DOF) through pyuff: time records.
 
-A record is named by its index among the type-58 records (``"0"``, ``"1"``, ...) or by
-its ID line 1 (``id1``, e.g. ``"Mic 01.0Scalar"``) when no other record has the same.
+A record is named by its ID line 1 (``id1``, e.g. ``"Mic 01.0Scalar"``) when no other
+record has the same, or by its position among the type-58 records: ``replay.column``
+(1-based, as for every format) or, kept for older configurations, its 0-based index as
+the channel name (``"0"``, ``"1"``, ...).
 Only evenly spaced time records (function type 1) are read;
 the sample rate is the inverse of ``abscissa_inc``, snapped to a whole Hz within the
 precision UFF stores it with.
@@ -15,7 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from torsionlab.acquisition.replay import ReplayFile, SampledPiece, snap_rate
+from torsionlab.acquisition.replay import (
+    ChannelInfo,
+    ReplayFile,
+    SampledPiece,
+    memory_pieces,
+    snap_rate,
+)
 from torsionlab.errors import SourceError
 
 __all__ = ["UffFile"]
@@ -25,6 +33,7 @@ class UffFile(ReplayFile):
     """A UFF file."""
 
     has_channels = True
+    by_column = True
 
     def __init__(self, path: Path) -> None:
         super().__init__(path)
@@ -62,10 +71,46 @@ class UffFile(ReplayFile):
             )
         return matches[0] if matches else None
 
-    def read_channel(self, name: str, *, sensor: str) -> Iterator[SampledPiece]:
-        record = self._record(name, sensor)
-        if record is None:
-            raise self.missing(name, sensor)
+    def holds(self, name: str, column: int | None = None) -> bool:
+        if column is not None:
+            return not name and 1 <= column <= len(self._records)
+        return name in self.channels()
+
+    def missing(self, name: str, sensor: str, column: int | None = None) -> SourceError:
+        if column is not None and name:
+            return SourceError(
+                f"sensor {sensor!r}: name a record or give its column, not both", where=self.path
+            )
+        if column is not None:
+            return SourceError(
+                f"column {column} of sensor {sensor!r} is out of range (the file has "
+                f"{len(self._records)} type-58 records)",
+                where=self.path,
+            )
+        return super().missing(name, sensor)
+
+    def list_channels(self) -> list[ChannelInfo]:
+        infos = []
+        for k, (record, name) in enumerate(zip(self._records, self._names(), strict=True)):
+            increment = float(record.get("abscissa_inc", 0.0) or 0.0)
+            infos.append(
+                ChannelInfo(
+                    name if name and self._names().count(name) == 1 else "",
+                    column=k + 1,
+                    fs=snap_rate(1.0 / increment) if increment > 0 else None,
+                    unit=str(record.get("ordinate_axis_units_lab", "")).strip(),
+                    length=int(np.asarray(record.get("data", ())).size),
+                )
+            )
+        return infos
+
+    def read_channel(
+        self, name: str, *, sensor: str, column: int | None = None, fs: float | None = None
+    ) -> Iterator[SampledPiece]:
+        if not self.holds(name, column):
+            raise self.missing(name, sensor, column)
+        record = self._record(str(column - 1) if column is not None else name, sensor)
+        assert record is not None
         if record.get("func_type") != 1 or record.get("abscissa_spacing") != 1:
             raise SourceError(
                 f"record {name!r} of sensor {sensor!r} is not an evenly spaced time record",
@@ -80,10 +125,8 @@ class UffFile(ReplayFile):
                 f"record {name!r} of sensor {sensor!r} is complex, not a time record",
                 where=self.path,
             )
-        yield SampledPiece(
-            float(record.get("abscissa_min", 0.0)),
-            snap_rate(1.0 / increment),
-            samples.astype(np.float64),
+        yield from memory_pieces(
+            samples, t0=float(record.get("abscissa_min", 0.0)), fs=snap_rate(1.0 / increment)
         )
 
     def units(self, name: str) -> str:

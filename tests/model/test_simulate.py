@@ -134,7 +134,7 @@ def test_simulate_command_stepped_and_runup(tmp_path, capsys):
     assert main(["simulate", "--rpm", "1600:1900:20", "--out", str(out), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["mode"] == "stepped" and summary["cost"]["rhs_evaluations"] > 0
-    peaks = [p for p in summary["peaks"] if p["station"] == "input" and not p["at_edge"]]
+    peaks = [p for p in summary["peaks"] if p["channel"] == "input" and not p["at_edge"]]
     assert len(peaks) == 1 and peaks[0]["frequency_hz"] == pytest.approx(58.9, rel=0.01)
     with h5py.File(out) as f:
         assert f.attrs["model"] == "paper-2020" and len(f.attrs["model_sha256"]) == 64
