@@ -12,9 +12,11 @@ against a running median of the intervals, so
 * an interval of more than ``MAX_BRIDGED_PITCHES`` pitches is a pause (the shaft
   stopped, or the recording has a gap), not a dropout: it counts as one pitch;
 * a coarse pickup (fewer than ``MIN_GEOMETRY_PPR`` pulses per revolution, a
-  keyphasor) is not repaired at all: every interval is one pitch, whatever its
-  length, since a shaft slowing to rest stretches its intervals by any factor and
-  a keyphasor's strong pulse does not drop out.
+  keyphasor) gets no double-trigger removal and bridges only an interval that is
+  two or three times both its neighbours, within 10 % (a pulse narrower than the
+  sample period missed: a shaft does not halve its speed for one revolution and
+  return); every other interval is one pitch, whatever its length, since a shaft
+  slowing to rest stretches its intervals by any factor.
 
 :func:`estimate_tooth_errors` estimates the spacing error of every tooth (or
 tape stripe, including a tape's butt joint) from the data itself, by averaging
@@ -152,6 +154,20 @@ def _remove_double_triggers(t: np.ndarray, window: int) -> tuple[np.ndarray, int
     return t, removed
 
 
+def _coarse_steps(dt: np.ndarray) -> np.ndarray:
+    """Pitches in each interval of a coarse pickup: 2 or 3 where an interval is that many
+    times both its neighbours (within 10 %), 1 elsewhere."""
+    steps = np.ones(dt.size, dtype=np.int64)
+    if dt.size < 3:
+        return steps
+    before, middle, after = dt[:-2], dt[1:-1], dt[2:]
+    for multiple in (2, 3):
+        near = np.abs(middle / before - multiple) < 0.1 * multiple
+        near &= np.abs(middle / after - multiple) < 0.1 * multiple
+        steps[1:-1][near] = multiple
+    return steps
+
+
 def _missing_between(
     first: np.ndarray, stop: np.ndarray, missing: tuple[int, ...], ppr: int
 ) -> np.ndarray:
@@ -260,7 +276,7 @@ def count_edges(
     steps = np.maximum(1, np.rint(dt / pitch)).astype(np.int64)
     steps[steps > MAX_BRIDGED_PITCHES] = 1  # a pause
     if not repaired:
-        steps[:] = 1
+        steps = _coarse_steps(dt)
     referenced = False
     tooth_of_first = 0
     if missing:

@@ -29,7 +29,7 @@ from scipy.signal import find_peaks
 
 from torsionlab._validate import positive_finite
 
-__all__ = ["Resonance", "find_resonances"]
+__all__ = ["Resonance", "curve_noise", "find_resonances"]
 
 
 @dataclass(frozen=True)
@@ -77,6 +77,21 @@ def _crossing(
 
 #: Prominences below this share of a curve's largest value are never resonances.
 MIN_SHARE_OF_LARGEST = 0.02
+#: ... nor those below this many times the curve's scatter from point to point (the largest
+#: of some hundred noise values stands about 5 of their standard deviations above the rest).
+NOISE_FACTOR = 8.0
+
+
+def curve_noise(amplitude: np.ndarray) -> float:
+    """The point-to-point scatter of a curve: a robust standard deviation from its second
+    differences at a lag of two points (which a smooth curve's slope does not enter, and
+    neighbours correlated by overlapping blocks do not shrink; for white noise of standard
+    deviation s they have standard deviation sqrt(6) s), in the curve's unit."""
+    a = amplitude[np.isfinite(amplitude)]
+    if a.size < 7:
+        return 0.0
+    second = a[4:] - 2 * a[2:-2] + a[:-4]
+    return float(1.4826 * np.median(np.abs(second)) / np.sqrt(6.0))
 
 
 def find_resonances(
@@ -100,8 +115,9 @@ def find_resonances(
     min_prominence : float
         Smallest prominence that counts, as a fraction of the peak's own value (a
         small resonance beside a large one still counts; noise bumps on a curve do
-        not); prominences below ``MIN_SHARE_OF_LARGEST`` of the curve's largest value
-        never count.
+        not); prominences below ``MIN_SHARE_OF_LARGEST`` of the curve's largest value,
+        or below ``NOISE_FACTOR`` times its point-to-point scatter
+        (:func:`curve_noise`), never count: a curve that is noise has no resonance.
     edges : bool
         Report a maximum at the first or last point as an edge resonance.
 
@@ -118,7 +134,9 @@ def find_resonances(
     order = positive_finite("order", order)
     if amplitude.size < 3 or not np.isfinite(amplitude).any():
         return []
-    threshold = MIN_SHARE_OF_LARGEST * float(np.nanmax(amplitude))
+    threshold = max(
+        MIN_SHARE_OF_LARGEST * float(np.nanmax(amplitude)), NOISE_FACTOR * curve_noise(amplitude)
+    )
     # pad with the curve's minimum so that maxima at either end are found too
     floor = float(np.nanmin(amplitude))
     padded = np.concatenate([[floor], amplitude, [floor]])

@@ -237,6 +237,8 @@ class RecordSurvey:
         dropout was bridged).
     edges : int
         Edges in the record (after repair).
+    dropouts : int
+        Pulses missing from the record, bridged.
     pauses : numpy.ndarray
         (n, 2) angle (rad) and time (s) of the edge before each pause: an interval
         more than ``PAUSE_FACTOR`` times as long as both intervals beside it (the
@@ -249,6 +251,7 @@ class RecordSurvey:
     smooth_t: np.ndarray
     edges: int
     pauses: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    dropouts: int = 0
 
 
 def survey_record(
@@ -293,7 +296,9 @@ def survey_record(
     grids: list[np.ndarray] = []
     times: list[np.ndarray] = []
     pauses: list[np.ndarray] = []
-    for _, joined, own in with_margins(iterator, margin=_smoothing_margin(revolutions, ppr)):
+    dropouts = 0
+    for piece, joined, own in with_margins(iterator, margin=_smoothing_margin(revolutions, ppr)):
+        dropouts += piece.dropouts
         if geometry:
             s, c = pitch_sizes(joined, own=own)
             sizes += s
@@ -323,15 +328,17 @@ def survey_record(
             raise ProcessingError("the record pauses too often to give a speed profile")
     if not geometry:
         return RecordSurvey(
-            errors=np.zeros(ppr), grid=grid, smooth_t=smooth_t, edges=edges, pauses=found
-        )
+            errors=np.zeros(ppr), grid=grid, smooth_t=smooth_t, edges=edges, pauses=found,
+            dropouts=dropouts,
+        )  # fmt: skip
     errors = tooth_errors_from_sizes(sizes, counts, exclude_orders=exclude_orders)
     # compensation moves every edge by errors[tooth] - errors[first tooth]: on average
     # over a revolution, the mean rotation by this much
     shift = float(errors.mean() - errors[first.tooth[0]])
     return RecordSurvey(
-        errors=errors, grid=grid + shift, smooth_t=smooth_t, edges=edges, pauses=found
-    )
+        errors=errors, grid=grid + shift, smooth_t=smooth_t, edges=edges, pauses=found,
+        dropouts=dropouts,
+    )  # fmt: skip
 
 
 def _smoothing_margin(revolutions: int, ppr: int) -> int:

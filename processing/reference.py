@@ -84,14 +84,15 @@ class SpeedReference:
         self, bin_rpm: float, *, span: slice = slice(None), direction: str = "up"
     ) -> RpmBinner:
         """Speed bins for one channel's RMS per rpm over the profile points ``span``,
-        where the speed goes ``direction``."""
+        where the speed goes ``direction`` (``"steady"``: all of them)."""
         t, rpm = self.t[span], self.rpm[span]
+        falling = direction == "down"
         return RpmBinner(
             speed_t=t,
             speed_rpm=rpm,
             bin_rpm=bin_rpm,
-            direction=direction,
-            rising=np.full(t.shape, direction == "up"),
+            direction="down" if falling else "up",
+            rising=np.full(t.shape, not falling),
         )
 
     def spans(self, t0: float, fs: float, own: slice) -> list[tuple[int, int, slice]]:

@@ -180,7 +180,10 @@ class RpmBinner:
         index, tk = index[valid], t[keep][valid]
         xk, wk = x[keep][valid], weights[keep][valid]
         length = np.where(self.stop > self.start, self.stop - self.start, np.inf)[index]
-        part = np.clip((_PARTS * (tk - self.start[index]) / length).astype(np.int64), 0, _PARTS - 1)
+        # a bin the profile's points skip (a fast speed change) has no time span: part 0
+        start = self.start[index]
+        offset = np.where(np.isfinite(start), tk - start, 0.0)
+        part = np.clip((_PARTS * offset / length).astype(np.int64), 0, _PARTS - 1)
         cell = index * _PARTS + part
         self.energy += np.bincount(cell, weights=wk * xk**2, minlength=self.energy.size)
         self.duration += np.bincount(cell, weights=wk, minlength=self.duration.size)

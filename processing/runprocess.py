@@ -358,11 +358,13 @@ def _sweeps(reference: SpeedReference, p: ProcessingParameters, notes: list[str]
         notes.append("sweeps: " + "; ".join(s.label for s in sweeps))
         return sweeps
     rpm = reference.rpm[np.isfinite(reference.rpm)]
-    rising = rpm.size < 2 or rpm[-1] >= rpm[0]
-    notes.append("no sweep found (the speed does not run up or down): the run is binned as one")
+    notes.append(
+        "no sweep found (the speed does not run up or down): the run is binned as one, "
+        "without resonances"
+    )
     return [
         Sweep(
-            0, "up" if rising else "down", float(reference.t[0]), float(reference.t[-1]),
+            0, "steady", float(reference.t[0]), float(reference.t[-1]),
             float(rpm[0]) if rpm.size else np.nan, float(rpm[-1]) if rpm.size else np.nan,
         )
     ]  # fmt: skip
@@ -482,12 +484,13 @@ def _up_to(
     spectrum: tuple[np.ndarray, np.ndarray] | None, f_max: float
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """A spectrum cut at ``f_max`` (Hz): the orders processing keeps (``max_order`` of the
-    input), not the whole band of a 51.2 kHz channel."""
+    input), not the whole band of a 51.2 kHz channel; None when that leaves no line beside
+    the mean (a stretch too slow for the resolution)."""
     if spectrum is None:
         return None
     f, amplitude = spectrum
     keep = f <= f_max
-    return f[keep], amplitude[keep]
+    return (f[keep], amplitude[keep]) if keep.sum() >= 2 else None
 
 
 def _spectrum(
@@ -702,7 +705,10 @@ def process_run(
             notes += pickup_notes
             if e is not encoder and (failed := surveys[e.spec.name].exception()) is not None:
                 notes.append(f"{e.spec.name}: skipped: {failed}")
-            elif resolves:
+                continue
+            if missed := surveys[e.spec.name].result().dropouts:
+                warnings.append(f"{e.spec.name}: {missed} missing pulses bridged")
+            if resolves:
                 torsional_encoders.append(e)
 
         def torsional(e: EncoderReader) -> StationResult | None:

@@ -65,7 +65,8 @@ class Sweep:
     index : int
         Position in the run (0 first).
     direction : str
-        ``"up"`` (run-up) or ``"down"`` (coast-down).
+        ``"up"`` (run-up) or ``"down"`` (coast-down); ``"steady"`` for a run that never
+        sweeps, taken whole (it has no resonances: the speed does not pass through them).
     t_start, t_stop : float
         Where it begins and ends, s.
     rpm_start, rpm_stop : float

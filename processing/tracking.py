@@ -219,11 +219,15 @@ def sweep_curves(
     out = []
     for sweep, curve in zip(sweeps, rms, strict=True):
         result = SweepCurves(sweep, curve)
-        if curve is not None:
+        swept = sweep.direction != "steady"  # a steady run passes through no resonance
+        if curve is not None and swept:
             result.peaks = find_resonances(curve.rpm, curve.rms, order=primary_order)
         for order, cut in cuts.items():
             part = cut.within(sweep)
             result.cuts[order] = part
+            if not swept:
+                result.cut_peaks[order] = []
+                continue
             # a coast-down's blocks come in falling speed: peaks want rising speed
             ordering = np.argsort(part.rpm, kind="stable")
             result.cut_peaks[order] = find_resonances(

@@ -174,7 +174,11 @@ def _static(figures: list[tuple[str, str, object]], folder: Path) -> list[Path]:
         ax.set_ylabel(layout.yaxis.title.text or "")
         ax.set_title(title)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+        traces = figure.data  # type: ignore[attr-defined]
+        if any(trace.name for trace in traces):
+            ax.legend(fontsize=7)
+        if not traces:  # nothing to draw: say so rather than leave an empty frame
+            ax.text(0.5, 0.5, "no curve to draw", ha="center", va="center", transform=ax.transAxes)
         for ext in ("png", "svg"):
             path = folder / f"{key}.{ext}"
             fig.savefig(path, dpi=120)

@@ -226,3 +226,50 @@ def test_results_file_reads_back_the_sweeps_and_the_report_lists_them(tmp_path):
     assert sorted({p.sweep for p in order4}) == [0, 1]
     html = _sweeps_section(read)
     assert "down" in html and "99.9" in html
+
+
+class TestKeyphasorRepairs:
+    def test_missed_pulses_are_bridged_and_reported(self, tmp_path):
+        """A notch narrower than the sample period is missed now and then: the interval is
+        twice its neighbours; the speed stays right and the run says how many."""
+        rig = Rig()
+        edges = rig.edges(1)
+        missed = np.arange(100, edges.size - 100, 97)
+        results = process_run(
+            rig.write(tmp_path / "run.h5", ppr=1, edges=np.delete(edges, missed)), ORDERS
+        )
+        assert any(f"{missed.size} missing pulses bridged" in w for w in results.warnings)
+        truth = rig.rpm(results.speed_t)
+        inner = (results.speed_t > 5) & (results.speed_t < 75)
+        assert np.median(np.abs(results.speed_rpm[inner] / truth[inner] - 1)) < 0.001
+        check_sweep_resonances(results, rig)
+
+    def test_a_coast_down_to_rest_is_not_a_dropout(self, tmp_path):
+        rig = Rig(knots=((0, 2000), (40, 0)))
+        results = process_run(rig.write(tmp_path / "run.h5", ppr=1), ORDERS)
+        assert not results.warnings
+
+
+def test_an_order_the_signal_does_not_carry_has_no_resonance(tmp_path):
+    rig = Rig()
+    parameters = ProcessingParameters(order=1.0, more_orders=(2.0, 4.0))
+    results = process_run(rig.write(tmp_path / "run.h5", ppr=1), parameters)
+    (station,) = results.stations
+    for curves in station.sweeps:
+        assert curves.cut_peaks[2.0] == []  # only noise at order 2
+        assert [p for p in curves.cut_peaks[4.0] if not p.at_edge]
+
+
+def test_noise_alone_has_no_resonance():
+    from torsionlab.processing.peaks import find_resonances
+
+    rng = np.random.default_rng(3)
+    rpm = np.linspace(1000, 3500, 400)
+    for _ in range(20):
+        noise = np.hypot(rng.normal(size=rpm.size), rng.normal(size=rpm.size))  # |complex noise|
+        assert find_resonances(rpm, noise, order=2.0) == []
+    # a resonance 20 noise deviations high on the same noise is still found
+    r = 2 * rpm / 60 / 70.0
+    curve = noise + 20 / np.sqrt((1 - r**2) ** 2 + (0.1 * r) ** 2) / 10
+    (peak,) = [p for p in find_resonances(rpm, curve, order=2.0) if not p.at_edge]
+    assert peak.frequency_hz == pytest.approx(70.0, rel=0.01)
