@@ -277,6 +277,9 @@ CHUNK_EDGES = 1 << 18
 #: that the anti-alias filter's transients stay in.
 CHUNK_SAMPLES = 1 << 21
 MARGIN_SAMPLES = 1 << 13
+#: A DAQ's anti-alias filter passes up to its sample rate over this: above it a sampled
+#: channel carries nothing, and its order cuts are left unknown there.
+ANTI_ALIAS_MARGIN = 2.56
 #: At most this long a chunk of a sampled channel (s): a low-rate channel is not taken
 #: whole, whose speed range would set a low anti-alias filter for all of it.
 CHUNK_S = 40.0
@@ -344,6 +347,22 @@ def _named(job: Future[_T], run: RunReader, channel: EncoderReader | SampledRead
         ) from None
 
 
+def _band_notes(run: RunReader, reference: SpeedReference, p: ProcessingParameters) -> list[str]:
+    """Which tracked orders a sampled channel's band does not reach at the run's top speed."""
+    top = reference.rpm_range[1]
+    notes = []
+    for channel in run.sampled.values():
+        band = channel.spec.fs / ANTI_ALIAS_MARGIN
+        for order in p.orders:
+            if order * top / 60.0 > band:
+                notes.append(
+                    f"{channel.spec.name} (fs {channel.spec.fs:g} Hz) carries order {order:g} "
+                    f"only below {60.0 * band / order:.0f} rpm (fs / {ANTI_ALIAS_MARGIN:g}): "
+                    "its cut is unknown above"
+                )
+    return notes
+
+
 def _primary_sweep(sweeps: list[Sweep]) -> int:
     """The sweep whose curves are the stations' own: the widest in speed (the first of
     those within 5 % of the widest)."""
@@ -389,10 +408,15 @@ class _Plan:
         )  # fmt: skip
 
     def finish(
-        self, result: StationResult, bins: SweepBins, tracks: OrderTracks
-    ) -> StationResult | None:
-        """The station's per-sweep curves and resonances (None if no sweep has any)."""
+        self, result: StationResult, bins: SweepBins, tracks: OrderTracks,
+        *, band_hz: float | None = None,
+    ) -> StationResult | None:  # fmt: skip
+        """The station's per-sweep curves and resonances (None if no sweep has any);
+        an order cut is unknown (NaN) where the order lies above ``band_hz``."""
         result.cuts = tracks.cuts()
+        if band_hz is not None:
+            for order, cut in result.cuts.items():
+                cut.magnitude[order * cut.rpm / 60.0 > band_hz] = np.nan
         result.order_map = tracks.map_result()
         curves = sweep_curves(self.sweeps, bins.curves(), result.cuts, primary_order=self.p.order)
         if all(c.rms is None for c in curves):
@@ -602,7 +626,7 @@ def _sampled_result(channel: SampledReader, plan: _Plan) -> StationResult | None
         order_rpm=np.empty(0),
         order_magnitude=np.empty(0),
     )
-    return plan.finish(result, bins, tracks)
+    return plan.finish(result, bins, tracks, band_hz=channel.spec.fs / ANTI_ALIAS_MARGIN)
 
 
 def _sampled_spectrum(
@@ -710,6 +734,7 @@ def process_run(
                 warnings.append(f"{e.spec.name}: {missed} missing pulses bridged")
             if resolves:
                 torsional_encoders.append(e)
+        notes += _band_notes(run, reference, p)
 
         def torsional(e: EncoderReader) -> StationResult | None:
             compensate = p.compensate_geometry and geometry_supported(e.spec.ppr)

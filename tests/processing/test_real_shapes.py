@@ -273,3 +273,18 @@ def test_noise_alone_has_no_resonance():
     curve = noise + 20 / np.sqrt((1 - r**2) ** 2 + (0.1 * r) ** 2) / 10
     (peak,) = [p for p in find_resonances(rpm, curve, order=2.0) if not p.at_edge]
     assert peak.frequency_hz == pytest.approx(70.0, rel=0.01)
+
+
+def test_orders_above_a_low_rate_channels_band_are_unknown(tmp_path):
+    """A 500 Hz logger: order 10 at 3600 rpm (600 Hz) was never recorded."""
+    rig = Rig(fs=500.0)
+    parameters = ProcessingParameters(order=1.0, more_orders=(4.0, 10.0))
+    results = process_run(rig.write(tmp_path / "run.h5", ppr=1), parameters)
+    assert any("carries order 10 only below 1172 rpm" in n for n in results.notes)
+    (station,) = results.stations
+    cut = station.cuts[10.0]
+    assert np.all(np.isnan(cut.magnitude[cut.rpm > 1200]))
+    for curves in station.sweeps:
+        assert curves.cut_peaks[10.0] == []
+        (found,) = [p for p in curves.cut_peaks[4.0] if not p.at_edge]
+        assert found.frequency_hz == pytest.approx(peak_frequency(*rig.modes[1]), rel=0.01)
