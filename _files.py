@@ -14,7 +14,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from torsionlab.errors import refuse_existing
+from torsionlab.errors import RunFileError, refuse_existing
 
 __all__ = ["sha256_file", "write_text_atomic"]
 
@@ -37,19 +37,35 @@ def write_text_atomic(
     Raises
     ------
     RunFileError
-        If ``path`` exists and ``force`` is false.
+        If ``path`` exists and ``force`` is false, or it cannot be written (naming it and
+        the system's reason: ``cannot write the output: Permission denied (out/x.toml)``).
     """
     target = Path(path)
     refuse_existing(target, force=force)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(
-        prefix=f".{target.name}.", suffix=".tmp", dir=target.parent
-    )
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=".tmp", dir=target.parent
+        )
+    except OSError as exc:
+        raise _unwritable(target, exc) from None
     try:
         with os.fdopen(handle, "w", encoding=encoding, newline="\n") as f:
             f.write(text)
         os.replace(temporary, target)
-    except BaseException:
+    except BaseException as exc:
         Path(temporary).unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise _unwritable(target, exc) from None
         raise
     return target
+
+
+def _unwritable(target: Path, exc: OSError) -> RunFileError:
+    """The error for an output the system refuses, with its reason in plain words."""
+    folder = next((p for p in target.parents if p.exists()), None)
+    if folder is not None and not folder.is_dir():
+        reason = f"{folder} is a file, not a folder"
+    else:
+        reason = exc.strerror or str(exc)
+    return RunFileError(f"cannot write the output: {reason}", where=target)

@@ -15,6 +15,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 import torsionlab
@@ -304,8 +305,11 @@ def acquire(
 
 def _print_survey(surveys: Sequence[Any], console: Console) -> None:
     """One table per replay file: its channels, how to bind them, rate, unit, length."""
-    for survey in surveys:
-        console.print(f"[bold]{survey.path}[/bold]  {survey.description}", highlight=False)
+    for survey in surveys:  # escaped: names such as "Beschl. [m/s²]" are text, not markup
+        console.print(
+            f"[bold]{escape(str(survey.path))}[/bold]  {escape(survey.description)}",
+            highlight=False,
+        )
         if survey.has_frames:
             console.print('  CAN frames: bind a kind = "can" sensor (replay.channel: the bus)')
         if not survey.channels:
@@ -316,16 +320,16 @@ def _print_survey(surveys: Sequence[Any], console: Console) -> None:
         for info in survey.channels:
             channel, index = info.binding
             binding = ", ".join(
-                ([f"channel = {json.dumps(channel)}"] if channel else [])
+                ([f"channel = {json.dumps(channel, ensure_ascii=False)}"] if channel else [])
                 + ([f"column = {index}"] if index is not None else [])
             )
             table.add_row(
-                info.label,
-                binding,
+                escape(info.label),
+                escape(binding),
                 _fmt(info.fs),
-                info.unit or "-",
+                escape(info.unit or "-"),
                 "-" if info.length is None else str(info.length),
-                "edge times" if info.edges else "samples",
+                escape(info.values_text),
             )
         console.print(table)
 
@@ -387,6 +391,8 @@ def import_(
     for sensor, files in summary.sources.items():
         names = ", ".join(Path(f).name for f in files)
         print(f"{sensor}: {summary.counts[sensor]} from {names}")
+    for note in summary.notes:
+        print(f"note: {note}")
     origin = f" (time 0 = {summary.time_origin_utc})" if summary.time_origin_utc else ""
     print(f"run file: {summary.path}{origin}")
 

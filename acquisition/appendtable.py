@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import h5py
 import numpy as np
 
-__all__ = ["AppendTable", "Column", "committed_rows", "deflate"]
+__all__ = ["AppendTable", "Column", "committed_rows", "deflate", "first_unfit"]
 
 _fast_compress: Callable[[bytes, int], bytes] | None
 try:  # ISA-L's deflate: the same zlib stream, about ten times faster than zlib's at level 1
@@ -64,6 +64,42 @@ def committed_rows(group: h5py.Group) -> int:
     for name in counter.attrs["columns"]:
         rows = min(rows, group[name].shape[0])
     return rows
+
+
+def first_unfit(values: np.ndarray, dtype: np.dtype | str) -> int | None:
+    """The index of the first of ``values`` that ``dtype`` cannot hold, None when all fit.
+
+    A float type holds NaN, infinities and every finite value within its range (1e308 does
+    not fit float32: the cast would make it infinite); an integer type holds whole numbers
+    within its range only.
+
+    Examples
+    --------
+    >>> first_unfit(np.array([1.0, np.nan, 1e308]), "float32")
+    2
+    >>> first_unfit(np.array([3.0, -2.5]), "int16"), first_unfit(np.array([7.0]), "int16")
+    (1, None)
+    """
+    dtype = np.dtype(dtype)
+    values = np.asarray(values)
+    if values.dtype.kind not in "fiu" or values.size == 0:
+        return None
+    if dtype.kind == "f":
+        if values.dtype.kind != "f" or values.dtype.itemsize <= dtype.itemsize:
+            return None
+        with np.errstate(invalid="ignore"):
+            bad = np.abs(values) > np.finfo(dtype).max
+        bad &= np.isfinite(values)
+    elif dtype.kind in "iu":
+        info = np.iinfo(dtype)
+        if values.dtype.kind in "iu":
+            bad = (values < info.min) | (values > info.max)
+        else:
+            with np.errstate(invalid="ignore"):
+                bad = ~((values >= info.min) & (values <= info.max) & (values == np.rint(values)))
+    else:
+        return None
+    return int(np.argmax(bad)) if bad.any() else None
 
 
 def _chunk_rows(columns: Mapping[str, Column], rate_hint: float) -> int:
@@ -199,6 +235,12 @@ class AppendTable:
             if not np.can_cast(array.dtype, column.dtype, casting="same_kind"):
                 raise ValueError(
                     f"{name} of dtype {array.dtype} cannot be stored as {column.dtype}"
+                )
+            if column.dtype.kind == "f" and (bad := first_unfit(array, column.dtype)) is not None:
+                row = bad // max(1, int(np.prod(column.row_shape, dtype=np.int64)))
+                raise ValueError(
+                    f"{name} value {float(array.reshape(-1)[bad]):.6g} at row {row} is out of "
+                    f"the range of {column.dtype}"
                 )
             converted[name] = array
         lengths = sorted({a.shape[0] for a in converted.values()})

@@ -15,7 +15,11 @@ output: an import can always be repeated, and no half-written run file is left.
 A binding names a channel (``replay.channel``), a 1-based column (``replay.column``:
 text columns, WAV channels, UFF records), or both (a column of a MATLAB matrix). Files
 without a time base take the sensor's ``fs``. Encoder sensors read from a data channel
-take its values as edge times in s (a one-column edge list, a time vector).
+take its values as edge times in s (a one-column edge list, a time vector), which must
+increase. Every sample must fit the sensor's ``dtype`` (1e308 does not fit float32; an
+integer type takes whole numbers in its range). What the readers note about a file
+without refusing it (a truncated WAV read as far as it goes, a time column with a gap)
+is in :attr:`ImportSummary.notes`.
 
 What files hold, and a bench configuration binding all of it (``torsionlab import
 --list`` and ``--starter-config``), are in :mod:`torsionlab.acquisition.replay.starter`.
@@ -33,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from torsionlab.acquisition.appendtable import first_unfit
 from torsionlab.acquisition.benchconfig import BenchConfig, Binding, SensorConfig
 from torsionlab.acquisition.blocks import (
     Block,
@@ -45,7 +50,7 @@ from torsionlab.acquisition.blocks import (
 )
 from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
 from torsionlab.acquisition.pipeline import SensorPipeline
-from torsionlab.acquisition.replay import ReplayFile, open_replay
+from torsionlab.acquisition.replay import ReplayFile, edge_problem, open_replay
 from torsionlab.acquisition.runwriter import RunWriter
 from torsionlab.errors import ConfigError, SourceError
 
@@ -54,12 +59,14 @@ __all__ = ["ImportSummary", "import_files"]
 
 @dataclass
 class ImportSummary:
-    """What an import did: the run file, and for every sensor its file(s) and count."""
+    """What an import did: the run file, for every sensor its file(s) and count, and the
+    readers' notes (what was imported although it is not as it should be, file named)."""
 
     path: Path
     sources: dict[str, list[str]] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
     time_origin_utc: str = ""
+    notes: list[str] = field(default_factory=list)
 
 
 def _candidates(sensor: SensorConfig, files: list[ReplayFile], *, frames: bool) -> list[ReplayFile]:
@@ -129,10 +136,25 @@ def _sensor_blocks(sensor: SensorConfig, file: ReplayFile, offset: float) -> Ite
         return
     assert sensor.replay is not None
     channel, column = sensor.replay.channel, sensor.replay.column
-    finite = 0
+    what = f"{_binding_text(sensor.replay)} of sensor {sensor.name!r}"
+    finite = done = 0
     if isinstance(spec, EncoderChannel) and sensor.kind == "encoder":
+        last: float | None = None
         for values in file.read_values(channel, sensor=sensor.name, column=column):
+            bad = edge_problem(values, before=last)
+            if bad is not None:
+                before = values[:bad][np.isfinite(values[:bad])]
+                previous = float(before[-1]) if before.size else last
+                place = file.sample_place(channel, column, done + bad)
+                raise SourceError(
+                    f"edge times do not increase at {place}: {values[bad]:.9g} s after "
+                    f"{previous:.9g} s ({what})",
+                    where=file.path,
+                )
+            done += values.size
             usable = np.isfinite(values)
+            if usable.any():
+                last = float(values[usable][-1])
             finite += int(np.count_nonzero(usable))
             if not usable.all():
                 yield CountBlock(sensor.name, "rejected_edges", int(np.count_nonzero(~usable)))
@@ -155,12 +177,48 @@ def _sensor_blocks(sensor: SensorConfig, file: ReplayFile, offset: float) -> Ite
                     f"sensor {sensor.name!r} declares fs={declared:.9g} Hz",
                     where=file.path,
                 )
-            yield SampledBlock(sensor.name, piece.t0 + offset, piece.fs, piece.samples)
+            samples = piece.samples
+            if isinstance(spec, SampledChannel):
+                samples = _stored(samples, spec, sensor, file, done)
+            done += samples.size
+            yield SampledBlock(sensor.name, piece.t0 + offset, declared or piece.fs, samples)
     if finite == 0:
         raise SourceError(
             f"{_binding_text(sensor.replay)} of sensor {sensor.name!r} holds no finite value",
             where=file.path,
         )
+
+
+def _stored(
+    samples: np.ndarray, spec: SampledChannel, sensor: SensorConfig, file: ReplayFile, done: int
+) -> np.ndarray:
+    """Samples as the channel's ``dtype`` stores them (integer types: cast here); ``done``
+    samples of the channel came before.
+
+    Raises
+    ------
+    SourceError
+        If a sample does not fit the type, naming its line or sample.
+    """
+    dtype = spec.dtype
+    bad = first_unfit(samples, dtype)
+    if bad is not None:
+        assert sensor.replay is not None
+        binding = sensor.replay
+        place = file.sample_place(binding.channel, binding.column, done + bad)
+        what = f"{_binding_text(binding)} of sensor {sensor.name!r}"
+        kind = np.dtype(dtype)
+        fits = (
+            f"largest magnitude {np.finfo(kind).max:.3g}"
+            if kind.kind == "f"
+            else f"whole numbers {np.iinfo(kind).min} ... {np.iinfo(kind).max}"
+        )
+        raise SourceError(
+            f"value {samples[bad]:.9g} at {place} ({what}) does not fit its dtype {dtype} "
+            f'({fits}): set dtype = "float64" in its [[sensor]] entry, or correct the value',
+            where=file.path,
+        )
+    return samples.astype(dtype) if np.dtype(dtype).kind in "iu" else samples
 
 
 def import_files(
@@ -223,6 +281,7 @@ def import_files(
                     count += block_size(processed)
                 summary.counts[sensor.name] = count
             pipeline.finish()
+            summary.notes = [note for file in files for note in file.notes]
         except BaseException:
             writer.discard()
             raise

@@ -40,6 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
+from torsionlab.acquisition.replay.textlayout import TIME_UNITS
+from torsionlab.acquisition.replay.timegrid import TimeAxis, snap_rate, uniform_rate
 from torsionlab.errors import ConfigError, SourceError
 
 __all__ = [
@@ -49,6 +51,8 @@ __all__ = [
     "ReplayFile",
     "SampledPiece",
     "TimeAxis",
+    "edge_problem",
+    "looks_like_edges",
     "memory_pieces",
     "open_replay",
     "register_format",
@@ -87,9 +91,13 @@ class ChannelInfo:
     length : int or None
         Samples (or values), None when not known without reading the channel.
     edges : bool
-        True when the values are event times in s (an encoder's edge list), not samples.
+        True when the values are event times (an encoder's edge list), not samples; they
+        are read in s (converted when ``unit`` is ``ms`` or ``us``).
     in_matrix : bool
         True for a column of a named matrix (MATLAB): bound by name and column.
+    problem : str
+        Why the channel cannot be imported as it stands (empty when nothing is known
+        against it): a time vector that does not match it, edge times that go back.
     """
 
     name: str
@@ -99,6 +107,18 @@ class ChannelInfo:
     length: int | None = None
     edges: bool = False
     in_matrix: bool = False
+    problem: str = ""
+
+    @property
+    def values_text(self) -> str:
+        """What the values are, as ``--list`` shows them: ``samples``, ``edge times``, with
+        the conversion to s (``edge times, ms -> s``) and any problem."""
+        text = "samples"
+        if self.edges:
+            unit = self.unit.lower()
+            converted = unit in TIME_UNITS and TIME_UNITS[unit] != 1.0
+            text = f"edge times, {self.unit} -> s" if converted else "edge times in s"
+        return f"{text} ({self.problem})" if self.problem else text
 
     @property
     def binding(self) -> tuple[str, int | None]:
@@ -123,6 +143,9 @@ class ReplayFile(ABC):
     path : Path
     start_epoch : float or None
         POSIX time of the file's time 0, when the format records an absolute clock.
+    notes : list of str
+        What the import should report about the file without refusing it (a truncated
+        WAV read as far as it goes, a time column with a gap), each ending in the file.
     """
 
     has_frames = False
@@ -133,6 +156,26 @@ class ReplayFile(ABC):
     def __init__(self, path: Path) -> None:
         self.path = path
         self.start_epoch: float | None = None
+        self.notes: list[str] = []
+
+    def note(self, message: str) -> None:
+        """Add a note (once: several sensors may read the same channel)."""
+        text = f"{message} ({self.path})"
+        if text not in self.notes:
+            self.notes.append(text)
+
+    def note_gaps(self, axis: TimeAxis) -> None:
+        """A note for each gap of a time axis read to its end."""
+        for before, after in axis.gaps:
+            self.note(
+                f"{axis.label} jumps from t = {before:.9g} s to {after:.9g} s: the samples "
+                "after it are a new segment"
+            )
+
+    def sample_place(self, name: str, column: int | None, index: int) -> str:
+        """Where the 0-based sample ``index`` of a channel is in the file, as errors name it
+        (``sample 5``; text files: ``line 12``)."""
+        return f"sample {index + 1}"
 
     def channels(self) -> list[str]:
         """Names of the data channels (empty for CAN logs and unnamed columns)."""
@@ -214,87 +257,29 @@ class ReplayFile(ABC):
         """One line saying what the file holds."""
 
 
-def uniform_rate(t: np.ndarray, *, where: str | os.PathLike[str], sensor: str) -> float:
-    """Sample rate of a time vector, which must increase at a constant step (1 % jitter).
-
-    Raises
-    ------
-    SourceError
-        If times repeat or go back, or the step is not constant.
+def looks_like_edges(values: np.ndarray, *, named: bool) -> bool:
+    """True when a channel's values read as edge times: its name says so (``named``), or
+    its finite values increase at nearly every step (99 %, of 3 or more: a glitch or two
+    in an edge list does not make it a signal; a sampled signal rises about half the time).
     """
-    if t.size < 2:
-        raise SourceError(f"sensor {sensor!r} has fewer than 2 samples", where=where)
-    dt = np.diff(t)
-    if np.any(dt <= 0):
-        first = int(np.flatnonzero(dt <= 0)[0])
-        raise SourceError(
-            f"time of sensor {sensor!r} does not increase at sample {first + 1} "
-            f"(t={t[first + 1]:.9g} s)",
-            where=where,
-        )
-    step = float(np.median(dt))
-    if np.max(np.abs(dt - step)) > 0.01 * step:
-        raise SourceError(
-            f"sensor {sensor!r} is not sampled at a constant rate "
-            f"(steps {dt.min():.3g} ... {dt.max():.3g} s)",
-            where=where,
-        )
-    return snap_rate(1.0 / step)
+    finite = values[np.isfinite(values)]
+    if named or finite.size < 3:
+        return named
+    return bool(np.count_nonzero(np.diff(finite) > 0) >= 0.99 * (finite.size - 1))
 
 
-def snap_rate(fs: float) -> float:
-    """A sample rate computed from a rounded time step, snapped to a whole Hz when it is
-    within the step's precision (1e-5 relative; 1/1.52588e-05 s -> 65536 Hz)."""
-    whole = round(fs)
-    return float(whole) if whole and abs(fs - whole) <= 1e-5 * fs else fs
-
-
-class TimeAxis:
-    """A time vector read in pieces, checked to increase at one constant rate.
-
-    Parameters
-    ----------
-    where : path
-        The file (named in errors).
-    sensor : str
-        The sensor the channel is read for (named in errors).
-    """
-
-    def __init__(self, *, where: str | os.PathLike[str], sensor: str) -> None:
-        self.where = where
-        self.sensor = sensor
-        self.fs: float | None = None
-        self._last: float | None = None
-
-    def piece(self, t: np.ndarray) -> float:
-        """The sample rate (Hz) of the next piece of times ``t`` (s).
-
-        Raises
-        ------
-        SourceError
-            If a time is not finite, times repeat or go back (within or across pieces),
-            or the rate differs from that of the earlier pieces.
-        """
-        if not np.all(np.isfinite(t)):
-            raise SourceError(
-                f"the time of sensor {self.sensor!r} has non-numeric values", where=self.where
-            )
-        joined = t if self._last is None else np.concatenate([[self._last], t])
-        rate = None
-        if joined.size > 1:
-            rate = uniform_rate(joined, where=self.where, sensor=self.sensor)
-        if self.fs is not None and rate is not None and not np.isclose(rate, self.fs, rtol=1e-3):
-            raise SourceError(
-                f"sample rate of sensor {self.sensor!r} changes from {self.fs:.6g} to "
-                f"{rate:.6g} Hz at t={t[0]:.9g} s",
-                where=self.where,
-            )
-        self.fs = self.fs or rate
-        if t.size:
-            self._last = float(t[-1])
-        if self.fs is None:
-            raise SourceError(f"sensor {self.sensor!r} has fewer than 2 samples", where=self.where)
-        return self.fs
+def edge_problem(values: np.ndarray, *, before: float | None = None) -> int | None:
+    """The 0-based index of the first finite value that does not exceed the finite value
+    before it (``before``: the last of the previous piece), None when all increase."""
+    finite = np.flatnonzero(np.isfinite(values))
+    if finite.size == 0:
+        return None
+    kept = values[finite]
+    joined = kept if before is None else np.concatenate([[before], kept])
+    bad = np.flatnonzero(np.diff(joined) <= 0)
+    if bad.size == 0:
+        return None
+    return int(finite[bad[0] + (1 if before is None else 0)])
 
 
 def memory_pieces(samples: np.ndarray, *, t0: float, fs: float) -> Iterator[SampledPiece]:

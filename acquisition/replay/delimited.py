@@ -6,13 +6,19 @@ header, a unit row, quotes, trailing delimiters) is found by
 its header or by its 1-based position (``replay = { column = 2 }``; a headerless
 file has only positions).
 
+A column's name is its header text, stripped, a bracketed unit included
+(``"Beschl. [m/s²]"``); a binding may leave the unit out (``"Beschl."``) where that
+names one column.
+
 The time column is the first whose name is ``time``, ``t``, ``timestamp``, ``t_s``,
 ``t_ms`` or starts with ``time`` (any case, ``"Time [s]"``), or whose unit is a time
 unit (``s``, ``ms``, ``us``), in a file of two or more columns with a header; its
-values are converted to s. Without one (a headerless file, or no such name), the
-sample rate is the sensor's ``fs`` and the first row is at t = 0. A one-column file
-is a channel, never a time column; read as an encoder's edges, its values are edge
-times (converted to s when its unit says ms or us).
+values are converted to s and fitted to a uniform grid within their rounding, a
+forward jump starting a new piece (:mod:`~torsionlab.acquisition.replay.timegrid`).
+Without one (a headerless file, or no such name), the sample rate is the sensor's
+``fs`` and the first row is at t = 0. A one-column file is a channel, never a time
+column; read as an encoder's edges, its values are edge times (converted to s when
+its unit says ms or us).
 
 The file is read in blocks of whole lines; every row is checked to have the
 data's field count (a ragged row is an error naming its line) and to hold
@@ -34,6 +40,9 @@ from torsionlab.acquisition.replay import (
     ReplayFile,
     SampledPiece,
     TimeAxis,
+    edge_problem,
+    looks_like_edges,
+    uniform_rate,
 )
 from torsionlab.acquisition.replay.textlayout import ragged, sniff_layout, split_fields
 from torsionlab.errors import SourceError
@@ -68,18 +77,27 @@ class DelimitedFile(ReplayFile):
         names = self.layout.names or ()
         return [n for k, n in enumerate(names) if n and k != self.layout.time_index]
 
+    def _named(self, name: str) -> list[int]:
+        """0-based indices of the columns a name binds: those whose header is the name, else
+        those whose header less its bracketed unit is (``"Beschl."`` for ``"Beschl. [m/s²]"``)."""
+        names = self.layout.names
+        if names is None or not name:
+            return []
+        exact = [k for k, n in enumerate(names) if n == name.strip()]
+        if exact:
+            return exact
+        return [k for k in range(len(names)) if self.layout.bare_name(k) == name.strip()]
+
     def _index(self, name: str, column: int | None) -> int | None:
         """0-based index of the column a binding names, None when the file has none such."""
-        names = self.layout.names
         if column is not None:
             if not 1 <= column <= self.layout.n_columns:
                 return None
-            if name and (names is None or names[column - 1] != name):
+            if name and column - 1 not in self._named(name):
                 return None
             return column - 1
-        if names is None or names.count(name) != 1:
-            return None
-        return names.index(name)
+        named = self._named(name)
+        return named[0] if len(named) == 1 else None
 
     def _unique_name(self, index: int) -> str:
         """A column's name when it names that column alone, else ""."""
@@ -103,10 +121,10 @@ class DelimitedFile(ReplayFile):
                 f"the file has no header, so no channel {name!r}: bind sensor {sensor!r} by "
                 f"column, replay = {{ column = N }} with N in 1-{n}"
             )
-        elif names.count(name) > 1:
+        elif len(self._named(name)) > 1:
             message = (
-                f"{names.count(name)} columns are named {name!r}: bind sensor {sensor!r} by "
-                "replay.column"
+                f"{len(self._named(name))} columns are named {name!r}: bind sensor {sensor!r} "
+                "by replay.column"
             )
         else:
             return super().missing(name, sensor)
@@ -125,15 +143,30 @@ class DelimitedFile(ReplayFile):
             if fs is None:
                 raise self.no_rate(sensor)
             done = 0
-            for values in self._blocks([index]):
+            for values, _ in self._blocks([index]):
                 yield SampledPiece(done / fs, fs, values[:, 0])
                 done += values.shape[0]
             return
         scale = self.layout.seconds_per_unit(time) or 1.0
-        axis = TimeAxis(where=self.path, sensor=sensor)
-        for values in self._blocks([time, index]):
-            t = values[:, 0] * scale
-            yield SampledPiece(float(t[0]), axis.piece(t), values[:, 1])
+        axis = TimeAxis(where=self.path, label=self._time_label, sensor=sensor)
+        for values, lines in self._blocks([time, index]):
+            for span in axis.split(values[:, 0] * scale, lines=lines):
+                assert axis.fs is not None
+                yield SampledPiece(span.t0, axis.fs, values[span.start : span.stop, 1])
+        self.note_gaps(axis)
+
+    @property
+    def _time_label(self) -> str:
+        return f"time column {self.time_column!r}"
+
+    def sample_place(self, name: str, column: int | None, index: int) -> str:
+        """The line of a channel's 0-based sample ``index`` (``line 12``)."""
+        done = 0
+        for _, lines in self._blocks(None):
+            if index < done + lines.size:
+                return f"line {int(lines[index - done])}"
+            done += lines.size
+        return super().sample_place(name, column, index)
 
     def read_values(
         self, name: str, *, sensor: str, column: int | None = None
@@ -143,12 +176,12 @@ class DelimitedFile(ReplayFile):
         if index is None:
             raise self.missing(name, sensor, column)
         scale = self.layout.seconds_per_unit(index) or 1.0
-        for values in self._blocks([index]):
+        for values, _ in self._blocks([index]):
             yield values[:, 0] * scale if scale != 1.0 else values[:, 0]
 
-    def _blocks(self, columns: list[int] | None) -> Iterator[np.ndarray]:
-        """The data rows in blocks of whole lines: the values of ``columns`` (rows x columns),
-        or, with ``columns=None``, an empty array per block whose length is its row count."""
+    def _blocks(self, columns: list[int] | None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """The data rows in blocks of whole lines: the values of ``columns`` (rows x columns;
+        with ``columns=None`` an empty array) and the line number of each row."""
         block_bytes = max(1 << 12, CHUNK_SAMPLES * 2)
         line = self.layout.data_line
         carry = b""
@@ -170,9 +203,9 @@ class DelimitedFile(ReplayFile):
                 row_lines, n_lines = self._row_lines(block, line)
                 if row_lines.size:
                     if columns is None:
-                        yield np.empty(row_lines.size)
+                        yield np.empty((row_lines.size, 0)), row_lines
                     else:
-                        yield self._parse(block, columns, row_lines)
+                        yield self._parse(block, columns, row_lines), row_lines
                 line += n_lines
                 if not chunk:
                     return
@@ -267,26 +300,34 @@ class DelimitedFile(ReplayFile):
     # -- what the file holds --------------------------------------------------------------
 
     def list_channels(self) -> list[ChannelInfo]:
+        """The columns (the time column aside), the rate and edge lists judged from the first
+        block of rows: a one-column file is an edge list when its name says ``edge`` or its
+        values increase (see :func:`looks_like_edges`)."""
         layout = self.layout
-        rows = sum(block.shape[0] for block in self._blocks(None))
+        rows = sum(lines.size for _, lines in self._blocks(None))
         time = layout.time_index
         fs = None
         if time is not None:
-            first = next(self._blocks([time]))[:, 0] * (layout.seconds_per_unit(time) or 1.0)
-            fs = TimeAxis(where=self.path, sensor=str(self.time_column)).piece(first)
-        edges = False
+            first, lines = next(self._blocks([time]))
+            t = first[:, 0] * (layout.seconds_per_unit(time) or 1.0)
+            fs = uniform_rate(t, where=self.path, label=self._time_label, lines=lines)
+        edges, problem = False, ""
         if layout.n_columns == 1:
-            head = next(self._blocks([0]))[:, 0]
+            head, lines = next(self._blocks([0]))
             named = layout.names is not None and "edge" in layout.names[0].lower()
-            edges = named or (head.size > 1 and bool(np.all(np.diff(head) > 0)))
+            edges = looks_like_edges(head[:, 0], named=named)
+            bad = edge_problem(head[:, 0]) if edges else None
+            if bad is not None:
+                problem = f"edge times do not increase at line {lines[bad]}"
         return [
             ChannelInfo(
                 name=self._unique_name(k),
                 column=k + 1,
                 fs=None if edges else fs,
-                unit=layout.units[k] or ("s" if edges else ""),
+                unit=layout.units[k] or layout.time_unit(k),
                 length=rows,
                 edges=edges,
+                problem=problem,
             )
             for k in range(layout.n_columns)
             if k != time

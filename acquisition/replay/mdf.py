@@ -87,7 +87,8 @@ class MdfFile(ReplayFile):
             fs = None
             with contextlib.suppress(Exception):  # a master that does not say: no rate shown
                 t = np.asarray(self._mdf.get_master(group, record_offset=0, record_count=16))
-                fs = uniform_rate(t, where=self.path, sensor=name) if t.size > 1 else None
+                label = f"time of channel {name!r}"
+                fs = uniform_rate(t, where=self.path, label=label) if t.size > 1 else None
             infos.append(
                 ChannelInfo(
                     name,
@@ -103,7 +104,7 @@ class MdfFile(ReplayFile):
     ) -> Iterator[SampledPiece]:
         if name not in self._mdf.channels_db or column is not None:
             raise self.missing(name, sensor, column)
-        axis = TimeAxis(where=self.path, sensor=sensor)
+        axis = TimeAxis(where=self.path, label=f"time of channel {name!r}", sensor=sensor)
         try:
             pieces = _quietly(
                 lambda: list(self._mdf.iter_get(name)), f"cannot read channel {name!r}", self.path
@@ -113,7 +114,11 @@ class MdfFile(ReplayFile):
                 samples = np.asarray(signal.samples)
                 if t.size == 0:
                     continue
-                yield SampledPiece(float(t[0]), axis.piece(t), samples.astype(np.float64))
+                values = samples.astype(np.float64)
+                for span in axis.split(t):
+                    assert axis.fs is not None
+                    yield SampledPiece(span.t0, axis.fs, values[span.start : span.stop])
+            self.note_gaps(axis)
         except SourceError:
             raise
         except Exception as exc:

@@ -9,7 +9,10 @@ unit, and a kind guessed from its name and unit:
 kind            when
 =============== ===========================================================
 ``encoder``     the values are edge times (a one-column list that increases)
-``tacho``       the name says tacho, keyphasor, rpm or speed pulse, once per rev
+``tacho``       the name says pulses (tacho, keyphasor, pulse, Impuls, once per rev),
+                or speed (rpm, speed, Drehzahl, ``n_motor``) and the signal crosses
+                its 30 % / 70 % levels at least :data:`MIN_PULSES` times; not when
+                the unit is a speed's or an acceleration's (``rpm``, ``rad/s``, ``g``)
 ``accelerometer`` the unit is ``m/s^2`` or ``g``
 ``analog``      anything else (quantity from the unit where it tells)
 ``can``         a CAN log (add its ``database``)
@@ -17,7 +20,9 @@ kind            when
 
 Encoders and tachos get ``ppr = 1``, tachos automatic threshold levels (with 30 % and
 70 % of the channel's range as a suggestion), each with a ``# CHECK`` comment: the file
-cannot tell them. Files without a time base need the sample rate given (``--fs``).
+cannot tell them. Files without a time base need the sample rate given (``--fs``); a
+channel the file holds against itself (a time vector of another length, edge times that go
+back) is refused with what is wrong.
 """
 
 from __future__ import annotations
@@ -33,14 +38,19 @@ from pathlib import Path
 import numpy as np
 
 from torsionlab.acquisition.replay import ChannelInfo, ReplayFile, open_replay
-from torsionlab.errors import ConfigError
+from torsionlab.errors import ConfigError, SourceError
 
 __all__ = ["FileSurvey", "starter_config", "survey"]
 
-_TACHO = re.compile(
-    r"tach|keyph|key[ _-]?phasor|rpm[ _-]?puls|speed[ _-]?puls|once[ _-]?per[ _-]?rev|1[ _/-]?rev",
-    re.IGNORECASE,
+_PULSE_NAME = re.compile(
+    r"tach|keyph|key[ _-]?phasor|puls|once[ _-]?per[ _-]?rev|1[ _/-]?rev", re.IGNORECASE
 )
+#: Names of a speed, pulses or values: a pulse train when the signal has pulses.
+_SPEED_NAME = re.compile(r"rpm|speed|drehzahl|(?:^|[\s_.])n(?:_|$)", re.IGNORECASE)
+#: Rising crossings of the 30 % / 70 % levels that make a speed-named channel a tacho.
+MIN_PULSES = 3
+#: Units of a speed signal (not a pulse train), whatever its name.
+_SPEED_UNITS = {"rpm", "1/min", "u/min", "min^-1", "min-1", "rad/s", "hz", "km/h", "m/s"}
 _ACCELERATION_UNITS = {"m/s^2", "m/s²", "m/s2", "g"}
 _QUANTITY_OF_UNIT = {
     "v": "voltage", "mv": "voltage", "a": "current", "ma": "current",
@@ -135,6 +145,18 @@ def _tacho_levels(file: ReplayFile, info: ChannelInfo, fs: float) -> tuple[float
     return low + THRESHOLD_FRACTIONS[0] * span, low + THRESHOLD_FRACTIONS[1] * span
 
 
+def _pulses(file: ReplayFile, info: ChannelInfo, fs: float, levels: tuple[float, float]) -> int:
+    """How often the channel rises from below the lower level to above the upper one."""
+    channel, column = info.binding
+    rises, state = 0, 0
+    for piece in file.read_channel(channel, sensor=info.label, column=column, fs=fs):
+        side = np.where(piece.samples < levels[0], -1, np.where(piece.samples > levels[1], 1, 0))
+        side = np.concatenate([[state], side[side != 0]])
+        rises += int(np.count_nonzero((side[1:] == 1) & (side[:-1] == -1)))
+        state = int(side[-1])
+    return rises
+
+
 def _sensor_lines(
     file: ReplayFile, info: ChannelInfo, name: str, path: Path, fs: float | None
 ) -> list[str]:
@@ -142,6 +164,8 @@ def _sensor_lines(
     rate = info.fs or fs
     lines = ["[[sensor]]", f"name = {_toml(name)}"]
     binding = f"replay = {_binding(info, path)}"
+    if info.problem:
+        raise SourceError(f"{info.label}: {info.problem}", where=path)
     if info.edges:
         return [
             *lines,
@@ -154,8 +178,12 @@ def _sensor_lines(
             f"{info.label} has no sample rate in the file: give it with --fs HZ", where=path
         )
     rate_line = f"fs = {rate!r}" + ("" if info.fs else "  # from --fs")
-    if _TACHO.search(info.name):
+    unit = info.unit.lower()
+    pulse_name, speed_name = _PULSE_NAME.search(info.name), _SPEED_NAME.search(info.name)
+    low = high = 0.0
+    if (pulse_name or speed_name) and unit not in _SPEED_UNITS | _ACCELERATION_UNITS:
         low, high = _tacho_levels(file, info, rate)
+    if low < high and (pulse_name or _pulses(file, info, rate, (low, high)) >= MIN_PULSES):
         return [
             *lines,
             'kind = "tacho"',

@@ -119,14 +119,27 @@ class TextLayout:
     def separator_name(self) -> str:
         return _SEPARATOR_NAMES[self.separator]
 
-    def seconds_per_unit(self, index: int) -> float | None:
-        """The factor from a column's values to s when its unit is a time unit, else None."""
+    def time_unit(self, index: int) -> str:
+        """A column's time unit as the file writes it (``"ms"``: from its unit, else from a
+        name ending in ``_s``, ``_ms``, ``_us``), "" when it has none."""
         unit = self.units[index]
         if unit.lower() in TIME_UNITS:
-            return TIME_UNITS[unit.lower()]
+            return unit
         if self.names is not None and (match := _TIME_SUFFIX.search(self.names[index])):
-            return TIME_UNITS[match.group(1).lower()]
-        return None
+            return match.group(1)
+        return ""
+
+    def seconds_per_unit(self, index: int) -> float | None:
+        """The factor from a column's values to s when its unit is a time unit, else None."""
+        unit = self.time_unit(index).lower()
+        return TIME_UNITS[unit] if unit else None
+
+    def bare_name(self, index: int) -> str:
+        """A column's name without a unit in brackets at its end (``"Beschl. [m/s²]"`` ->
+        ``"Beschl."``); "" for a file without a header."""
+        if self.names is None:
+            return ""
+        return _NAME_UNIT.sub("", self.names[index]).strip()
 
 
 def is_time_name(name: str) -> bool:

@@ -6,8 +6,12 @@ WAVE_FORMAT_EXTENSIBLE, RIFF, RIFX or RF64. Channels have no names: channel
 is scaled to -1 ... 1 (int16 / 32768, 24 bit / 2^23, int32 / 2^31, 8 bit (x - 128) /
 128), float is kept as stored; the sensor chain's sensitivity is the user's to give.
 
-The chunk list is walked first: a file whose data chunk is longer than what is
-present (a recorder that lost power) is refused, naming the byte counts. Samples
+The chunk list is walked first. A data chunk whose size is 0xFFFFFFFF (streaming
+recorders write it before they know the length) holds everything to the end of the
+file. A data chunk longer than what is present (a recorder that lost power) is read
+as far as its whole frames go, and the truncation is noted
+(:attr:`~torsionlab.acquisition.replay.ReplayFile.notes`: the import reports it, as
+``--list`` does); one without a whole frame is refused, naming the byte counts. Samples
 are read in pieces of :data:`CHUNK_SAMPLES` frames with plain reads, not a memory
 map (``scipy.io.wavfile.read(mmap=True)`` leaves every page it touched resident:
 the reader's memory then grows with the file; it cannot map 24 bit either).
@@ -40,12 +44,33 @@ class _Format:
     rate: int
     bits: int
     data_offset: int
-    data_bytes: int
+    data_bytes: int  # read: the whole frames present, not more than declared
     endian: str  # "<" or ">"
+    declared_bytes: int  # what the data chunk says it holds
+    present_bytes: int  # from the data chunk's start to the end of the file
+
+    @property
+    def frame_bytes(self) -> int:
+        return self.channels * self.bits // 8
 
     @property
     def frames(self) -> int:
-        return self.data_bytes // (self.channels * self.bits // 8)
+        return self.data_bytes // self.frame_bytes
+
+    @property
+    def truncated(self) -> bool:
+        """True when the file ends before the data chunk does."""
+        return self.declared_bytes > self.present_bytes
+
+    def truncation(self) -> str:
+        """The truncation as a note says it."""
+        present = self.frames / self.rate
+        declared = self.declared_bytes // self.frame_bytes / self.rate
+        return (
+            f"truncated WAV: the data chunk declares {self.declared_bytes} bytes, "
+            f"{self.present_bytes} are present: read {self.frames} whole frames "
+            f"({present:.6g} of {declared:.6g} s)"
+        )
 
 
 def _walk(path: Path) -> _Format:
@@ -81,16 +106,13 @@ def _walk(path: Path) -> _Format:
             elif chunk_id == b"data":
                 if fmt is None:
                     raise SourceError("WAV data chunk before its format chunk", where=path)
-                declared = (
-                    big_data if big_data is not None and chunk_size == 0xFFFFFFFF else chunk_size
-                )
                 present = size - body
-                if declared > present:
-                    raise SourceError(
-                        f"truncated WAV: the data chunk declares {declared} bytes, "
-                        f"{present} are present",
-                        where=path,
-                    )
+                if chunk_size != 0xFFFFFFFF:
+                    declared = chunk_size
+                elif big_data is not None:  # RF64: the size is in the ds64 chunk
+                    declared = big_data
+                else:  # a streaming recorder's "unknown": to the end of the file
+                    declared = present
                 code, channels, rate, _, _, bits = fmt
                 if code not in (_PCM, _FLOAT) or (code == _PCM and bits not in (8, 16, 24, 32)):
                     raise SourceError(
@@ -102,7 +124,15 @@ def _walk(path: Path) -> _Format:
                     raise SourceError(
                         f"unsupported WAV: {channels} channels, {rate} Hz, {bits} bits", where=path
                     )
-                return _Format(code, channels, rate, bits, body, declared, endian)
+                frame = channels * bits // 8
+                whole = min(declared, present) // frame * frame
+                if whole == 0 and declared > 0:
+                    raise SourceError(
+                        f"truncated WAV: the data chunk declares {declared} bytes, "
+                        f"{present} are present: not one whole frame",
+                        where=path,
+                    )
+                return _Format(code, channels, rate, bits, body, whole, endian, declared, present)
             position = body + chunk_size + (chunk_size & 1)
     raise SourceError("truncated WAV: no data chunk", where=path)
 
@@ -116,6 +146,8 @@ class WavFile(ReplayFile):
     def __init__(self, path: Path) -> None:
         super().__init__(path)
         self.format = _walk(path)
+        if self.format.truncated:
+            self.note(self.format.truncation())
 
     def _frames(self, f: BinaryIO, start: int, count: int) -> np.ndarray:
         """Raw frames ``start:start + count`` as frames x channels (24 bit: x 3 bytes)."""
@@ -180,4 +212,5 @@ class WavFile(ReplayFile):
         fmt = self.format
         kind = "float" if fmt.code == _FLOAT else "PCM"
         channels = f"{fmt.channels} channel{'s' if fmt.channels != 1 else ''}"
-        return f"WAV ({channels}, {fmt.rate} Hz, {fmt.bits}-bit {kind})"
+        cut = f"; {fmt.truncation()}" if fmt.truncated else ""
+        return f"WAV ({channels}, {fmt.rate} Hz, {fmt.bits}-bit {kind}{cut})"

@@ -3,6 +3,8 @@ atomic and never-overwriting write, and the option errors."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 import scipy.io.wavfile
@@ -146,3 +148,30 @@ def test_a_uff_record_by_its_column(tmp_path, shared_data):
     assert result.exit_code == 0, result.output
     with open_run(out) as run:
         assert run.sampled["mic"].read().samples.size == 79292
+
+
+def test_an_output_that_cannot_be_written_is_named(capsys, tmp_path, three_files):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file where a folder should be")
+    out = blocker / "bench.toml"
+    args = ["import", str(three_files[3]), "--starter-config", str(out)]
+    code, _, err = run_cli(capsys, *args)
+    assert_one_line_error(
+        code, err, f"error: cannot write the output: {blocker} is a file, not a folder ({out})"
+    )
+    assert "Error" not in err.replace("error:", "")  # no exception class
+    assert blocker.read_text() == "a file where a folder should be"
+
+
+def test_an_output_in_a_read_only_file_system(capsys, three_files):
+    if not os.path.isdir("/proc/self"):
+        pytest.skip("needs /proc (Linux)")
+    args = ["import", str(three_files[3]), "--starter-config", "/proc/x.toml"]
+    code, _, err = run_cli(capsys, *args)
+    assert_one_line_error(code, err, "error: cannot write the output: ", "(/proc/x.toml)")
+
+
+def test_the_starter_config_ends_with_a_newline(starter_round_trip, three_files):
+    starter_round_trip(three_files[3])
+    text = (three_files[3].parent / "starter.toml").read_text()
+    assert text.endswith("}\n") and not text.endswith("\n\n")

@@ -473,3 +473,334 @@ class TestStarterConfig:
         assert len(rows) == 2
         assert all("1000" in r and "4" in r and "samples" in r for r in rows)
         assert 'channel = "Acc X"' in rows[1] and "m/s^2" in rows[1]
+
+
+# -- time columns as exports round them ------------------------------------------------------
+
+
+def time_file(path, t, *, fmt: str, values=None):
+    """A ``time,acc`` file with the times written with ``fmt`` and acc = sample number."""
+    values = np.arange(t.size, dtype=float) if values is None else values
+    rows = "\n".join(f"{a:{fmt}},{float(b)!r}" for a, b in zip(t, values, strict=True))
+    return write(path, "time,acc\n" + rows + "\n")
+
+
+def acc_config(tmp_path, fs: float, extra: str = ""):
+    return config(
+        tmp_path,
+        f'[[sensor]]\nname = "acc"\nkind = "accelerometer"\nfs = {fs}\n{extra}'
+        'replay = { channel = "acc" }\n',
+    )
+
+
+class TestRoundedTimeColumns:
+    @pytest.mark.parametrize("fmt", [".4f", ".3f"])  # steps 0.0007/0.0008 s; 0.000/0.001 s
+    def test_a_rounded_time_column_gives_the_rate_and_start_of_its_grid(self, tmp_path, fmt):
+        t = np.arange(13020) / 1302.0
+        path = time_file(tmp_path / "rounded.csv", t, fmt=fmt)
+        pieces, samples = read_all(open_replay(path), "acc")
+        assert [(p.t0, p.fs) for p in pieces] == [(0.0, 1302.0)]
+        np.testing.assert_array_equal(samples, np.arange(t.size))
+        (info,) = open_replay(path).list_channels()
+        assert info.fs == 1302.0
+
+    def test_float32_times_far_from_zero(self, tmp_path):
+        t = (1000.0 + np.arange(20000) / 2000.0).astype(np.float32)
+        path = time_file(tmp_path / "f32.csv", t.astype(float), fmt=".9g")
+        pieces, _ = read_all(open_replay(path), "acc")
+        assert [(p.t0, p.fs) for p in pieces] == [(1000.0, 2000.0)]
+
+    def test_read_in_blocks_the_grid_goes_on_in_one_segment(self, tmp_path, monkeypatch):
+        import torsionlab.acquisition.replay.delimited as delimited
+
+        monkeypatch.setattr(delimited, "CHUNK_SAMPLES", 64)  # blocks of 4 KiB: ~300 rows
+        t = np.arange(5000) / 1302.0
+        path = time_file(tmp_path / "rounded.csv", t, fmt=".4f")
+        pieces, _ = read_all(open_replay(path), "acc")
+        assert len(pieces) > 10 and {p.fs for p in pieces} == {1302.0}
+        starts = np.cumsum([0] + [p.samples.size for p in pieces[:-1]])
+        np.testing.assert_allclose([p.t0 for p in pieces], starts / 1302.0, atol=1e-12)
+        summary = import_files([path], acc_config(tmp_path, 1302.0), tmp_path / "run.h5")
+        assert summary.notes == []
+        with open_run(summary.path) as run:
+            assert len(run.sampled["acc"].segment_bounds()) == 1
+            np.testing.assert_array_equal(run.sampled["acc"].read().samples, np.arange(5000))
+
+    def test_a_dropped_block_is_a_new_segment_with_a_note(self, capsys, tmp_path):
+        t = np.arange(20000) / 2000.0
+        t[10000:] += 0.5  # 0.5 s lost, then the same rate
+        path = time_file(tmp_path / "gap.csv", t, fmt=".6f")
+        pieces, _ = read_all(open_replay(path), "acc")
+        assert [(p.t0, p.samples.size) for p in pieces] == [(0.0, 10000), (5.5, 10000)]
+        bench = tmp_path / "bench.toml"
+        bench.write_text(
+            '[[sensor]]\nname = "acc"\nkind = "accelerometer"\nfs = 2000\n'
+            'replay = { channel = "acc" }\n'
+        )
+        out = tmp_path / "run.h5"
+        code, stdout, err = run_cli(
+            capsys, "import", str(path), "--config", str(bench), "--out", str(out)
+        )
+        assert code == 0 and err == "", err
+        assert (
+            "note: time column 'time' jumps from t = 4.9995 s to 5.5 s: the samples after it "
+            "are a new segment" in stdout
+        )
+        with open_run(out) as run:
+            segments = run.sampled["acc"].segment_bounds()
+        assert [(start, t0) for start, t0, _ in segments] == [(0, 0.0), (10000, 5.5)]
+
+    @pytest.mark.parametrize(
+        ("change", "line", "fragment"),
+        [
+            (
+                lambda t: t.__setitem__(5001, t[5000]),
+                5003,
+                "does not increase: t = 2.5 s after 2.5 s",
+            ),
+            (
+                lambda t: t.__setitem__(slice(5000, 5010), t[5000:5010][::-1]),
+                5003,
+                "does not increase",
+            ),
+            (
+                lambda t: t.__setitem__(5001, t[5001] + 0.0002),
+                5003,
+                "is not sampled at a constant rate",
+            ),
+            (
+                lambda t: t.__setitem__(slice(5001, None), t[5001:] + 0.0002),
+                5003,
+                "is not sampled at a constant rate",
+            ),
+        ],
+        ids=["repeat", "back", "off the grid", "a step of 1.4 periods"],
+    )
+    def test_times_that_repeat_go_back_or_stray_are_refused_naming_the_line(
+        self, capsys, tmp_path, change, line, fragment
+    ):
+        t = np.arange(20000) / 2000.0
+        change(t)
+        path = time_file(tmp_path / "bad.csv", t, fmt=".6f")
+        bench = tmp_path / "bench.toml"
+        bench.write_text(
+            '[[sensor]]\nname = "acc"\nkind = "accelerometer"\nfs = 2000\n'
+            'replay = { channel = "acc" }\n'
+        )
+        out = tmp_path / "run.h5"
+        code, _, err = run_cli(
+            capsys, "import", str(path), "--config", str(bench), "--out", str(out)
+        )
+        assert_one_line_error(
+            code,
+            err,
+            "time column 'time' (read for sensor 'acc')",
+            fragment,
+            f"bad.csv: line {line})",
+        )
+        assert "sensor 'time'" not in err and not out.exists()
+
+    def test_jitter_beyond_the_rounding_is_refused(self, tmp_path):
+        t = np.arange(2000) / 2000.0 + np.random.default_rng(3).normal(0.0, 2e-5, 2000)
+        path = time_file(tmp_path / "jitter.csv", t, fmt=".6f")
+        with pytest.raises(SourceError, match="time column 'time' is not sampled at a constant"):
+            open_replay(path).list_channels()
+
+    def test_jitter_within_one_percent_of_a_step_is_accepted(self, tmp_path):
+        t = np.arange(2000) / 2000.0 + np.random.default_rng(3).normal(0.0, 1e-8, 2000)
+        path = time_file(tmp_path / "jitter.csv", t, fmt=".9f")
+        pieces, _ = read_all(open_replay(path), "acc")
+        assert [p.fs for p in pieces] == [2000.0] and abs(pieces[0].t0) < 1e-7
+
+
+# -- values that do not fit the sensor's dtype ------------------------------------------------
+
+
+class TestDtype:
+    def test_a_value_beyond_float32_is_one_line_naming_file_line_and_channel(
+        self, capsys, tmp_path, recwarn
+    ):
+        t = np.arange(200) / 2000.0
+        values = np.ones(200)
+        values[101] = 1e308
+        path = time_file(tmp_path / "huge.tsv", t, fmt=".6f", values=values)
+        bench = tmp_path / "bench.toml"
+        bench.write_text(
+            '[[sensor]]\nname = "acc"\nkind = "accelerometer"\nfs = 2000\n'
+            'replay = { channel = "acc" }\n'
+        )
+        out = tmp_path / "run.h5"
+        code, _, err = run_cli(
+            capsys, "import", str(path), "--config", str(bench), "--out", str(out)
+        )
+        assert_one_line_error(
+            code,
+            err,
+            "value 1e+308 at line 103 (channel 'acc' of sensor 'acc')",
+            "does not fit its dtype float32",
+            'set dtype = "float64"',
+            "huge.tsv",
+        )
+        assert not out.exists() and not [w for w in recwarn if "overflow" in str(w.message)]
+
+    def test_float64_keeps_it(self, tmp_path, recwarn):
+        values = np.ones(200)
+        values[101] = 1e308
+        path = time_file(tmp_path / "huge.tsv", np.arange(200) / 2000.0, fmt=".6f", values=values)
+        bench = acc_config(tmp_path, 2000.0, 'dtype = "float64"\n')
+        with open_run(import_files([path], bench, tmp_path / "run.h5").path) as run:
+            np.testing.assert_array_equal(run.sampled["acc"].read().samples, values)
+        assert not recwarn.list
+
+    def test_an_integer_dtype_takes_whole_numbers_only(self, tmp_path):
+        t = np.arange(100) / 1000.0
+        path = time_file(tmp_path / "counts.csv", t, fmt=".3f", values=np.arange(100) - 50.0)
+        bench = acc_config(tmp_path, 1000.0, 'dtype = "int16"\n')
+        with open_run(import_files([path], bench, tmp_path / "run.h5").path) as run:
+            stored = run.sampled["acc"].read().samples
+        np.testing.assert_array_equal(stored, np.arange(100) - 50)
+        half = time_file(tmp_path / "half.csv", t, fmt=".3f", values=np.arange(100) / 2)
+        with pytest.raises(
+            SourceError, match=r"value 0.5 at line 3 .* does not fit its dtype int16"
+        ):
+            import_files([half], bench, tmp_path / "run2.h5")
+
+
+# -- header names with a unit in brackets, in the Windows code page ----------------------------
+
+
+@pytest.fixture
+def german_export(tmp_path):
+    """``Zeit [s];Beschl. [m/s²];Drehzahl µ [V]`` in Windows-1252, a keyphasor at 10 rev/s."""
+    t = np.arange(4000) / 2000.0
+    pulses = np.where((t * 10) % 1 < 0.2, 5.0, 0.0)
+    rows = "".join(
+        f"{a:.6f};{np.sin(40 * a):.6f};{b:.1f}\r\n" for a, b in zip(t, pulses, strict=True)
+    )
+    path = tmp_path / "cp1252.csv"
+    path.write_bytes(("Zeit [s];Beschl. [m/s²];Drehzahl µ [V]\r\n" + rows).encode("cp1252"))
+    return path
+
+
+class TestBracketedUnits:
+    def test_list_shows_the_header_text_and_its_binding(self, capsys, german_export):
+        code, out, err = run_cli(capsys, "import", str(german_export), "--list")
+        assert code == 0, err
+        assert "time column 'Zeit [s]'" in out
+        assert 'channel = "Beschl. [m/s²]"' in out and 'channel = "Drehzahl µ [V]"' in out
+        assert "│ Beschl. [m/s²] " in out
+
+    @pytest.mark.parametrize("name", ["Beschl. [m/s²]", "Beschl.", " Beschl. "])
+    def test_a_binding_with_or_without_the_unit(self, tmp_path, german_export, name):
+        file = open_replay(german_export)
+        assert file.holds(name) and file.holds(name, 2) and not file.holds(name, 3)
+        samples = read_all(file, name)[1]
+        np.testing.assert_allclose(samples[:3], np.sin(40 * np.arange(3) / 2000.0), atol=1e-6)
+
+    def test_the_starter_config_round_trip_finds_the_keyphasor(
+        self, starter_round_trip, german_export
+    ):
+        config, run_path = starter_round_trip(german_export)
+        assert [(s["name"], s["kind"], s["replay"]["channel"]) for s in config["sensor"]] == [
+            ("Beschl._m_s", "accelerometer", "Beschl. [m/s²]"),
+            ("Drehzahl_V", "tacho", "Drehzahl µ [V]"),
+        ]
+        with open_run(run_path) as run:
+            edges = run.encoders["Drehzahl_V"].read()
+        np.testing.assert_allclose(np.diff(edges), 0.1, atol=1e-3)
+
+
+# -- edge lists with a glitch ----------------------------------------------------------------
+
+EDGES_60 = np.cumsum(np.full(3000, 1 / 600.0))  # 60 ppr at 600 rpm
+
+
+def glitched(kind: str):
+    edges = EDGES_60.copy()
+    if kind == "swapped":
+        edges[1000:1003] = edges[1000:1003][::-1]
+        return edges
+    return np.insert(edges, 2000, edges[2000])
+
+
+class TestGlitchedEdgeLists:
+    @pytest.mark.parametrize(("kind", "line"), [("swapped", 1002), ("duplicated", 2002)])
+    def test_list_calls_it_an_edge_list_and_starter_config_names_the_line(
+        self, capsys, tmp_path, kind, line
+    ):
+        path = tmp_path / "edges.txt"
+        np.savetxt(path, glitched(kind), fmt="%.9f")
+        code, out, err = run_cli(capsys, "import", str(path), "--list")
+        assert code == 0, err
+        assert f"edge times in s (edge times do not increase at line {line})" in out
+        code, _, err = run_cli(
+            capsys, "import", str(path), "--starter-config", str(tmp_path / "b.toml")
+        )
+        assert_one_line_error(
+            code, err, f"column 1: edge times do not increase at line {line}", "edges.txt"
+        )
+
+    @pytest.mark.parametrize(("kind", "line"), [("swapped", 1002), ("duplicated", 2002)])
+    def test_import_as_an_encoder_names_the_line(self, tmp_path, monkeypatch, kind, line):
+        import torsionlab.acquisition.replay.delimited as delimited
+
+        monkeypatch.setattr(delimited, "CHUNK_SAMPLES", 1024)  # the glitch past the first block
+        path = tmp_path / "edges.txt"
+        np.savetxt(path, glitched(kind), fmt="%.9f")
+        bench = config(
+            tmp_path,
+            '[[sensor]]\nname = "enc"\nkind = "encoder"\nppr = 60\nreplay = { column = 1 }\n',
+        )
+        with pytest.raises(SourceError, match=f"edge times do not increase at line {line}: "):
+            import_files([path], bench, tmp_path / "run.h5")
+        assert not (tmp_path / "run.h5").exists()
+
+    def test_a_sampled_column_is_not_an_edge_list(self, tmp_path):
+        path = tmp_path / "signal.txt"
+        np.savetxt(path, np.sin(np.arange(3000) * 0.1) + np.arange(3000) * 1e-3, fmt="%.9f")
+        (info,) = open_replay(path).list_channels()
+        assert not info.edges and info.values_text == "samples"
+
+    @pytest.mark.parametrize("header", ["t_edge_ms", "Edge [ms]"])
+    def test_edges_in_ms_show_their_unit_and_the_conversion(self, capsys, tmp_path, header):
+        path = write(
+            tmp_path / "e.csv", header + "\n" + "".join(f"{20.0 * k}\n" for k in range(1, 50))
+        )
+        (info,) = open_replay(path).list_channels()
+        assert (info.unit, info.values_text) == ("ms", "edge times, ms -> s")
+        values = np.concatenate(list(open_replay(path).read_values(header, sensor="e")))
+        np.testing.assert_allclose(values, 0.02 * np.arange(1, 50))
+
+
+# -- kinds guessed from names -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("name", "kind"),
+    [
+        ("Drehzahl", "tacho"),
+        ("n_motor", "tacho"),
+        ("rpm_pulse", "tacho"),
+        ("keyphasor", "tacho"),
+        ("Tacho", "tacho"),
+        ("Impuls", "tacho"),
+        ("Drehzahl [rpm]", "analog"),  # a speed signal, not pulses
+        ("acc", "analog"),
+    ],
+)
+def test_names_that_say_pulses_or_speed_make_a_tacho(starter_round_trip, tmp_path, name, kind):
+    t = np.arange(2000) / 1000.0
+    pulses = np.where((t * 20) % 1 < 0.3, 5.0, 0.0)
+    rows = "".join(f"{a:.3f},{b:.1f}\n" for a, b in zip(t, pulses, strict=True))
+    path = write(tmp_path / "speed.csv", f"time,{name}\n" + rows)
+    config, _ = starter_round_trip(path)
+    assert [s["kind"] for s in config["sensor"]] == [kind]
+
+
+def test_a_speed_named_signal_without_pulses_stays_analog(starter_round_trip, tmp_path):
+    t = np.arange(2000) / 1000.0
+    rows = "".join(f"{a:.3f},{1000 + 500 * a:.1f}\n" for a in t)
+    path = write(tmp_path / "speed.csv", "time,speed\n" + rows)
+    config, _ = starter_round_trip(path)
+    assert [s["kind"] for s in config["sensor"]] == ["analog"]
+    assert (tmp_path / "starter.toml").read_text().endswith("}\n")

@@ -183,8 +183,11 @@ BAD_MAT = {
         "holds no numeric variable",
         "name (1x1 char)",
     ),
-    "garbage": (lambda p: p.write_bytes(b"not a mat file" * 20), "not a readable MAT file"),
-    "empty": (lambda p: p.write_bytes(b""), "not a readable MAT file"),
+    "garbage": (
+        lambda p: p.write_bytes(b"not a mat file" * 20),
+        "error: not a MATLAB file (no MAT header)",
+    ),
+    "empty": (lambda p: p.write_bytes(b""), "error: not a MATLAB file (no MAT header)"),
 }
 
 
@@ -292,9 +295,9 @@ def _wav_bytes(tmp_path) -> bytes:
 
 
 BAD_WAV = {
-    "truncated": (
-        lambda b: b[:-7],
-        "truncated WAV: the data chunk declares 20 bytes, 13 are present",
+    "not one whole frame": (
+        lambda b: b[:-17],
+        "truncated WAV: the data chunk declares 20 bytes, 3 are present: not one whole frame",
     ),
     "header only": (lambda b: b[:36], "truncated WAV: no data chunk"),
     "not wav": (lambda b: b"RIFX1234AVIx" + b[12:], "not a WAV file"),
@@ -389,3 +392,157 @@ def test_list_of_a_mat_and_a_wav_file(capsys, tmp_path):
         "data column 3" in x and 'channel = "data", column = 3' in x and "3000" in x for x in lines
     )
     assert sum("column = " in x and "48000" in x and "FS" in x for x in lines) == 2
+
+
+# -- MAT files that are not what they seem ----------------------------------------------------
+
+
+@pytest.mark.parametrize("compressed", [False, True], ids=["v5", "v7 compressed"])
+def test_a_complex_variable_is_not_a_channel(capsys, tmp_path, recwarn, compressed):
+    path = tmp_path / "complex.mat"
+    scipy.io.savemat(
+        path,
+        {"acc": MATRIX[:, 0] + 0j, "vib": MATRIX[:, 1], "fs": 500.0},
+        do_compression=compressed,
+    )
+    file = open_replay(path)
+    assert file.channels() == ["vib"] and file.version == ("7" if compressed else "5")
+    code, out, err = run_cli(capsys, "import", str(path), "--list")
+    assert code == 0 and '"acc"' not in out and '"vib"' in out, err
+    bench = tmp_path / "bench.toml"
+    bench.write_text(
+        '[[sensor]]\nname = "a"\nkind = "accelerometer"\nfs = 500.0\nreplay = { channel = "acc" }\n'
+    )
+    code, _, err = run_cli(
+        capsys, "import", str(path), "--config", str(bench), "--out", str(tmp_path / "r.h5")
+    )
+    assert_one_line_error(
+        code,
+        err,
+        "variable 'acc' (sensor 'a') holds complex values (1x3000 complex double)",
+        "complex.mat",
+    )
+    assert not recwarn.list
+
+
+def test_a_file_of_complex_variables_only_says_so(capsys, tmp_path):
+    path = tmp_path / "complex.mat"
+    scipy.io.savemat(path, {"acc": MATRIX[:, 0] + 1j, "fs": 2000.0})
+    code, _, err = run_cli(capsys, "import", str(path), "--list")
+    assert_one_line_error(code, err, "acc: complex values", "complex.mat")
+
+
+def test_a_truncated_mat_file(capsys, tmp_path):
+    whole = tmp_path / "whole.mat"
+    scipy.io.savemat(whole, {"acc": MATRIX[:, 0], "tacho": MATRIX[:, 1], "fs": 500.0})
+    path = tmp_path / "cut.mat"
+    path.write_bytes(whole.read_bytes()[:20000])
+    code, _, err = run_cli(capsys, "import", str(path), "--list")
+    assert_one_line_error(
+        code,
+        err,
+        "error: truncated MAT file: variable 'acc' needs 24048 bytes, 19864 are present",
+        "cut.mat",
+    )
+    assert "Error" not in err.replace("error:", "")
+
+
+def test_a_text_file_named_mat(capsys, tmp_path):
+    path = tmp_path / "garbage.mat"
+    path.write_text("hello world this is not a mat file" * 10)
+    code, _, err = run_cli(capsys, "import", str(path), "--list")
+    assert err == f"error: not a MATLAB file (no MAT header) ({path})\n" and code == 2
+
+
+def test_a_time_vector_that_fits_no_channel(capsys, tmp_path):
+    path = tmp_path / "t_mismatch.mat"
+    scipy.io.savemat(path, {"acc": MATRIX[:, 0], "t": T[:100]})
+    code, out, err = run_cli(capsys, "import", str(path), "--list")
+    assert code == 0, err
+    assert "rate from t (its 100 samples fit no channel)" in out
+    assert "time vector 't' has 100 samples, channel 'acc' 3000" in out
+    code, _, err = run_cli(
+        capsys, "import", str(path), "--starter-config", str(tmp_path / "b.toml"), "--fs", "500"
+    )
+    assert_one_line_error(code, err, "acc: time vector 't' has 100 samples", "t_mismatch.mat")
+
+
+def test_an_fs_vector_of_equal_rates_is_the_rate(tmp_path):
+    path = tmp_path / "fs_vector.mat"
+    scipy.io.savemat(path, {"acc": MATRIX[:, 0], "tacho": MATRIX[:, 1], "fs": [500.0, 500.0]})
+    file = open_replay(path)
+    assert file.channels() == ["acc", "tacho"]
+    assert [i.fs for i in file.list_channels()] == [500.0, 500.0]
+    assert "rate from fs" in file.describe()
+    scipy.io.savemat(path, {"acc": MATRIX[:, 0], "fs": [500.0, 1000.0]})
+    with pytest.raises(
+        SourceError, match=r"variable 'fs' holds 2 different values \(500 \.\.\. 1000\)"
+    ):
+        open_replay(path)
+
+
+def test_a_version_4_file_says_so(tmp_path):
+    path = tmp_path / "v4.mat"
+    scipy.io.savemat(path, {"acc": MATRIX[:, 0], "z": MATRIX[:, 1] + 1j, "fs": 500.0}, format="4")
+    file = open_replay(path)
+    assert file.describe().startswith("MATLAB v4 MAT file (1 channel in 1 variable; rate from fs)")
+    np.testing.assert_array_equal(samples_of(file, "acc")[1], MATRIX[:, 0])
+
+
+def test_a_single_precision_time_vector(tmp_path):
+    path = tmp_path / "t32.mat"
+    t = (1000.0 + np.arange(20000) / 2000.0).astype(np.float32)
+    scipy.io.savemat(path, {"acc": np.arange(20000.0), "t": t})
+    pieces, _ = samples_of(open_replay(path), "acc")
+    assert [(p.t0, p.fs) for p in pieces] == [(1000.0, 2000.0)]
+
+
+# -- WAV files from streaming recorders and cut short ----------------------------------------
+
+
+def test_a_data_size_left_unset_reads_to_the_end(tmp_path):
+    raw = bytearray(_wav_bytes(tmp_path))
+    raw[4:8] = raw[40:44] = b"\xff\xff\xff\xff"  # RIFF and data sizes a streaming recorder leaves
+    path = tmp_path / "stream.wav"
+    path.write_bytes(bytes(raw))
+    file = open_replay(path)
+    np.testing.assert_array_equal(samples_of(file, column=2)[1], PCM16[:, 1] / 32768)
+    assert file.notes == [] and "truncated" not in file.describe()
+
+
+def test_a_truncated_wav_is_read_as_far_as_its_whole_frames_with_a_note(capsys, tmp_path):
+    path = tmp_path / "cut.wav"
+    path.write_bytes(_wav_bytes(tmp_path)[:-7])  # 13 of 20 data bytes: 3 whole frames
+    note = (
+        "truncated WAV: the data chunk declares 20 bytes, 13 are present: read 3 whole frames "
+        "(0.000375 of 0.000625 s)"
+    )
+    code, out, err = run_cli(capsys, "import", str(path), "--list")
+    assert code == 0 and "13 are present: read 3 whole frames" in out, err
+    assert open_replay(path).notes == [f"{note} ({path})"]
+    bench = tmp_path / "bench.toml"
+    bench.write_text(
+        '[[sensor]]\nname = "mic"\nkind = "analog"\nfs = 8000.0\nreplay = { column = 1 }\n'
+    )
+    out_path = tmp_path / "r.h5"
+    code, out, err = run_cli(
+        capsys, "import", str(path), "--config", str(bench), "--out", str(out_path)
+    )
+    assert code == 0 and err == "", err
+    assert f"note: {note} ({path})" in out
+    with open_run(out_path) as run:
+        np.testing.assert_array_equal(run.sampled["mic"].read().samples, PCM16[:3, 0] / 32768)
+
+
+def test_a_complex_v73_variable_is_not_a_channel(tmp_path):
+    path = write_mat73(tmp_path / "c73.mat", {"vib": MATRIX[:, 1], "fs": np.array([[500.0]])})
+    with h5py.File(path, "r+") as f:  # MATLAB stores complex arrays as (real, imag) records
+        z = np.zeros((1, N), dtype=[("real", "<f8"), ("imag", "<f8")])
+        f.create_dataset("acc", data=z).attrs["MATLAB_class"] = np.bytes_("double")
+    assert open_replay(path).channels() == ["vib"]
+    bench = config(
+        tmp_path,
+        '[[sensor]]\nname = "a"\nkind = "accelerometer"\nfs = 500.0\nreplay = { channel = "acc" }\n',
+    )
+    with pytest.raises(SourceError, match=r"variable 'acc' \(sensor 'a'\) holds complex values"):
+        import_files([path], bench, tmp_path / "r.h5")
