@@ -148,7 +148,7 @@ class OrderSpectra:
     scaling : str
         ``"rms"`` or ``"peak"``.
     t : numpy.ndarray or None
-        Mean time of each block, s (when the samples' times were given).
+        Time of each block's middle sample, s (when the samples' times were given).
     start_angle : numpy.ndarray or None
         Shaft angle of each block's first sample, rad (when the samples' angles were
         given): what :meth:`phase` refers to.
@@ -217,7 +217,7 @@ def order_spectra(
     scaling : {"rms", "peak"}
         Magnitudes as RMS (amplitude / sqrt 2) or as amplitudes.
     t : numpy.ndarray, optional
-        Time of each sample (s); the blocks' mean times.
+        Time of each sample (s); the blocks' times (of their middle samples).
     angle : numpy.ndarray, optional
         Shaft angle of each sample (rad); the phase of every order in every block.
     """
@@ -248,7 +248,7 @@ def order_spectra(
         _block_means(rpm, starts, n),
         spectrum,
         scaling,
-        t=None if t is None else _block_means(t, starts, n),
+        t=None if t is None else np.asarray(t, dtype=np.float64)[starts + n // 2],
         start_angle=np.asarray(angle, dtype=np.float64)[starts] if with_angle else None,
         complex_spectrum=complex_spectrum if with_angle else None,
     )

@@ -399,12 +399,17 @@ class _Plan:
     segments: list[SteadySegment]
     p: ProcessingParameters
 
-    def tracks(self, samples_per_rev: int, ratio: float) -> OrderTracks:
+    def tracks(self, samples_per_rev: int, ratio: float, *, input_angle: bool) -> OrderTracks:
+        """Order tracks of a channel resampled in the input shaft's angle (``input_angle``:
+        block times follow from the reference) or given its samples' times."""
         p = self.p
+        reference = self.reference
         return OrderTracks(
             samples_per_rev=samples_per_rev, ratio=ratio, orders=p.orders,
-            revolutions=p.revolutions, max_order=p.max_order, reference=self.reference,
+            revolutions=p.revolutions, max_order=p.max_order, reference=reference,
             bin_rpm=p.bin_rpm,
+            angle_to_time=(lambda a: np.interp(a, reference.angle, reference.t))
+            if input_angle else None,
         )  # fmt: skip
 
     def finish(
@@ -442,7 +447,7 @@ def _torsional_result(
     reference, segments, p = plan.reference, plan.segments, plan.p
     bins = SweepBins(reference, plan.sweeps, p.bin_rpm)
     # the vibration at every pitch of the mean rotation: even in this shaft's angle
-    tracks = plan.tracks(spec.ppr, spec.speed_ratio)
+    tracks = plan.tracks(spec.ppr, spec.speed_ratio, input_angle=False)
     windows = _SteadyWindows(segments)
     dropouts = double_triggers = 0
     for piece in torsional_pieces(_pieces(encoder), errors=errors):
@@ -451,7 +456,7 @@ def _torsional_result(
         if piece.t.size == 0:
             continue
         bins.add(piece.theta, piece.t)
-        tracks.add(piece.theta_grid, reference.rpm_at(piece.smooth_t), piece.smooth_t, piece.grid)
+        tracks.add(piece.theta_grid, reference.rpm_at(piece.smooth_t), piece.grid, piece.smooth_t)
         windows.add(piece.smooth_t, piece.theta_grid)
     spectra = {}
     for k, (t, theta) in windows.signals().items():
@@ -557,7 +562,7 @@ def _sampled_result(channel: SampledReader, plan: _Plan) -> StationResult | None
     reference, segments, p = plan.reference, plan.segments, plan.p
     bins = SweepBins(reference, plan.sweeps, p.bin_rpm)
     spr = reference.samples_per_rev(p.max_order)
-    tracks = plan.tracks(spr, 1.0)
+    tracks = plan.tracks(spr, 1.0, input_angle=True)
     previous_stop: tuple[float, float] | None = None  # (time, angle) where the last span ended
     chunk = max(1 << 16, min(CHUNK_SAMPLES, round(channel.spec.fs * CHUNK_S)))
     for block, own in channel.iter_chunks_with_margins(chunk, MARGIN_SAMPLES):
@@ -605,9 +610,8 @@ def _sampled_result(channel: SampledReader, plan: _Plan) -> StationResult | None
                 continue
             mine = (theta >= start) & (theta < stop)
             theta, y = theta[mine], y[mine]
-            t_theta = np.interp(theta, reference.angle[near], reference.t[near])
             rpm = np.interp(theta, reference.angle[near], reference.rpm[near])
-            tracks.add(y, rpm, t_theta, theta)
+            tracks.add(y, rpm, theta)
     if tracks.map_result() is None:
         return None
     spectra = {}

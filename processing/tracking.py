@@ -14,7 +14,7 @@ phases rad, of ``cos(order * angle + phase)`` against the reference shaft's angl
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -153,13 +153,19 @@ class OrderTracks:
         Sets the map's speed range.
     bin_rpm : float
         Map's bin width, rpm.
+    angle_to_time : callable, optional
+        Time (s) at which the signal's shaft reaches given angles (rad), for pieces
+        added without their samples' times.
     """
 
     def __init__(
         self, *, samples_per_rev: int, ratio: float, orders: Sequence[float], revolutions: int,
         max_order: float, reference: SpeedReference, bin_rpm: float,
+        angle_to_time: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> None:  # fmt: skip
         self.stream = OrderSpectraStream(samples_per_rev=samples_per_rev, revolutions=revolutions)
+        self.angle_to_time = angle_to_time
+        self.half_block = np.pi * revolutions  # rad: from a block's first sample to its middle
         own_orders = np.arange(samples_per_rev * revolutions // 2 + 1) / revolutions
         shown = own_orders * ratio <= max_order + 1e-9
         low, high = reference.rpm_range
@@ -169,18 +175,25 @@ class OrderTracks:
         self.own_orders = own_orders[self.lines]  # the cut lines, in this shaft's orders
         self.parts: list[tuple[np.ndarray, ...]] = []
 
-    def add(self, y: np.ndarray, rpm: np.ndarray, t: np.ndarray, angle: np.ndarray) -> None:
+    def add(
+        self, y: np.ndarray, rpm: np.ndarray, angle: np.ndarray, t: np.ndarray | None = None
+    ) -> None:
         """Add a piece of the angle-domain signal with each sample's input speed (rpm),
-        time (s) and angle of the signal's shaft (rad)."""
+        angle of the signal's shaft (rad) and time (s; from ``angle_to_time`` when None)."""
         spectra = self.stream.add(y, rpm, t=t, angle=angle)
         if spectra is None:
             return
-        assert spectra.t is not None
+        assert spectra.start_angle is not None
+        if spectra.t is not None:
+            times = spectra.t
+        else:
+            assert self.angle_to_time is not None, "give t or angle_to_time"
+            times = self.angle_to_time(spectra.start_angle + self.half_block)
         self.map.add(spectra.rpm, spectra.magnitude)
         phases = [spectra.phase(o) for o in spectra.orders[self.lines]]
         self.parts.append(
             (
-                spectra.t,
+                times,
                 spectra.rpm,
                 spectra.magnitude[:, self.lines].copy(),  # not views of the whole spectra
                 np.column_stack(phases),
