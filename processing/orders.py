@@ -36,6 +36,7 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -152,6 +153,10 @@ class OrderSpectra:
     start_angle : numpy.ndarray or None
         Shaft angle of each block's first sample, rad (when the samples' angles were
         given): what :meth:`phase` refers to.
+    phase_lines : numpy.ndarray
+        Indices of the order lines whose phase was kept (see :meth:`phase`).
+    phases : numpy.ndarray or None
+        (blocks, phase_lines) phases, rad.
     """
 
     orders: np.ndarray
@@ -160,7 +165,8 @@ class OrderSpectra:
     scaling: str
     t: np.ndarray | None = None
     start_angle: np.ndarray | None = None
-    complex_spectrum: np.ndarray | None = field(default=None, repr=False)
+    phase_lines: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))
+    phases: np.ndarray | None = field(default=None, repr=False)
 
     def phase(self, order: float) -> np.ndarray:
         """Phase of one order in every block, rad in (-pi, pi]: the block's order ``o``
@@ -170,15 +176,15 @@ class OrderSpectra:
         Raises
         ------
         ValueError
-            If the spectra were made without the samples' angles.
+            If the spectra were made without the samples' angles, or without this order
+            among ``phase_orders``.
         """
-        if self.start_angle is None or self.complex_spectrum is None:
-            raise ValueError("phase needs the samples' angles (order_spectra(..., angle=))")
-        k = self.line(order)
-        # bin k of a block starting at angle a0 holds exp(i (o a0 + phase)), o = orders[k]
-        return np.angle(
-            self.complex_spectrum[:, k] * np.exp(-1j * self.orders[k] * self.start_angle)
-        )
+        kept = np.flatnonzero(self.phase_lines == self.line(order))
+        if self.phases is None or not kept.size:
+            raise ValueError(
+                f"no phase kept for order {order:g} (order_spectra(angle=, phase_orders=))"
+            )
+        return self.phases[:, int(kept[0])]
 
     def line(self, order: float) -> int:
         """Index of the order line nearest ``order``."""
@@ -199,6 +205,7 @@ def order_spectra(
     scaling: str = "rms",
     t: np.ndarray | None = None,
     angle: np.ndarray | None = None,
+    phase_orders: Sequence[float] = (),
 ) -> OrderSpectra:
     """Spectra against order of an angle-domain signal, block by block.
 
@@ -219,7 +226,10 @@ def order_spectra(
     t : numpy.ndarray, optional
         Time of each sample (s); the blocks' times (of their middle samples).
     angle : numpy.ndarray, optional
-        Shaft angle of each sample (rad); the phase of every order in every block.
+        Shaft angle of each sample (rad); the phase of the ``phase_orders`` (every order
+        when empty) in every block.
+    phase_orders : sequence of float
+        The orders whose phase is kept.
     """
     samples_per_rev = positive_int("samples_per_rev", samples_per_rev)
     revolutions = positive_int("revolutions", revolutions)
@@ -242,15 +252,26 @@ def order_spectra(
     if scaling == "rms":
         spectrum[:, 1:] /= np.sqrt(2.0)
     orders = np.arange(spectrum.shape[1]) / revolutions
-    with_angle = angle is not None
+    start_angle = phases = None
+    lines = np.empty(0, np.int64)
+    if angle is not None:
+        start_angle = np.asarray(angle, dtype=np.float64)[starts]
+        if phase_orders:
+            lines = np.array([int(np.argmin(np.abs(orders - o))) for o in phase_orders])
+        else:
+            lines = np.arange(orders.size)
+        # bin k of a block starting at angle a0 holds exp(i (o a0 + phase)), o = orders[k]
+        turn = np.exp(-1j * np.outer(start_angle, orders[lines]))
+        phases = np.angle(complex_spectrum[:, lines] * turn)
     return OrderSpectra(
         orders,
         _block_means(rpm, starts, n),
         spectrum,
         scaling,
         t=None if t is None else np.asarray(t, dtype=np.float64)[starts + n // 2],
-        start_angle=np.asarray(angle, dtype=np.float64)[starts] if with_angle else None,
-        complex_spectrum=complex_spectrum if with_angle else None,
+        start_angle=start_angle,
+        phase_lines=lines,
+        phases=phases,
     )
 
 
@@ -294,7 +315,9 @@ class OrderSpectraStream:
         revolutions: int = 8,
         overlap: float = 0.5,
         scaling: str = "rms",
+        phase_orders: Sequence[float] = (),
     ) -> None:
+        self.phase_orders = tuple(phase_orders)
         self.samples_per_rev = positive_int("samples_per_rev", samples_per_rev)
         self.revolutions = positive_int("revolutions", revolutions)
         if not 0 <= overlap < 1:
@@ -343,6 +366,7 @@ class OrderSpectraStream:
             scaling=self.scaling,
             t=t_all,
             angle=angle_all,
+            phase_orders=self.phase_orders,
         )
         next_start = ((y.size - self.block) // self.hop + 1) * self.hop
         self._kept = tuple(a[next_start:] for a in arrays)

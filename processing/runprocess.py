@@ -568,16 +568,19 @@ def _sampled_result(channel: SampledReader, plan: _Plan) -> StationResult | None
     for block, own in channel.iter_chunks_with_margins(chunk, MARGIN_SAMPLES):
         fs = block.fs
         x = np.asarray(block.samples, dtype=np.float64)
-        filtered = np.where(np.isfinite(x), x, 0.0)  # a lost sample must not spread
-        for lo, hi, near in reference.spans(block.t0, fs, own):
+        spans = reference.spans(block.t0, fs, own)
+        for lo, hi, _ in spans:
+            if hi - lo >= 2:
+                bins.add(
+                    *_mean_square_blocks(x[lo:hi], block.t0 + lo / fs, fs),
+                    samples_per_value=ENERGY_BLOCK,
+                )
+        x = np.where(np.isfinite(x), x, 0.0)  # a lost sample must not spread through the filter
+        for lo, hi, near in spans:
             if hi - lo < 2:
                 previous_stop = None
                 tracks.reset()
                 continue
-            bins.add(
-                *_mean_square_blocks(x[lo:hi], block.t0 + lo / fs, fs),
-                samples_per_value=ENERGY_BLOCK,
-            )
             t_start, t_stop = block.t0 + lo / fs, block.t0 + hi / fs
             if previous_stop is not None and abs(previous_stop[0] - t_start) < 0.5 / fs:
                 start = previous_stop[1]
@@ -601,7 +604,7 @@ def _sampled_result(channel: SampledReader, plan: _Plan) -> StationResult | None
             orders = min(p.max_order, 0.38 * spr * float(profile_rpm.min() / profile_rpm.max()))
             try:
                 theta, y = angle_resample(
-                    filtered, fs, t0=block.t0, t_angle=reference.t[near],
+                    x, fs, t0=block.t0, t_angle=reference.t[near],
                     angle=reference.angle[near], max_order=orders, samples_per_rev=spr,
                 )  # fmt: skip
             except ProcessingError:  # too short a stretch of the speed profile

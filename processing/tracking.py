@@ -163,7 +163,6 @@ class OrderTracks:
         max_order: float, reference: SpeedReference, bin_rpm: float,
         angle_to_time: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> None:  # fmt: skip
-        self.stream = OrderSpectraStream(samples_per_rev=samples_per_rev, revolutions=revolutions)
         self.angle_to_time = angle_to_time
         self.half_block = np.pi * revolutions  # rad: from a block's first sample to its middle
         own_orders = np.arange(samples_per_rev * revolutions // 2 + 1) / revolutions
@@ -173,6 +172,10 @@ class OrderTracks:
         self.orders = tuple(orders)
         self.lines = [int(np.argmin(np.abs(own_orders * ratio - o))) for o in self.orders]
         self.own_orders = own_orders[self.lines]  # the cut lines, in this shaft's orders
+        self.stream = OrderSpectraStream(
+            samples_per_rev=samples_per_rev, revolutions=revolutions,
+            phase_orders=tuple(self.own_orders),
+        )  # fmt: skip
         self.parts: list[tuple[np.ndarray, ...]] = []
 
     def add(
@@ -190,7 +193,7 @@ class OrderTracks:
             assert self.angle_to_time is not None, "give t or angle_to_time"
             times = self.angle_to_time(spectra.start_angle + self.half_block)
         self.map.add(spectra.rpm, spectra.magnitude)
-        phases = [spectra.phase(o) for o in spectra.orders[self.lines]]
+        phases = [spectra.phase(o) for o in self.own_orders]
         self.parts.append(
             (
                 times,
