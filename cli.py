@@ -461,6 +461,8 @@ def process(
 
 def _orders(texts: list[str]) -> tuple[float, ...]:
     """``--order 1,2,4`` or ``--order 1 --order 2``: positive finite orders, each once."""
+    from torsionlab.processing.runprocess import ProcessingParameters
+
     orders: list[float] = []
     for text in texts:
         for part in text.split(","):
@@ -470,6 +472,12 @@ def _orders(texts: list[str]) -> tuple[float, ...]:
                 raise TorsionlabError(f"not a number: {part.strip()!r}", where="--order") from None
             if not 0 < value < float("inf"):
                 raise TorsionlabError(f"must be positive, got {value:g}", where="--order")
+            resolution = 1.0 / ProcessingParameters.revolutions
+            if value < resolution:
+                raise TorsionlabError(
+                    f"{value:g} is below the order resolution of the blocks ({resolution:g})",
+                    where="--order",
+                )
             if value not in orders:
                 orders.append(value)
     return tuple(orders)

@@ -7,7 +7,11 @@ highest points, the excitation frequency follows from the order
 the half-power width gives a damping estimate, ``zeta = (rpm2 - rpm1) / (2 rpm)``,
 where the curve has fallen to ``1/sqrt(2)`` of the peak on either side. A peak at
 either end of the sweep (the paper's first one sits at its 1000 rpm edge) is
-reported as such, with no refined speed or damping: its top may lie outside.
+reported as such, with no refined speed or damping: its top may lie outside. So
+is a peak beside a gap in the curve (a gap in the recording, bins or blocks with
+unknown values: a speed step more than ``GAP_STEP`` times the steps around it), and
+one within ``EDGE_POINTS`` points of an end or a gap whose curve does not fall to
+half power on that side (a sparsely filled end bin, a curve still rising).
 
 Examples
 --------
@@ -25,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import median_filter
 from scipy.signal import find_peaks
 
 from torsionlab._validate import positive_finite
@@ -61,12 +66,31 @@ class Resonance:
     at_edge: bool = False
 
 
+#: A speed step this many times the steps around it is a gap in the curve.
+GAP_STEP = 1.8
+#: A peak this close (points) to an end or a gap must fall to half power on that side.
+EDGE_POINTS = 2
+
+
+def _segments(rpm: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
+    """Number of the gap-free stretch each point belongs to (see the module notes)."""
+    step = np.abs(np.diff(rpm))
+    if step.size == 0:
+        return np.zeros(rpm.size, dtype=np.int64)
+    typical = median_filter(step, size=min(7, step.size | 1), mode="nearest")
+    finite = np.isfinite(amplitude)
+    breaks = (step > GAP_STEP * typical) | ~finite[1:] | ~finite[:-1]
+    return np.concatenate([[0], np.cumsum(breaks)])
+
+
 def _crossing(
-    rpm: np.ndarray, amplitude: np.ndarray, level: float, start: int, step: int
-) -> float | None:
-    """Speed where the curve first falls below ``level`` walking from ``start`` by ``step``."""
+    rpm: np.ndarray, amplitude: np.ndarray, level: float, start: int, step: int,
+    bounds: tuple[int, int],
+) -> float | None:  # fmt: skip
+    """Speed where the curve first falls below ``level`` walking from ``start`` by ``step``,
+    within the points ``bounds`` (first, last)."""
     i = start
-    while 0 <= i + step < amplitude.size:
+    while bounds[0] <= i + step <= bounds[1]:
         j = i + step
         if amplitude[j] < level:
             fraction = (amplitude[i] - level) / (amplitude[i] - amplitude[j])
@@ -101,6 +125,7 @@ def find_resonances(
     order: float,
     min_prominence: float = 0.05,
     edges: bool = True,
+    floor: float = 0.0,
 ) -> list[Resonance]:
     """Peaks of an amplitude-against-speed curve, in order of speed.
 
@@ -120,6 +145,9 @@ def find_resonances(
         (:func:`curve_noise`), never count: a curve that is noise has no resonance.
     edges : bool
         Report a maximum at the first or last point as an edge resonance.
+    floor : float
+        Smallest prominence that counts, in the curve's unit (the resolution of the
+        measurement: below it a curve holds rounding, not vibration).
 
     Returns
     -------
@@ -135,16 +163,27 @@ def find_resonances(
     if amplitude.size < 3 or not np.isfinite(amplitude).any():
         return []
     threshold = max(
-        MIN_SHARE_OF_LARGEST * float(np.nanmax(amplitude)), NOISE_FACTOR * curve_noise(amplitude)
+        MIN_SHARE_OF_LARGEST * float(np.nanmax(amplitude)),
+        NOISE_FACTOR * curve_noise(amplitude),
+        floor,
     )
     # pad with the curve's minimum so that maxima at either end are found too
     floor = float(np.nanmin(amplitude))
     padded = np.concatenate([[floor], amplitude, [floor]])
     index, properties = find_peaks(np.nan_to_num(padded, nan=floor), prominence=threshold)
+    segment = _segments(rpm, amplitude)
     found = []
     for k, prominence in zip(index - 1, properties["prominences"], strict=True):
-        at_edge = k in (0, amplitude.size - 1)
-        if (at_edge and not edges) or prominence < min_prominence * amplitude[k]:
+        if prominence < min_prominence * amplitude[k]:
+            continue
+        same = np.flatnonzero(segment == segment[k])
+        bounds = (int(same[0]), int(same[-1]))
+        half = amplitude[k] / np.sqrt(2.0)
+        at_edge = k in bounds or any(
+            abs(k - end) <= EDGE_POINTS and _crossing(rpm, amplitude, half, k, side, bounds) is None
+            for end, side in ((bounds[0], -1), (bounds[1], 1))
+        )
+        if at_edge and not edges:
             continue
         peak_rpm, peak = float(rpm[k]), float(amplitude[k])
         damping = None
@@ -157,8 +196,8 @@ def find_resonances(
                 peak_rpm += shift * step
                 peak = float(b - 0.25 * (a - c) * shift)
             level = peak / np.sqrt(2.0)
-            low = _crossing(rpm, amplitude, level, k, -1)
-            high = _crossing(rpm, amplitude, level, k, +1)
+            low = _crossing(rpm, amplitude, level, k, -1, bounds)
+            high = _crossing(rpm, amplitude, level, k, +1, bounds)
             if low is not None and high is not None:
                 damping = (high - low) / (2 * peak_rpm)
         found.append(

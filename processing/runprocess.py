@@ -47,7 +47,7 @@ from torsionlab.processing.encoder import (
     torsional_order_limit,
 )
 from torsionlab.processing.orders import angle_resample
-from torsionlab.processing.peaks import Resonance
+from torsionlab.processing.peaks import NOISE_FACTOR, Resonance
 from torsionlab.processing.pieces import (
     RecordSurvey,
     shaft_pieces,
@@ -116,6 +116,17 @@ class ProcessingParameters:
     steady_min_s: float = 4.0
     resolution_hz: float = 0.5
     sweep_min_rpm: float | None = None
+
+    def __post_init__(self) -> None:
+        resolution = 1.0 / self.revolutions
+        for order in self.orders:
+            if not resolution <= order < np.inf:
+                raise ValueError(
+                    f"order {order:g} is below the order resolution of {self.revolutions}-"
+                    f"revolution blocks ({resolution:g})"
+                )
+        # the angle-domain rate must carry every order asked
+        object.__setattr__(self, "max_order", max(self.max_order, *self.orders))
 
     @property
     def orders(self) -> tuple[float, ...]:
@@ -277,6 +288,8 @@ CHUNK_EDGES = 1 << 18
 #: that the anti-alias filter's transients stay in.
 CHUNK_SAMPLES = 1 << 21
 MARGIN_SAMPLES = 1 << 13
+#: The finest timing of edges given in seconds, s (a 1 GHz counter).
+FINEST_EDGE_S = 1e-9
 #: A DAQ's anti-alias filter passes up to its sample rate over this: above it a sampled
 #: channel carries nothing, and its order cuts are left unknown there.
 ANTI_ALIAS_MARGIN = 2.56
@@ -349,18 +362,44 @@ def _named(job: Future[_T], run: RunReader, channel: EncoderReader | SampledRead
 
 def _band_notes(run: RunReader, reference: SpeedReference, p: ProcessingParameters) -> list[str]:
     """Which tracked orders a sampled channel's band does not reach at the run's top speed."""
-    top = reference.rpm_range[1]
+    low, top = reference.rpm_range
     notes = []
     for channel in run.sampled.values():
         band = channel.spec.fs / ANTI_ALIAS_MARGIN
         for order in p.orders:
-            if order * top / 60.0 > band:
+            limit = 60.0 * band / order
+            name = f"{channel.spec.name} (fs {channel.spec.fs:g} Hz)"
+            if limit <= low:
                 notes.append(
-                    f"{channel.spec.name} (fs {channel.spec.fs:g} Hz) carries order {order:g} "
-                    f"only below {60.0 * band / order:.0f} rpm (fs / {ANTI_ALIAS_MARGIN:g}): "
-                    "its cut is unknown above"
+                    f"{name} carries order {order:g} nowhere in this run (only below "
+                    f"{limit:.0f} rpm, fs / {ANTI_ALIAS_MARGIN:g}): its cut is unknown"
+                )
+            elif limit < top:
+                notes.append(
+                    f"{name} carries order {order:g} only below {limit:.0f} rpm "
+                    f"(fs / {ANTI_ALIAS_MARGIN:g}): its cut is unknown above"
                 )
     return notes
+
+
+def _bin_warnings(sweeps: list[Sweep], p: ProcessingParameters) -> list[str]:
+    """Sweeps so fast that a speed bin holds less than a revolution: each bin's RMS then
+    depends on the phase of the vibration it catches."""
+    found = []
+    for sweep in sweeps:
+        rate = abs(sweep.rate_rpm_per_s)
+        if sweep.direction == "steady" or rate == 0:
+            continue
+        slowest = sweep.rpm_range[0]
+        revolutions = p.bin_rpm / rate * slowest / 60.0
+        if revolutions < 1.0:
+            needed = rate * 60.0 / max(slowest, 1e-9)
+            found.append(
+                f"{sweep.label}: a {p.bin_rpm:g} rpm bin holds {revolutions:.2g} revolutions at "
+                f"{slowest:.0f} rpm ({rate:.0f} rpm/s); its RMS depends on the phase it catches: "
+                f"use --bin-rpm {needed:.0f} or more"
+            )
+    return found
 
 
 def _primary_sweep(sweeps: list[Sweep]) -> int:
@@ -377,8 +416,12 @@ def _sweeps(reference: SpeedReference, p: ProcessingParameters, notes: list[str]
         notes.append("sweeps: " + "; ".join(s.label for s in sweeps))
         return sweeps
     rpm = reference.rpm[np.isfinite(reference.rpm)]
+    if p.sweep_min_rpm is None:
+        span = f"a quarter of its {np.ptp(rpm) if rpm.size else 0.0:.0f} rpm range"
+    else:
+        span = f"{p.sweep_min_rpm:g} rpm"
     notes.append(
-        "no sweep found (the speed does not run up or down): the run is binned as one, "
+        f"no sweep found (no run-up or coast-down spans {span}): the run is binned as one, "
         "without resonances"
     )
     return [
@@ -414,16 +457,19 @@ class _Plan:
 
     def finish(
         self, result: StationResult, bins: SweepBins, tracks: OrderTracks,
-        *, band_hz: float | None = None,
+        *, band_hz: float | None = None, floor: float = 0.0,
     ) -> StationResult | None:  # fmt: skip
         """The station's per-sweep curves and resonances (None if no sweep has any);
-        an order cut is unknown (NaN) where the order lies above ``band_hz``."""
+        an order cut is unknown (NaN) where the order lies above ``band_hz``; no
+        resonance is smaller than ``floor`` (the channel's resolution, its unit)."""
         result.cuts = tracks.cuts()
         if band_hz is not None:
             for order, cut in result.cuts.items():
                 cut.magnitude[order * cut.rpm / 60.0 > band_hz] = np.nan
         result.order_map = tracks.map_result()
-        curves = sweep_curves(self.sweeps, bins.curves(), result.cuts, primary_order=self.p.order)
+        curves = sweep_curves(
+            self.sweeps, bins.curves(), result.cuts, primary_order=self.p.order, floor=floor
+        )
         if all(c.rms is None for c in curves):
             return None
         primary = (
@@ -477,7 +523,18 @@ def _torsional_result(
         dropouts=dropouts,
         double_triggers=double_triggers,
     )
-    return plan.finish(result, bins, tracks)
+    return plan.finish(result, bins, tracks, floor=_angle_resolution(encoder, reference))
+
+
+def _angle_resolution(encoder: EncoderReader, reference: SpeedReference) -> float:
+    """The smallest torsional angle an encoder's edge times resolve (rad), times the
+    resonance rule's noise factor: its shaft's top speed times the timing resolution as a
+    standard deviation (a counter tick; edge times given in s are taken as resolved to
+    ``FINEST_EDGE_S``, since no bench counter is finer)."""
+    spec = encoder.spec
+    tick = 1.0 / spec.timebase_hz if spec.timebase_hz else FINEST_EDGE_S
+    omega = reference.rpm_range[1] * spec.speed_ratio * 2 * np.pi / 60.0
+    return NOISE_FACTOR * omega * tick / np.sqrt(12.0)
 
 
 #: At most this many steady stretches get spectra (the first ones of the run), each from
@@ -545,11 +602,34 @@ def _mean_square_blocks(x: np.ndarray, t0: float, fs: float) -> tuple[np.ndarray
     blocks = x[: n * ENERGY_BLOCK].reshape(n, ENERGY_BLOCK)
     if np.isfinite(blocks).all():
         rms = np.sqrt(np.einsum("ij,ij->i", blocks, blocks) / ENERGY_BLOCK)
-    else:  # lost samples (NaN) left out of their block
-        with np.errstate(invalid="ignore"):
-            rms = np.sqrt(np.nanmean(blocks**2, axis=1))
+    else:  # lost samples (NaN) left out of their block; a block of them only is unknown
+        finite = np.isfinite(blocks)
+        energy = np.einsum("ij,ij->i", np.where(finite, blocks, 0.0), np.where(finite, blocks, 0.0))
+        count = finite.sum(axis=1)
+        rms = np.full(n, np.nan)
+        np.sqrt(energy / np.maximum(count, 1), out=rms, where=count > 0)
     middle = t0 + (np.arange(n) * ENERGY_BLOCK + (ENERGY_BLOCK - 1) / 2) / fs
     return rms, middle
+
+
+#: Samples this close (s) to a lost one are not tracked: the anti-alias filter spreads the
+#: step that replacing the lost samples by zeros makes.
+LOST_GUARD_S = 0.05
+
+
+def _near_lost(x: np.ndarray, fs: float) -> np.ndarray | None:
+    """Where a chunk's samples are within ``LOST_GUARD_S`` of a lost (NaN) sample, or None
+    when none is lost."""
+    lost = ~np.isfinite(x)
+    if not lost.any():
+        return None
+    guard = max(1, round(LOST_GUARD_S * fs))
+    # dilate: a sample is near a lost one if the window around it holds any
+    cumulative = np.concatenate([[0], np.cumsum(lost)])
+    index = np.arange(x.size)
+    low = np.maximum(index - guard, 0)
+    high = np.minimum(index + guard + 1, x.size)
+    return (cumulative[high] - cumulative[low]) > 0
 
 
 def _sampled_result(channel: SampledReader, plan: _Plan) -> StationResult | None:
@@ -575,6 +655,7 @@ def _sampled_result(channel: SampledReader, plan: _Plan) -> StationResult | None
                     *_mean_square_blocks(x[lo:hi], block.t0 + lo / fs, fs),
                     samples_per_value=ENERGY_BLOCK,
                 )
+        lost = _near_lost(x, fs)
         x = np.where(np.isfinite(x), x, 0.0)  # a lost sample must not spread through the filter
         for lo, hi, near in spans:
             if hi - lo < 2:
@@ -614,6 +695,12 @@ def _sampled_result(channel: SampledReader, plan: _Plan) -> StationResult | None
             mine = (theta >= start) & (theta < stop)
             theta, y = theta[mine], y[mine]
             rpm = np.interp(theta, reference.angle[near], reference.rpm[near])
+            if lost is not None:  # blocks touching lost samples have no known speed: left out
+                t_theta = np.interp(theta, reference.angle[near], reference.t[near])
+                position = np.clip(
+                    np.rint((t_theta - block.t0) * fs).astype(np.int64), 0, x.size - 1
+                )
+                rpm[lost[position]] = np.nan
             tracks.add(y, rpm, theta)
     if tracks.map_result() is None:
         return None
@@ -742,6 +829,7 @@ def process_run(
             if resolves:
                 torsional_encoders.append(e)
         notes += _band_notes(run, reference, p)
+        warnings += _bin_warnings(sweeps, p)
 
         def torsional(e: EncoderReader) -> StationResult | None:
             compensate = p.compensate_geometry and geometry_supported(e.spec.ppr)
@@ -756,7 +844,7 @@ def process_run(
         for name, job in (encoders | sampled).items():
             result = _named(job, run, run.channels[name])
             if result is None:
-                notes.append(f"{name}: no samples within the run's sweeps: no curves")
+                notes.append(f"{name}: no finite samples within the run's sweeps: no curves")
             else:
                 stations.append(result)
         for bus in run.can.values():

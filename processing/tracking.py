@@ -230,14 +230,16 @@ def sweep_curves(
     cuts: dict[float, OrderCut],
     *,
     primary_order: float,
+    floor: float = 0.0,
 ) -> list[SweepCurves]:
-    """Each sweep's RMS curve and order cuts, with their resonances."""
+    """Each sweep's RMS curve and order cuts, with their resonances (none smaller than
+    ``floor``, the measurement's resolution in the channel's unit)."""
     out = []
     for sweep, curve in zip(sweeps, rms, strict=True):
         result = SweepCurves(sweep, curve)
         swept = sweep.direction != "steady"  # a steady run passes through no resonance
         if curve is not None and swept:
-            result.peaks = find_resonances(curve.rpm, curve.rms, order=primary_order)
+            result.peaks = find_resonances(curve.rpm, curve.rms, order=primary_order, floor=floor)
         for order, cut in cuts.items():
             part = cut.within(sweep)
             result.cuts[order] = part
@@ -247,7 +249,7 @@ def sweep_curves(
             # a coast-down's blocks come in falling speed: peaks want rising speed
             ordering = np.argsort(part.rpm, kind="stable")
             result.cut_peaks[order] = find_resonances(
-                part.rpm[ordering], part.magnitude[ordering], order=order
+                part.rpm[ordering], part.magnitude[ordering], order=order, floor=floor
             )
         out.append(result)
     return out

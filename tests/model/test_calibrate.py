@@ -305,7 +305,9 @@ def test_demo_measurement_keeps_what_it_cannot_determine(demo_results, tmp_path,
     assert main([*args, "--out", str(out), "--min-mac", "0"]) == 0
     shown = capsys.readouterr().out
     assert shown.count("fixed at x1: ") == 7
-    assert "unpaired measured 34." in shown and "unpaired measured 88." in shown
+    # the 34.5 Hz peak sits at the sweep's start (the curve does not fall to half power
+    # below it): an edge resonance, left out of the fit, like the paper's first one
+    assert "unpaired measured 88." in shown and "34." not in shown.split("paired resonances")[1]
     paper = {s.name: s.stiffness for s in load_driveline("paper-2020").shafts}
     written = {s.name: s.stiffness for s in load_driveline(out).shafts}
     for name in DEMO_PARAMS.split(",")[1:]:

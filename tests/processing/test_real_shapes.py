@@ -288,3 +288,86 @@ def test_orders_above_a_low_rate_channels_band_are_unknown(tmp_path):
         assert curves.cut_peaks[10.0] == []
         (found,) = [p for p in curves.cut_peaks[4.0] if not p.at_edge]
         assert found.frequency_hz == pytest.approx(peak_frequency(*rig.modes[1]), rel=0.01)
+
+
+class TestResonancesBesideGapsAndEnds:
+    rpm = np.arange(1000.0, 3500.0, 25.0)
+
+    def curve(self, resonance_rpm: float, zeta: float = 0.03) -> np.ndarray:
+        r = self.rpm / resonance_rpm
+        return 1 / np.sqrt((1 - r**2) ** 2 + (2 * zeta * r) ** 2)
+
+    def test_a_peak_whose_top_is_in_a_gap_is_an_edge(self):
+        from torsionlab.processing.peaks import find_resonances
+
+        amplitude = self.curve(1800.0)
+        keep = np.abs(self.rpm - 1800) > 60  # the recording lost 1740-1860 rpm
+        (peak,) = find_resonances(self.rpm[keep], amplitude[keep], order=1.0)
+        assert peak.at_edge and peak.damping_ratio is None
+        (whole,) = find_resonances(self.rpm, amplitude, order=1.0)
+        assert not whole.at_edge and whole.rpm == pytest.approx(1800, rel=0.005)
+
+    def test_a_curve_still_rising_at_a_sparse_last_bin_has_no_resonance_there(self):
+        from torsionlab.processing.peaks import find_resonances
+
+        amplitude = self.curve(4000.0)  # rising to the end: its mode lies above the sweep
+        amplitude[-1] *= 0.8  # the last bin holds a few samples, read low
+        assert all(p.at_edge for p in find_resonances(self.rpm, amplitude, order=1.0))
+
+    def test_unknown_values_split_the_curve(self):
+        from torsionlab.processing.peaks import find_resonances
+
+        amplitude = self.curve(2000.0)
+        amplitude[np.abs(self.rpm - 2000) < 40] = np.nan
+        assert all(p.at_edge for p in find_resonances(self.rpm, amplitude, order=1.0))
+
+
+def test_lost_samples_make_no_resonance_and_no_warning(tmp_path):
+    """Two stretches of NaN in the accelerometer (a logger's lost blocks): the blocks
+    touching them are left out of the order cuts; no spurious resonance beside them."""
+    import h5py
+
+    rig = Rig(knots=((0, 600), (40, 3600)))
+    path = rig.write(tmp_path / "run.h5", ppr=1)
+    with h5py.File(path, "r+") as f:  # the samples of 10-11 s and 25-25.3 s lost
+        (name,) = [k for k in f["channels/acc"] if "samples" in k] or ["samples"]
+        samples = f[f"channels/acc/{name}"]
+        data = samples[:]
+        data[round(10 * rig.fs) : round(11 * rig.fs)] = np.nan
+        data[round(25 * rig.fs) : round(25.3 * rig.fs)] = np.nan
+        samples[...] = data
+    results = process_run(path, ORDERS)
+    (station,) = results.stations
+    (sweep,) = station.sweeps
+    for order, (f_n, zeta) in ((1.0, rig.modes[0]), (4.0, rig.modes[1])):
+        inner = [p for p in sweep.cut_peaks[order] if not p.at_edge]
+        assert len(inner) == 1
+        assert inner[0].frequency_hz == pytest.approx(peak_frequency(f_n, zeta), rel=0.01)
+
+
+def test_an_encoder_without_vibration_has_no_resonance(tmp_path):
+    """A 60-tooth wheel timed to picoseconds, no vibration: the torsional curves hold a few
+    1e-10 rad of timing noise, below what any counter resolves: no resonance."""
+    rig = Rig(knots=((0, 600), (40, 3600)))
+    edges = rig.edges(60)
+    edges += np.random.default_rng(0).normal(0.0, 3e-12, edges.size)
+    results = process_run(rig.write(tmp_path / "run.h5", ppr=60, edges=edges), ORDERS)
+    (tacho,) = [s for s in results.stations if s.name == "tacho"]
+    for curves in tacho.sweeps:
+        found = curves.peaks + [p for peaks in curves.cut_peaks.values() for p in peaks]
+        assert [p for p in found if not p.at_edge] == []
+
+
+def test_bins_narrower_than_a_revolution_are_warned(tmp_path):
+    rig = Rig()
+    results = process_run(
+        rig.write(tmp_path / "run.h5", ppr=1), ProcessingParameters(order=1.0, bin_rpm=1.0)
+    )
+    (up, down) = [w for w in results.warnings if "holds" in w]
+    assert "use --bin-rpm 7 or more" in up and down.startswith("sweep 2: down")
+
+
+def test_orders_below_the_block_resolution_are_refused_and_max_order_follows():
+    with pytest.raises(ValueError, match="below the order resolution"):
+        ProcessingParameters(order=1e-9)
+    assert ProcessingParameters(order=2.0, more_orders=(24.0,)).max_order == 24.0
