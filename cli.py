@@ -472,14 +472,12 @@ def _orders(texts: list[str]) -> tuple[float, ...]:
                 raise TorsionlabError(f"not a number: {part.strip()!r}", where="--order") from None
             if not 0 < value < float("inf"):
                 raise TorsionlabError(f"must be positive, got {value:g}", where="--order")
-            resolution = 1.0 / ProcessingParameters.revolutions
-            if value < resolution:
-                raise TorsionlabError(
-                    f"{value:g} is below the order resolution of the blocks ({resolution:g})",
-                    where="--order",
-                )
             if value not in orders:
                 orders.append(value)
+    try:  # the parameters' own checks (the order resolution of the blocks)
+        ProcessingParameters(order=orders[0], more_orders=tuple(orders[1:]))
+    except ValueError as exc:
+        raise TorsionlabError(str(exc), where="--order") from None
     return tuple(orders)
 
 

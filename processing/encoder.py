@@ -87,14 +87,16 @@ def geometry_supported(ppr: int) -> bool:
 def torsional_order_limit(ppr: int) -> float:
     """Highest order of its own shaft whose torsional vibration a wheel of ``ppr``
     positions resolves: the angle is sampled once per pulse, so orders up to ``ppr / 2``
-    (the Nyquist order; a 1-pulse tacho resolves no vibration order at all: only speed).
+    (the Nyquist order); a 1-pulse tacho resolves none (below order 0.5 lies only what
+    the mean rotation's smoothing over revolutions takes for speed): 0.
 
     Examples
     --------
     >>> torsional_order_limit(60), torsional_order_limit(1)
-    (30.0, 0.5)
+    (30.0, 0.0)
     """
-    return positive_int("ppr", ppr) / 2.0
+    ppr = positive_int("ppr", ppr)
+    return ppr / 2.0 if ppr > 1 else 0.0
 
 
 @dataclass(frozen=True)

@@ -168,9 +168,9 @@ def find_resonances(
         floor,
     )
     # pad with the curve's minimum so that maxima at either end are found too
-    floor = float(np.nanmin(amplitude))
-    padded = np.concatenate([[floor], amplitude, [floor]])
-    index, properties = find_peaks(np.nan_to_num(padded, nan=floor), prominence=threshold)
+    lowest = float(np.nanmin(amplitude))
+    padded = np.concatenate([[lowest], amplitude, [lowest]])
+    index, properties = find_peaks(np.nan_to_num(padded, nan=lowest), prominence=threshold)
     segment = _segments(rpm, amplitude)
     found = []
     for k, prominence in zip(index - 1, properties["prominences"], strict=True):

@@ -32,7 +32,8 @@ Times are s, angles rad, speeds rpm where named so.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -40,7 +41,7 @@ from scipy.interpolate import CubicSpline
 from torsionlab.acquisition.runreader import EncoderReader, RunReader
 from torsionlab.processing.orders import angle_from_rpm
 from torsionlab.processing.pieces import RecordSurvey
-from torsionlab.processing.rpmbins import RpmBinner, speed_rising
+from torsionlab.processing.rpmbins import RpmBinner
 
 __all__ = [
     "MAX_SPEED_SPAN",
@@ -75,37 +76,32 @@ class SpeedReference:
     t: np.ndarray
     rpm: np.ndarray
     angle: np.ndarray
-    rising: np.ndarray = field(init=False)
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "rising", speed_rising(self.t, self.rpm))
-
-    def binner(
-        self, bin_rpm: float, *, span: slice = slice(None), direction: str = "up"
-    ) -> RpmBinner:
-        """Speed bins for one channel's RMS per rpm over the profile points ``span``,
-        where the speed goes ``direction`` (``"steady"``: all of them)."""
-        t, rpm = self.t[span], self.rpm[span]
-        falling = direction == "down"
+    def binner(self, bin_rpm: float, *, span: slice = slice(None)) -> RpmBinner:
+        """Speed bins for one channel's RMS per rpm over the profile points ``span`` (one
+        sweep's: every sample in it counts, whichever way the speed goes)."""
         return RpmBinner(
-            speed_t=t,
-            speed_rpm=rpm,
-            bin_rpm=bin_rpm,
-            direction="down" if falling else "up",
-            rising=np.full(t.shape, not falling),
+            speed_t=self.t[span], speed_rpm=self.rpm[span], bin_rpm=bin_rpm, direction="any"
         )
+
+    @cached_property
+    def parts(self) -> list[tuple[int, int]]:
+        """The profile's gap-free parts, (first, stop) indices of points: a step more than
+        ``GAP_STEPS`` times the median one is a gap (a pause)."""
+        t = self.t
+        gap = GAP_STEPS * float(np.median(np.diff(t))) if t.size > 1 else np.inf
+        after_gap = np.flatnonzero(np.diff(t) > gap) + 1
+        starts = np.concatenate([[0], after_gap])
+        stops = np.concatenate([after_gap, [t.size]])
+        return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
 
     def spans(self, t0: float, fs: float, own: slice) -> list[tuple[int, int, slice]]:
         """The parts of a sampled block's own samples ``own`` (block starting at ``t0`` s,
         rate ``fs`` Hz) that the profile covers without a gap: ``(lo, hi, near)`` with
         the samples ``lo:hi`` and the profile points ``near`` around them."""
         t = self.t
-        gap = GAP_STEPS * float(np.median(np.diff(t))) if t.size > 1 else np.inf
-        after_gap = np.flatnonzero(np.diff(t) > gap) + 1
-        starts = np.concatenate([[0], after_gap])
-        stops = np.concatenate([after_gap, [t.size]])
         out = []
-        for a, b in zip(starts, stops, strict=True):
+        for a, b in self.parts:
             lo = max(own.start, int(np.ceil((t[a] - t0) * fs)))
             hi = min(own.stop, int(np.floor((t[b - 1] - t0) * fs)) + 1)
             if hi <= lo:
@@ -136,8 +132,9 @@ class SpeedReference:
 def encoder_reference(encoder: EncoderReader, survey: RecordSurvey) -> SpeedReference:
     """The reference from an encoder's mean rotation, referred to the input shaft; with
     fewer than ``PROFILE_POINTS_PER_REV`` points per revolution, densified along a cubic
-    spline of time against angle (see the module notes). Around a pause of the record
-    (:attr:`RecordSurvey.pauses`) the profile has a gap: nothing is interpolated across."""
+    spline of time against angle (see the module notes). Where the survey left points out
+    around a pause of the record (:attr:`RecordSurvey.pauses`), the profile has a gap:
+    nothing is interpolated across it."""
     spec = encoder.spec
     grid, t = survey.grid, survey.smooth_t
     step = float(np.median(np.diff(grid))) if grid.size > 1 else 2 * np.pi

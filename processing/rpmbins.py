@@ -60,7 +60,8 @@ class RpmCurve:
     bin_rpm : float
         Bin width, rpm.
     direction : str
-        ``"up"`` (run-up) or ``"down"`` (coast-down).
+        ``"up"`` (run-up), ``"down"`` (coast-down), ``"any"`` (every sample the caller
+        gave), or a sweep's ``"steady"``.
     """
 
     rpm: np.ndarray
@@ -110,8 +111,9 @@ class RpmBinner:
         Bin width, rpm.
     rpm_min, rpm_max : float, optional
         Range of bins; the profile's range by default.
-    direction : {"up", "down"}
-        Keep the samples where the speed rises (run-up) or falls (coast-down).
+    direction : {"up", "down", "any"}
+        Keep the samples where the speed rises (run-up) or falls (coast-down), or all
+        of them (the caller has chosen the samples: one sweep's).
     rising : numpy.ndarray, optional
         Where the speed profile rises (bool per profile point), when the caller
         has it (:func:`speed_rising`); computed otherwise.
@@ -135,11 +137,16 @@ class RpmBinner:
                 f"speed_t and speed_rpm must be 1-D of one length >= 2, got {self.t.shape}"
             )
         self.width = positive_finite("bin_rpm", bin_rpm)
-        self.direction = one_of("direction", direction, ("up", "down"))
-        self.rising = speed_rising(self.t, self.rpm) if rising is None else np.asarray(rising)
+        self.direction = one_of("direction", direction, ("up", "down", "any"))
+        if direction == "any":
+            self.rising = np.ones(self.t.shape, dtype=bool)
+        elif rising is None:
+            self.rising = speed_rising(self.t, self.rpm)
+        else:
+            self.rising = np.asarray(rising)
         if self.rising.shape != self.t.shape:
             raise ValueError(f"rising must have the profile's shape {self.t.shape}")
-        wanted = self.rising if direction == "up" else ~self.rising
+        wanted = self.rising if direction != "down" else ~self.rising
         self.low = float(np.nanmin(self.rpm)) if rpm_min is None else float(rpm_min)
         self.high = float(np.nanmax(self.rpm)) if rpm_max is None else float(rpm_max)
         in_range = wanted & (self.rpm >= self.low) & (self.rpm <= self.high)
@@ -173,7 +180,7 @@ class RpmBinner:
         rpm = np.interp(t, self.t, self.rpm, left=np.nan, right=np.nan)
         nearest = np.clip(np.searchsorted(self.t, t), 0, self.t.size - 1)
         sense = self.rising[nearest]
-        keep = (sense if self.direction == "up" else ~sense) & np.isfinite(x) & np.isfinite(rpm)
+        keep = (sense if self.direction != "down" else ~sense) & np.isfinite(x) & np.isfinite(rpm)
         keep &= (rpm >= self.low) & (rpm <= self.high)
         index = np.floor(rpm[keep] / self.width).astype(np.int64) - self.first
         valid = (index >= 0) & (index < self.n_bins)

@@ -338,9 +338,10 @@ def _pickup_notes(encoder: EncoderReader, p: ProcessingParameters) -> tuple[list
     limit = torsional_order_limit(spec.ppr)
     torsional = highest < limit
     if not torsional:
+        resolved = f"below order {limit:g} of its shaft only" if limit else "of no order"
         notes.append(
-            f"{pulses} resolves torsional vibration below order {limit:g} of its shaft only "
-            f"(order {highest:g} asked): no torsional results, speed only"
+            f"{pulses} resolves torsional vibration {resolved} (order {highest:g} asked): "
+            "no torsional results, speed only"
         )
     return notes, torsional
 
@@ -702,7 +703,7 @@ def _sampled_result(channel: SampledReader, plan: _Plan) -> StationResult | None
                 )
                 rpm[lost[position]] = np.nan
             tracks.add(y, rpm, theta)
-    if tracks.map_result() is None:
+    if not tracks.parts:  # no block of the channel completed
         return None
     spectra = {}
     for k, segment in enumerate(segments):

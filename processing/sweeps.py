@@ -113,7 +113,7 @@ def _parts(t: np.ndarray, rpm: np.ndarray, smoothing_s: float) -> list[tuple[np.
     the part on an even time grid, smoothed."""
     breaks = np.flatnonzero(np.diff(t) > max(GAP_S, 2 * smoothing_s)) + 1
     step = smoothing_s / 4
-    span = 4  # points of the centred mean: smoothing_s
+    span = 5  # points of the centred mean: smoothing_s (odd: centred)
     parts: list[tuple[np.ndarray, ...]] = []
     for ti, vi in zip(np.split(t, breaks), np.split(rpm, breaks), strict=True):
         if ti.size < 2 or ti[-1] - ti[0] < smoothing_s:
@@ -207,7 +207,7 @@ def detect_sweeps(
         points = _turning_points(v, hysteresis)
         for a, b in itertools.pairwise(points):
             span = v[b] - v[a]
-            if abs(span) < max(min_span, hysteresis) or b <= a:
+            if abs(span) < max(min_span, hysteresis):
                 continue
             rising = span > 0
             # the ends at the raw extremes (the part's own ends stay where they are)

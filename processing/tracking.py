@@ -15,7 +15,7 @@ phases rad, of ``cos(order * angle + phase)`` against the reference shaft's angl
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -106,7 +106,7 @@ class SweepBins:
             lo, hi = np.searchsorted(reference.t, [sweep.t_start, sweep.t_stop], side="left")
             span = slice(int(lo), int(min(hi + 1, reference.t.size)))
             try:
-                binner = reference.binner(bin_rpm, span=span, direction=sweep.direction)
+                binner = reference.binner(bin_rpm, span=span)
             except (ValueError, ProcessingError):  # a sweep too short for the profile's points
                 binner = None
             self.binners.append(binner)
@@ -124,11 +124,12 @@ class SweepBins:
     def curves(self) -> list[RpmCurve | None]:
         """Each sweep's RMS curve (None for a sweep no sample fell in)."""
         out: list[RpmCurve | None] = []
-        for binner in self.binners:
+        for sweep, binner in zip(self.sweeps, self.binners, strict=True):
             try:
-                out.append(None if binner is None else binner.curve())
+                curve = None if binner is None else binner.curve()
             except ProcessingError:  # no samples in its bins
-                out.append(None)
+                curve = None
+            out.append(None if curve is None else replace(curve, direction=sweep.direction))
         return out
 
 

@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from torsionlab.acquisition.channels import ACCELERATION_AXES
 from torsionlab.errors import TorsionlabError, refuse_existing
 from torsionlab.processing.peaks import Resonance
 from torsionlab.processing.quantities import ANGULAR_QUANTITIES, UNITS
@@ -71,7 +72,7 @@ __all__ = [
 TOLERANCE = 0.15
 
 #: A gear body's translation axes (docs/model.md).
-BODY_AXES = ("x", "y", "z")
+BODY_AXES = ACCELERATION_AXES[1:]  # x, y, z: a gear body's translations
 
 
 def match_resonances(
