@@ -6,7 +6,8 @@ coordinate, the frame angle of its first node, and every other node's angle is
 a function of it (the identity through a rigid coupling, the Cardan function
 through a U-joint, paper eq. 10). This is how the paper removes three
 coordinates with its U-joints, and how the 1e11 N m/rad couplings stop making
-the equations stiff (model notes, 3(b)).
+the equations stiff (a 1e11 N m/rad spring between inertias of about 1e-2 kg m^2 rings
+at some 500 kHz).
 
 :func:`assemble` gives the groups and, for the linearization about a steady
 rotation (U-joints at their mean ratio 1, mesh stiffness at its mean, backlash

@@ -2,7 +2,7 @@
 
 Every node's frame angle is a function of its group's coordinate q
 (:mod:`~torsionlab.model.assembly`): the identity through rigid couplings, the
-Cardan function through U-joints, unwrapped (model notes I-19):
+Cardan function through U-joints, unwrapped:
 
     u(x) = x + atan2((1 - c) sin y cos y, c cos^2 y + sin^2 y),  y = x - phase, c = cos(alpha)
     u'(x) = c / (1 - s^2 cos^2 y),  u''(x) = -c s^2 sin 2y / (1 - s^2 cos^2 y)^2
@@ -24,13 +24,13 @@ with the input node's nominal angle, as the paper's cos(2 omega_f t).
 
 The loads hold the speed: a constant torque balancing the mean input torque
 plus a weak regulator ``c_v (theta_dot - Omega)`` toward the nominal frame speed
-Omega(t) (model notes I-12; time constant ``SPEED_CONTROL_S``). In a run-up the
+Omega(t) (assumption I-12 of ``paper-2020``; time constant ``SPEED_CONTROL_S``). In a run-up the
 input torque also carries the torque that accelerates the whole driveline along
 the nominal ramp.
 
 The excitations (the input torque's harmonic, the mesh harmonics and the U-joint
 angles) ramp in smoothly over ``run[2]`` seconds from the static wind-up, so that
-the lightly damped low modes are hardly set ringing (model notes 3(b)).
+the lightly damped low modes are hardly set ringing.
 
 The right-hand side and a fixed-step RK4 integrator are compiled with numba;
 :func:`rhs` can be called from Python (the scipy reference path uses it).

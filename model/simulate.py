@@ -5,7 +5,7 @@ wind-up at the nominal speed, the excitations (input torque harmonic, mesh
 stiffness and error harmonics) ramp in smoothly over ``ramp_s``, and the RMS of
 each station's torsional angle (physical angle about its nominal rotation,
 linear trend removed) is taken over whole common periods of the excitations
-(model notes I-27: T0 = 27 input revolutions for the paper's ratios), window
+(the least common multiple of their periods: T0 = 27 input revolutions for the paper's ratios), window
 after window until two consecutive ones agree within ``tolerance``. The same
 windows give each station's RMS angular velocity and acceleration about the
 nominal rotation (velocities are states; accelerations come from the equations
@@ -521,7 +521,7 @@ def steady_spectra(
 ) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], float]:
     """Amplitude spectra (peak, rad) of every station's torsional angle at a steady input
     speed, over ``periods`` common periods after ``settle_s``: resolution 1 / period, so
-    that every excitation line falls on a bin (model notes, 4). Also returns the window
+    that every excitation line falls on a bin. Also returns the window
     length, s."""
     from torsionlab.processing.spectra import amplitude_spectrum
 
