@@ -5,8 +5,8 @@ wind-up at the nominal speed, the excitations (input torque harmonic, mesh
 stiffness and error harmonics) ramp in smoothly over ``ramp_s``, and the RMS of
 each station's torsional angle (physical angle about its nominal rotation,
 linear trend removed) is taken over whole common periods of the excitations
-(the least common multiple of their periods: T0 = 27 input revolutions for the paper's ratios), window
-after window until two consecutive ones agree within ``tolerance``. The same
+(the least common multiple of their periods: T0 = 27 input revolutions for the
+paper's ratios), window after window until two consecutive ones agree within ``tolerance``. The same
 windows give each station's RMS angular velocity and acceleration about the
 nominal rotation (velocities are states; accelerations come from the equations
 of motion at each step, no finite differences) and every gear body's RMS
