@@ -517,7 +517,13 @@ class _Problem:
         ``exp(log_factors)``: of the resonance nearest its measured partner among those
         whose shape agrees, the median over the pair's stations."""
         scaled = _scaled(self.driveline, names, np.exp(log_factors))
-        found = _model_resonances(scaled, self.rpm, self.stations, self.shape_stations)
+        return self.frequencies_of(
+            _model_resonances(scaled, self.rpm, self.stations, self.shape_stations)
+        )
+
+    def frequencies_of(self, found: Sequence[GroupedResonance]) -> np.ndarray:
+        """Each pair's frequency (Hz) among the model resonances ``found`` (see
+        :meth:`frequencies`)."""
         out = []
         for p in self.partners:
             agreeing = [r for r in found if _agrees(_shape_mac(p.measured, r), self.min_mac)]
@@ -634,7 +640,7 @@ def calibrate(
     partners = [_partner(seen[i], start[j], shape) for i, j, shape in pairing]
     problem = _Problem(driveline, rpm, stations, shape_stations, partners, min_mac)
     measured_hz = np.array([p.measured_hz for p in partners])
-    before = problem.frequencies([], np.zeros(0))
+    before = problem.frequencies_of(start)  # the unscaled model, solved once already
     sensitivity = problem.sensitivity(names)
     chosen, fixed = _select(sensitivity, names, len(partners))
     fitted = [names[j] for j in chosen]

@@ -331,6 +331,7 @@ class OrderSpectraStream:
     def reset(self) -> None:
         """Forget the samples kept from the last piece (the signal has a gap)."""
         self._kept: tuple[np.ndarray, ...] = ()
+        self._given: tuple[bool, bool] = (False, False)  # which of t and angle the pieces carry
 
     def add(
         self,
@@ -346,9 +347,11 @@ class OrderSpectraStream:
         each sample; ``t`` (s) and ``angle`` (rad) of each sample, when given to every
         piece, give the blocks' times and phases (see :func:`order_spectra`).
         """
-        arrays = [np.asarray(a, dtype=np.float64) for a in (y, rpm, t, angle) if a is not None]
-        if self._kept and len(self._kept) != len(arrays):
+        given = (t is not None, angle is not None)
+        if self._kept and given != self._given:
             raise ValueError("give t and angle with every piece or with none")
+        self._given = given
+        arrays = [np.asarray(a, dtype=np.float64) for a in (y, rpm, t, angle) if a is not None]
         if self._kept:
             arrays = [np.concatenate([k, a]) for k, a in zip(self._kept, arrays, strict=True)]
         if arrays[0].size < self.block:

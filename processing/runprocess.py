@@ -128,6 +128,12 @@ class ProcessingParameters:
         # the angle-domain rate must carry every order asked
         object.__setattr__(self, "max_order", max(self.max_order, *self.orders))
 
+    def compensates(self, ppr: int) -> bool:
+        """Whether a wheel of ``ppr`` positions gets its tooth geometry estimated and
+        compensated (asked for, and the wheel fine enough:
+        :func:`~torsionlab.processing.encoder.geometry_supported`)."""
+        return self.compensate_geometry and geometry_supported(ppr)
+
     @property
     def orders(self) -> tuple[float, ...]:
         """Every order cut: the primary one first, each once."""
@@ -320,7 +326,7 @@ def _survey(encoder: EncoderReader, p: ProcessingParameters) -> RecordSurvey:
         _pieces(encoder),
         exclude_orders=sorted(set(exclude)),
         keep_every=max(1, spec.ppr // PROFILE_POINTS_PER_REV),
-        geometry=p.compensate_geometry and geometry_supported(spec.ppr),
+        geometry=p.compensates(spec.ppr),
     )
 
 
@@ -329,7 +335,7 @@ def _pickup_notes(encoder: EncoderReader, p: ProcessingParameters) -> tuple[list
     spec = encoder.spec
     notes = []
     pulses = f"{spec.name} ({spec.ppr} per revolution)"
-    if p.compensate_geometry and not geometry_supported(spec.ppr):
+    if p.compensate_geometry and not p.compensates(spec.ppr):
         notes.append(
             f"{pulses}: tooth geometry not estimated or compensated "
             f"(needs at least {MIN_GEOMETRY_PPR} pulses per revolution)"
@@ -833,8 +839,7 @@ def process_run(
         warnings += _bin_warnings(sweeps, p)
 
         def torsional(e: EncoderReader) -> StationResult | None:
-            compensate = p.compensate_geometry and geometry_supported(e.spec.ppr)
-            errors = surveys[e.spec.name].result().errors if compensate else None
+            errors = surveys[e.spec.name].result().errors if p.compensates(e.spec.ppr) else None
             return _torsional_result(e, errors, plan)
 
         # channels in parallel: filtering, interpolation, inflating and FFTs release the GIL
