@@ -19,7 +19,7 @@ from rich.markup import escape
 from rich.table import Table
 
 import torsionlab
-from torsionlab.acquisition.inspection import RunSummary, inspect_run
+from torsionlab.acquisition.runfile.inspection import RunSummary, inspect_run
 from torsionlab.errors import TorsionlabError, refuse_existing
 
 app = typer.Typer(

@@ -1,4 +1,4 @@
-"""Acquisition: sources, recorder, and the run file format.
+"""Acquisition: from sensors and vendor files to one run file per run.
 
 Modules
 -------
@@ -6,16 +6,30 @@ channels
     Declarations of sampled channels, encoders and CAN buses; run metadata.
 blocks
     Typed blocks that sources yield and sinks consume.
-runformat
-    The layout of run file format version 1.
-appendtable
-    Growing HDF5 tables written in whole chunks for crash-safe SWMR recording.
-runwriter
-    :class:`~torsionlab.acquisition.runwriter.RunWriter`, the crash-safe run file sink.
-runreader
-    :func:`~torsionlab.acquisition.runreader.open_run` and the readers of each kind.
-inspection
-    Summary and integrity check of a run file.
+benchconfig
+    The bench configuration (TOML): metadata, shaft layout, sensors, sources, replay files.
+sources
+    Live sources registered by name (virtual bench, CAN buses, plug-ins).
+recorder
+    Live recording: sources in reader threads, blocks fanned out to sinks.
+pipeline
+    What happens to blocks between a source and the sinks (pulse trains to edges, CAN decoding).
+pulses
+    Edge times of sampled pulse trains (tachos, keyphasors, gear-tooth pickups).
+candecode
+    Raw CAN frames decoded into signal series with a DBC database.
+acquire
+    Live acquisition of a bench configuration into one run file.
+importer
+    Replay files brought into one run file on one time axis.
+replay
+    Readers (and writers) of vendor files, registered by file suffix.
+export
+    Run files written out in vendor formats.
+rerun_sink
+    The live view of a recording in Rerun.
 synthetic
     Synthetic run files with known content (tests, benchmarks, demo).
+runfile
+    The run file: its format, the crash-safe writer, the readers and the integrity check.
 """

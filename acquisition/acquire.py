@@ -2,7 +2,7 @@
 
 :func:`acquire` opens every ``[[source]]`` the sensors use, records through a
 :class:`~torsionlab.acquisition.recorder.Recorder` into a crash-safe
-:class:`~torsionlab.acquisition.runwriter.RunWriter` and finalizes the file when
+:class:`~torsionlab.acquisition.runfile.writer.RunWriter` and finalizes the file when
 the duration ends, every source is finished, or the recording is stopped.
 """
 
@@ -17,7 +17,7 @@ from pathlib import Path
 
 from torsionlab.acquisition.benchconfig import BenchConfig
 from torsionlab.acquisition.recorder import Recorder, RecordingStats, Sink
-from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.runfile.writer import RunWriter
 from torsionlab.acquisition.sources import Source, open_source
 from torsionlab.errors import ConfigError
 

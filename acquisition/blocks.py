@@ -137,7 +137,7 @@ class SignalBlock:
 
 @dataclass(frozen=True)
 class CountBlock:
-    """``n`` more of a drop or rejection counter of a channel (see ``runformat.COUNTER_NAMES``)."""
+    """``n`` more of a drop or rejection counter of a channel (``runfile.format.COUNTER_NAMES``)."""
 
     channel: str
     counter: str

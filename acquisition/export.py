@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torsionlab.acquisition.runreader import RunReader
+from torsionlab.acquisition.runfile.reader import RunReader
 from torsionlab.errors import RunFileError, refuse_existing
 
 __all__ = ["export_can_log", "export_csv", "export_mdf", "export_tdms", "time_origin_epoch"]

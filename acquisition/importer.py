@@ -37,7 +37,6 @@ from pathlib import Path
 
 import numpy as np
 
-from torsionlab.acquisition.appendtable import first_unfit
 from torsionlab.acquisition.benchconfig import BenchConfig, Binding, SensorConfig
 from torsionlab.acquisition.blocks import (
     Block,
@@ -51,7 +50,8 @@ from torsionlab.acquisition.blocks import (
 from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
 from torsionlab.acquisition.pipeline import SensorPipeline
 from torsionlab.acquisition.replay import ReplayFile, edge_problem, open_replay
-from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.runfile.appendtable import first_unfit
+from torsionlab.acquisition.runfile.writer import RunWriter
 from torsionlab.errors import ConfigError, SourceError
 
 __all__ = ["ImportSummary", "import_files"]

@@ -33,7 +33,7 @@ from torsionlab.acquisition.channels import (
     RunInfo,
     SampledChannel,
 )
-from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.runfile.writer import RunWriter
 
 __all__ = ["SyntheticRunUp", "input_rpm", "vibration_amplitude", "write_synthetic_run"]
 
@@ -142,7 +142,7 @@ def write_synthetic_run(
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> from torsionlab.acquisition.runreader import open_run
+    >>> from torsionlab.acquisition.runfile.reader import open_run
     >>> path = write_synthetic_run(pathlib.Path(tempfile.mkdtemp()) / "run.h5", duration=1.0)
     >>> with open_run(path) as run:
     ...     sorted(run.channels), run.can["can0"].n_frames

@@ -20,7 +20,7 @@ from _report import report
 
 from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import parse_bench_config
-from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runfile.reader import open_run
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 FRAMES_PER_S = 8000

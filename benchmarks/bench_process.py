@@ -73,7 +73,7 @@ print(json.dumps({"s": time.perf_counter() - start,
 BARE = """
 import json, resource, sys, time
 import numpy as np
-from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runfile.reader import open_run
 start = time.perf_counter()
 with open_run(sys.argv[1]) as run:
     for reader in run.sampled.values():

@@ -21,7 +21,7 @@ import numpy as np
 from _report import report
 
 from torsionlab.acquisition.channels import SampledChannel
-from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.runfile.writer import RunWriter
 
 FS = 51_200.0
 CHANNELS = 8

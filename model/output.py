@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from torsionlab.acquisition.channels import EncoderChannel, RunInfo, SampledChannel
-from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.runfile.writer import RunWriter
 from torsionlab.errors import ModelError
 from torsionlab.model.description import Driveline
 from torsionlab.model.modal import excitation_orders

@@ -38,7 +38,7 @@ from functools import cached_property
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from torsionlab.acquisition.runreader import EncoderReader, RunReader
+from torsionlab.acquisition.runfile.reader import EncoderReader, RunReader
 from torsionlab.processing.orders import angle_from_rpm
 from torsionlab.processing.pieces import RecordSurvey
 from torsionlab.processing.rpmbins import RpmBinner

@@ -34,8 +34,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from torsionlab.acquisition import runformat as fmt
-from torsionlab.acquisition.runreader import open_hdf5
+from torsionlab.acquisition.runfile import format as fmt
+from torsionlab.acquisition.runfile.reader import open_hdf5
 from torsionlab.errors import RunFileError
 from torsionlab.processing.peaks import Resonance
 from torsionlab.processing.quantities import station_quantity

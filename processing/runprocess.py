@@ -36,9 +36,9 @@ import numpy as np
 
 import torsionlab
 from torsionlab._files import sha256_file
-from torsionlab.acquisition import runformat as fmt
 from torsionlab.acquisition.benchconfig import Driveline, parse_driveline
-from torsionlab.acquisition.runreader import EncoderReader, RunReader, SampledReader, open_run
+from torsionlab.acquisition.runfile import format as fmt
+from torsionlab.acquisition.runfile.reader import EncoderReader, RunReader, SampledReader, open_run
 from torsionlab.errors import ConfigError, ProcessingError, refuse_existing
 from torsionlab.processing.encoder import (
     MIN_GEOMETRY_PPR,

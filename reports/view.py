@@ -24,9 +24,9 @@ from typing import Any
 import h5py
 import numpy as np
 
-from torsionlab.acquisition import runformat as fmt
 from torsionlab.acquisition.rerun_sink import open_stream
-from torsionlab.acquisition.runreader import open_hdf5, open_run
+from torsionlab.acquisition.runfile import format as fmt
+from torsionlab.acquisition.runfile.reader import open_hdf5, open_run
 from torsionlab.errors import RunFileError, SourceError
 
 __all__ = ["RPM_TIMELINE", "TIMELINE", "view"]

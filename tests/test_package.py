@@ -55,7 +55,7 @@ def test_wheel_installs_nothing_but_torsionlab(tmp_path):
     assert top == {"torsionlab", f"{wheel.name.split('-')[0]}-{wheel.name.split('-')[1]}.dist-info"}
     for module in (
         "torsionlab/cli.py",
-        "torsionlab/acquisition/runwriter.py",
+        "torsionlab/acquisition/runfile/writer.py",
         "torsionlab/model/__init__.py",
         "torsionlab/examples/paper-2020-bench.toml",  # the demo's bench ships as package data
         "torsionlab/examples/virtual-bench.dbc",

@@ -18,7 +18,7 @@ import numpy as np
 
 from torsionlab.acquisition.blocks import make_frames
 from torsionlab.acquisition.channels import CanBus, EncoderChannel, SampledChannel
-from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.runfile.writer import RunWriter
 
 BLOCK = 5120
 EDGES = 600

@@ -9,8 +9,8 @@ import pytest
 
 from torsionlab.acquisition.benchconfig import parse_bench_config
 from torsionlab.acquisition.channels import SampledChannel
-from torsionlab.acquisition.runreader import open_run
-from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.runfile.reader import open_run
+from torsionlab.acquisition.runfile.writer import RunWriter
 from torsionlab.errors import ConfigError
 
 

@@ -15,9 +15,9 @@ import pytest
 
 from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import parse_bench_config
-from torsionlab.acquisition.inspection import inspect_run
-from torsionlab.acquisition.runreader import open_run
-from torsionlab.acquisition.runwriter import partial_path
+from torsionlab.acquisition.runfile.inspection import inspect_run
+from torsionlab.acquisition.runfile.reader import open_run
+from torsionlab.acquisition.runfile.writer import partial_path
 from torsionlab.cli import main
 from torsionlab.errors import ConfigError
 

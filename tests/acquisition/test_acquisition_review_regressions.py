@@ -13,9 +13,9 @@ from torsionlab.acquisition.benchconfig import parse_bench_config
 from torsionlab.acquisition.blocks import make_frames
 from torsionlab.acquisition.candecode import CanDecoder
 from torsionlab.acquisition.importer import import_files
-from torsionlab.acquisition.inspection import inspect_run
-from torsionlab.acquisition.runreader import open_run
-from torsionlab.acquisition.runwriter import partial_path
+from torsionlab.acquisition.runfile.inspection import inspect_run
+from torsionlab.acquisition.runfile.reader import open_run
+from torsionlab.acquisition.runfile.writer import partial_path
 from torsionlab.errors import SourceError
 
 DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"

@@ -9,8 +9,8 @@ import pytest
 
 from torsionlab.acquisition.blocks import FRAME_DTYPE, EdgeBlock, SampledBlock, make_frames
 from torsionlab.acquisition.channels import CanBus, CanSignal, EncoderChannel, SampledChannel
-from torsionlab.acquisition.runreader import open_run
-from torsionlab.acquisition.runwriter import RunWriter, partial_path
+from torsionlab.acquisition.runfile.reader import open_run
+from torsionlab.acquisition.runfile.writer import RunWriter, partial_path
 from torsionlab.errors import RunFileError
 
 

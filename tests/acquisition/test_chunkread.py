@@ -7,8 +7,8 @@ import h5py
 import numpy as np
 import pytest
 
-from torsionlab.acquisition.appendtable import deflate
-from torsionlab.acquisition.chunkread import read_rows
+from torsionlab.acquisition.runfile.appendtable import deflate
+from torsionlab.acquisition.runfile.chunkread import read_rows
 
 
 @pytest.mark.parametrize("dtype", ["<f4", "<f8", "<i8", "<i2", "u1"])

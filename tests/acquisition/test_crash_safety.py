@@ -16,9 +16,9 @@ import h5py
 import numpy as np
 import pytest
 
-from torsionlab.acquisition.inspection import inspect_run
-from torsionlab.acquisition.runreader import open_run
-from torsionlab.acquisition.runwriter import partial_path
+from torsionlab.acquisition.runfile.inspection import inspect_run
+from torsionlab.acquisition.runfile.reader import open_run
+from torsionlab.acquisition.runfile.writer import partial_path
 
 CHILD = Path(__file__).with_name("crash_writer_child.py")
 BLOCK, EDGES = 5120, 600

@@ -11,9 +11,9 @@ import pytest
 from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import parse_bench_config
 from torsionlab.acquisition.export import export_can_log, export_mdf
-from torsionlab.acquisition.inspection import inspect_run
-from torsionlab.acquisition.runreader import open_run
-from torsionlab.acquisition.runwriter import partial_path
+from torsionlab.acquisition.runfile.inspection import inspect_run
+from torsionlab.acquisition.runfile.reader import open_run
+from torsionlab.acquisition.runfile.writer import partial_path
 from torsionlab.cli import main
 
 DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"

@@ -7,8 +7,8 @@ import pytest
 
 from torsionlab.acquisition.benchconfig import parse_bench_config
 from torsionlab.acquisition.importer import import_files
-from torsionlab.acquisition.inspection import inspect_run
-from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runfile.inspection import inspect_run
+from torsionlab.acquisition.runfile.reader import open_run
 
 
 def can_config(tmp_path, database=None):

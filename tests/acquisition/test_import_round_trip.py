@@ -11,7 +11,7 @@ from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import parse_bench_config
 from torsionlab.acquisition.export import export_can_log, export_csv, export_mdf, export_tdms
 from torsionlab.acquisition.importer import import_files
-from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runfile.reader import open_run
 
 DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"
 

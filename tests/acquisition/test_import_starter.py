@@ -10,7 +10,7 @@ import pytest
 import scipy.io.wavfile
 from typer.testing import CliRunner
 
-from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.cli import app
 
 from support.cli import assert_one_line_error, run_cli

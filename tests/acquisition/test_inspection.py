@@ -9,8 +9,8 @@ import pytest
 
 from torsionlab.acquisition.blocks import make_frames
 from torsionlab.acquisition.channels import CanBus, CanSignal, EncoderChannel, SampledChannel
-from torsionlab.acquisition.inspection import inspect_run
-from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.runfile.inspection import inspect_run
+from torsionlab.acquisition.runfile.writer import RunWriter
 
 
 def test_synthetic_run_summary(synthetic_run):
@@ -83,7 +83,7 @@ def test_every_problem_is_found(tmp_path):
 
 
 def test_edge_checks_across_chunk_boundaries(tmp_path, monkeypatch):
-    import torsionlab.acquisition.inspection as inspection
+    import torsionlab.acquisition.runfile.inspection as inspection
 
     monkeypatch.setattr(inspection, "_CHUNK", 64)
     path = tmp_path / "run.h5"

@@ -21,7 +21,7 @@ from torsionlab.acquisition.blocks import EdgeBlock, SampledBlock
 from torsionlab.acquisition.importer import import_files
 from torsionlab.acquisition.pipeline import SensorPipeline
 from torsionlab.acquisition.pulses import PulseEdgeDetector
-from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.errors import ConfigError, SourceError
 
 TAU = 2 * np.pi

@@ -10,7 +10,7 @@ import pytest
 from torsionlab.acquisition.benchconfig import parse_bench_config
 from torsionlab.acquisition.importer import import_files
 from torsionlab.acquisition.replay import FORMATS, ReplayFile, open_replay, register_format
-from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.errors import ConfigError, SourceError
 
 from support.cli import assert_one_line_error, run_cli

@@ -14,7 +14,7 @@ import scipy.io.wavfile
 from torsionlab.acquisition.benchconfig import parse_bench_config
 from torsionlab.acquisition.importer import import_files
 from torsionlab.acquisition.replay import open_replay
-from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.errors import ConfigError, SourceError
 
 from support.cli import assert_one_line_error, run_cli

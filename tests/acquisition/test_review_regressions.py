@@ -10,13 +10,13 @@ import h5py
 import numpy as np
 import pytest
 
-import torsionlab.acquisition.inspection as inspection
-from torsionlab.acquisition.appendtable import AppendTable, Column, _encode_chunk
+import torsionlab.acquisition.runfile.inspection as inspection
 from torsionlab.acquisition.blocks import EdgeBlock
 from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
-from torsionlab.acquisition.inspection import inspect_run
-from torsionlab.acquisition.runreader import open_run
-from torsionlab.acquisition.runwriter import RunWriter, partial_path
+from torsionlab.acquisition.runfile.appendtable import AppendTable, Column, _encode_chunk
+from torsionlab.acquisition.runfile.inspection import inspect_run
+from torsionlab.acquisition.runfile.reader import open_run
+from torsionlab.acquisition.runfile.writer import RunWriter, partial_path
 from torsionlab.errors import RunFileError
 
 
@@ -108,7 +108,7 @@ def test_close_publishes_while_a_reader_holds_the_file(tmp_path):
     writer.append_samples("acc", 0.0, np.arange(50.0))
     writer.flush()
     script = (
-        "import sys, time; from torsionlab.acquisition.runreader import open_run\n"
+        "import sys, time; from torsionlab.acquisition.runfile.reader import open_run\n"
         "run = open_run(sys.argv[1]); print('open', flush=True); time.sleep(3); run.close()\n"
     )
     reader = subprocess.Popen(

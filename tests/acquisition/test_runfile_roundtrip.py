@@ -11,7 +11,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import torsionlab
-from torsionlab.acquisition import runformat as fmt
 from torsionlab.acquisition.blocks import (
     FRAME_DTYPE,
     EdgeBlock,
@@ -21,8 +20,9 @@ from torsionlab.acquisition.blocks import (
     make_frames,
 )
 from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
-from torsionlab.acquisition.runreader import open_run
-from torsionlab.acquisition.runwriter import RunWriter, partial_path
+from torsionlab.acquisition.runfile import format as fmt
+from torsionlab.acquisition.runfile.reader import open_run
+from torsionlab.acquisition.runfile.writer import RunWriter, partial_path
 
 
 def fd_frames(t0: float, n: int) -> np.ndarray:

@@ -6,8 +6,8 @@ import h5py
 import numpy as np
 import pytest
 
-from torsionlab.acquisition import runformat as fmt
-from torsionlab.acquisition.runreader import open_run
+from torsionlab.acquisition.runfile import format as fmt
+from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.errors import RunFileError
 
 

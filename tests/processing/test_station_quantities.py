@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
-from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.runfile.writer import RunWriter
 from torsionlab.processing.quantities import station_quantity
 from torsionlab.processing.resultsfile import read_results
 from torsionlab.processing.runprocess import process_run, write_results

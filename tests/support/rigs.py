@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from torsionlab.acquisition.channels import EncoderChannel, RunInfo, SampledChannel
-from torsionlab.acquisition.runwriter import RunWriter
+from torsionlab.acquisition.runfile.writer import RunWriter
 
 
 @dataclass(frozen=True)

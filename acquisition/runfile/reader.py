@@ -31,8 +31,6 @@ from types import TracebackType
 import h5py
 import numpy as np
 
-from torsionlab.acquisition import runformat as fmt
-from torsionlab.acquisition.appendtable import committed_rows
 from torsionlab.acquisition.blocks import FRAME_DTYPE, SampledBlock
 from torsionlab.acquisition.channels import (
     CanBus,
@@ -41,7 +39,9 @@ from torsionlab.acquisition.channels import (
     RunInfo,
     SampledChannel,
 )
-from torsionlab.acquisition.chunkread import read_rows
+from torsionlab.acquisition.runfile import format as fmt
+from torsionlab.acquisition.runfile.appendtable import committed_rows
+from torsionlab.acquisition.runfile.chunkread import read_rows
 from torsionlab.errors import RunFileError
 
 __all__ = [

@@ -15,8 +15,8 @@ Examples
 --------
 >>> import numpy as np, tempfile, pathlib
 >>> from torsionlab.acquisition.channels import SampledChannel
->>> from torsionlab.acquisition.runwriter import RunWriter
->>> from torsionlab.acquisition.runreader import open_run
+>>> from torsionlab.acquisition.runfile.writer import RunWriter
+>>> from torsionlab.acquisition.runfile.reader import open_run
 >>> path = pathlib.Path(tempfile.mkdtemp()) / "run.h5"
 >>> acc = SampledChannel(name="acc", fs=1000.0, unit="m/s^2", quantity="acceleration")
 >>> with RunWriter(path, [acc]) as writer:
@@ -45,8 +45,6 @@ import numpy as np
 
 import torsionlab
 from torsionlab._validate import finite, positive_finite
-from torsionlab.acquisition import runformat as fmt
-from torsionlab.acquisition.appendtable import AppendTable, Column
 from torsionlab.acquisition.blocks import (
     FRAME_DTYPE,
     Block,
@@ -63,6 +61,8 @@ from torsionlab.acquisition.channels import (
     RunInfo,
     SampledChannel,
 )
+from torsionlab.acquisition.runfile import format as fmt
+from torsionlab.acquisition.runfile.appendtable import AppendTable, Column
 from torsionlab.errors import RunFileError, refuse_existing
 
 __all__ = ["RunWriter", "partial_path", "utc_now"]

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from torsionlab.acquisition.channels import EncoderChannel
-from torsionlab.acquisition.runreader import (
+from torsionlab.acquisition.runfile.reader import (
     CanBusReader,
     EncoderReader,
     RunMetadata,
