@@ -1,22 +1,37 @@
-"""File helpers shared by the package.
+"""Output files: written atomically, never over an existing file without ``force``.
 
->>> import tempfile, os
->>> path = os.path.join(tempfile.mkdtemp(), "x")
->>> _ = open(path, "wb").write(b"abc")
+Every file torsionlab writes (run files excepted: the recorder's crash-safe ``.partial.h5``
+has its own rename) goes through :func:`atomic_output`: the content is written to a hidden
+temporary file beside the target, given the mode a plain ``open`` would give it (``0o666``
+less the umask, so a colleague can read a report), then renamed onto the target. A crash
+or an error leaves the old file (or none) and no temporary file.
+
+Examples
+--------
+>>> import os, tempfile
+>>> folder = tempfile.mkdtemp()
+>>> path = write_text_atomic(os.path.join(folder, "notes.txt"), "abc")
+>>> path.read_text()
+'abc'
 >>> sha256_file(path)[:16]
 'ba7816bf8f01cfea'
+>>> sorted(os.listdir(folder))
+['notes.txt']
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import stat
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-from torsionlab.errors import RunFileError, refuse_existing
+from torsionlab.errors import RunFileError, TorsionlabError, refuse_existing
 
-__all__ = ["sha256_file", "write_text_atomic"]
+__all__ = ["atomic_output", "check_output", "sha256_file", "umask", "write_text_atomic"]
 
 
 def sha256_file(path: str | os.PathLike[str]) -> str:
@@ -28,37 +43,101 @@ def sha256_file(path: str | os.PathLike[str]) -> str:
     return digest.hexdigest()
 
 
-def write_text_atomic(
-    path: str | os.PathLike[str], text: str, *, force: bool = False, encoding: str = "utf-8"
-) -> Path:
-    """Write a text file atomically: a temporary file beside it, then a rename, so a crash
-    never leaves half a file where a good one stood.
+def umask() -> int:
+    """The process's file-creation mask (e.g. ``0o022``), read without changing it where
+    the system allows (Linux ``/proc``), else by setting and restoring it."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def check_output(path: str | os.PathLike[str], *, force: bool) -> Path:
+    """The checks before an output is written, as a path.
 
     Raises
     ------
     RunFileError
-        If ``path`` exists and ``force`` is false, or it cannot be written (naming it and
-        the system's reason: ``cannot write the output: Permission denied (out/x.toml)``).
+        If ``path`` exists and ``force`` is false, or it exists and is not a regular file
+        (a folder, a device such as ``/dev/null``, a pipe): those are never replaced.
     """
     target = Path(path)
+    if target.exists() and not stat.S_ISREG(target.stat().st_mode):
+        what = "a folder" if target.is_dir() else "not a regular file"
+        raise RunFileError(f"the output is {what}; give a file name", where=target)
     refuse_existing(target, force=force)
+    return target
+
+
+@contextmanager
+def atomic_output(path: str | os.PathLike[str], *, force: bool = False) -> Iterator[Path]:
+    """Reserve a temporary file beside ``path``, yield its path to be written, then rename
+    it onto ``path``; on any error the temporary file is removed and ``path`` untouched.
+
+    The temporary name ends with the target's suffixes (``.x.asc.gz.k3j2.tmp.asc.gz``), so
+    writers that choose the format by extension (python-can, asammdf) choose the right one.
+
+    Parameters
+    ----------
+    path
+        The output file.
+    force
+        Replace an existing file.
+
+    Raises
+    ------
+    RunFileError
+        As :func:`check_output`, or if the place cannot be written (naming the file and the
+        system's reason: ``cannot write the output: Permission denied (out/x.h5)``).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> target = os.path.join(tempfile.mkdtemp(), "table.csv")
+    >>> with atomic_output(target) as temporary:
+    ...     _ = temporary.write_text("rpm,rms\\n")
+    >>> open(target).read()
+    'rpm,rms\\n'
+    """
+    target = check_output(path, force=force)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(
-            prefix=f".{target.name}.", suffix=".tmp", dir=target.parent
+        handle, name = tempfile.mkstemp(
+            prefix=f".{target.name}.",
+            suffix=".tmp" + "".join(target.suffixes[-2:]),
+            dir=target.parent,
         )
+        os.close(handle)
     except OSError as exc:
         raise _unwritable(target, exc) from None
+    temporary = Path(name)
     try:
-        with os.fdopen(handle, "w", encoding=encoding, newline="\n") as f:
-            f.write(text)
+        yield temporary
+        os.chmod(temporary, 0o666 & ~umask())
         os.replace(temporary, target)
     except BaseException as exc:
-        Path(temporary).unlink(missing_ok=True)
-        if isinstance(exc, OSError):
+        temporary.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, TorsionlabError):
             raise _unwritable(target, exc) from None
         raise
-    return target
+
+
+def write_text_atomic(
+    path: str | os.PathLike[str], text: str, *, force: bool = False, encoding: str = "utf-8"
+) -> Path:
+    """Write a text file through :func:`atomic_output` (``\\n`` line ends); its path."""
+    with (
+        atomic_output(path, force=force) as temporary,
+        open(temporary, "w", encoding=encoding, newline="\n") as f,
+    ):
+        f.write(text)
+    return Path(path)
 
 
 def _unwritable(target: Path, exc: OSError) -> RunFileError:

@@ -9,12 +9,12 @@ the duration ends, every source is finished, or the recording is stopped.
 from __future__ import annotations
 
 import dataclasses
-import datetime as dt
 import os
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from torsionlab._attrs import utc_text
 from torsionlab.acquisition.benchconfig import BenchConfig
 from torsionlab.acquisition.recorder import Recorder, RecordingStats, Sink
 from torsionlab.acquisition.runfile.writer import RunWriter
@@ -86,8 +86,7 @@ def acquire(
     """
     sources = live_sources(config)
     origin = time.time()
-    origin_utc = dt.datetime.fromtimestamp(origin, dt.UTC).isoformat(timespec="microseconds")
-    info = dataclasses.replace(config.info, time_origin_utc=origin_utc.replace("+00:00", "Z"))
+    info = dataclasses.replace(config.info, time_origin_utc=utc_text(origin))
     specs = config.channel_specs()
     writer = RunWriter(out, specs, info=info, force=force, flush_interval=flush_interval)
     recorder = Recorder(config, sources, [writer, *extra_sinks], origin_epoch=origin)

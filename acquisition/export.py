@@ -27,8 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
+from torsionlab._attrs import epoch_of_utc
+from torsionlab._files import atomic_output, check_output
 from torsionlab.acquisition.runfile.reader import RunReader
-from torsionlab.errors import RunFileError, refuse_existing
+from torsionlab.errors import RunFileError
 
 __all__ = ["export_can_log", "export_csv", "export_mdf", "export_tdms", "time_origin_epoch"]
 
@@ -40,12 +42,7 @@ def time_origin_epoch(run: RunReader) -> float:
     text = run.metadata.info.time_origin_utc
     if not text:
         return 0.0
-    return dt.datetime.fromisoformat(text.replace("Z", "+00:00")).timestamp()
-
-
-def _out(path: str | os.PathLike[str], force: bool) -> Path:
-    refuse_existing(path, force=force)
-    return Path(path)
+    return epoch_of_utc(text)
 
 
 def export_can_log(
@@ -54,9 +51,8 @@ def export_can_log(
     """Write every frame of ``bus`` to a CAN log whose format the extension names."""
     import can
 
-    file = _out(path, force)
     origin = time_origin_epoch(run)
-    with can.Logger(file) as logger:
+    with atomic_output(path, force=force) as file, can.Logger(file) as logger:
         for frames in run.can[bus].iter_chunks():
             for frame in frames:
                 logger.on_message_received(
@@ -75,14 +71,13 @@ def export_can_log(
                         channel=0,
                     )
                 )
-    return file
+    return Path(path)
 
 
 def export_mdf(run: RunReader, path: str | os.PathLike[str], *, force: bool = False) -> Path:
     """Write the sampled channels and encoder edges to an MDF 4 file."""
     from asammdf import MDF, Signal
 
-    file = _out(path, force)
     mdf = MDF(version="4.10")
     mdf.start_time = dt.datetime.fromtimestamp(time_origin_epoch(run), dt.UTC)
     for name, reader in run.sampled.items():
@@ -92,18 +87,18 @@ def export_mdf(run: RunReader, path: str | os.PathLike[str], *, force: bool = Fa
         edges = encoder.read()
         if edges.size:
             mdf.append([Signal(edges, edges, name=name, unit="s")])
-    mdf.save(file, overwrite=True)
+    with atomic_output(path, force=force) as file:
+        mdf.save(file, overwrite=True)
     mdf.close()
-    return file
+    return Path(path)
 
 
 def export_tdms(run: RunReader, path: str | os.PathLike[str], *, force: bool = False) -> Path:
     """Write the sampled channels to a TDMS file as waveforms."""
     from nptdms import ChannelObject, TdmsWriter
 
-    file = _out(path, force)
     origin = time_origin_epoch(run)
-    with TdmsWriter(file) as writer:
+    with atomic_output(path, force=force) as file, TdmsWriter(file) as writer:
         for name, reader in run.sampled.items():
             block = reader.read()
             start = np.datetime64(round((origin + block.t0) * 1e6), "us")
@@ -116,20 +111,21 @@ def export_tdms(run: RunReader, path: str | os.PathLike[str], *, force: bool = F
             writer.write_segment(
                 [ChannelObject(TDMS_GROUP, name, block.samples, properties=properties)]
             )
-    return file
+    return Path(path)
 
 
 def export_csv(
     run: RunReader, channels: Sequence[str], path: str | os.PathLike[str], *, force: bool = False
 ) -> Path:
     """Write sampled channels of one sample rate and length beside a ``time`` column (s)."""
-    file = _out(path, force)
+    check_output(path, force=force)
     blocks = [run.sampled[name].read() for name in channels]
     if len({(b.fs, b.samples.size, b.t0) for b in blocks}) != 1:
         raise RunFileError(
-            "CSV export needs channels of one sample rate, start and length", where=file
+            "CSV export needs channels of one sample rate, start and length", where=path
         )
     columns = np.column_stack([blocks[0].times(), *(b.samples.astype(np.float64) for b in blocks)])
     header = ",".join(["time", *channels])
-    np.savetxt(file, columns, delimiter=",", header=header, comments="", fmt="%.17g")
-    return file
+    with atomic_output(path, force=force) as file:
+        np.savetxt(file, columns, delimiter=",", header=header, comments="", fmt="%.17g")
+    return Path(path)

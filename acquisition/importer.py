@@ -28,7 +28,6 @@ What files hold, and a bench configuration binding all of it (``torsionlab impor
 from __future__ import annotations
 
 import dataclasses
-import datetime as dt
 import fnmatch
 import os
 from collections.abc import Iterator, Sequence
@@ -37,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from torsionlab._attrs import utc_text
 from torsionlab.acquisition.benchconfig import BenchConfig, Binding, SensorConfig
 from torsionlab.acquisition.blocks import (
     Block,
@@ -256,8 +256,7 @@ def import_files(
         summary = ImportSummary(Path(out))
         info = config.info
         if origin is not None:
-            utc = dt.datetime.fromtimestamp(origin, dt.UTC).isoformat(timespec="microseconds")
-            summary.time_origin_utc = utc.replace("+00:00", "Z")
+            summary.time_origin_utc = utc_text(origin)
             info = dataclasses.replace(info, time_origin_utc=summary.time_origin_utc)
         writer = RunWriter(out, config.channel_specs(), info=info, force=force)
         try:

@@ -50,8 +50,9 @@ from typing import Any
 
 import numpy as np
 
+from torsionlab._files import check_output, write_text_atomic
 from torsionlab.acquisition.channels import ACCELERATION_AXES
-from torsionlab.errors import TorsionlabError, refuse_existing
+from torsionlab.errors import TorsionlabError
 from torsionlab.processing.peaks import Resonance
 from torsionlab.processing.quantities import ANGULAR_QUANTITIES, UNITS
 from torsionlab.processing.resultsfile import ResultsFile, StationCurve
@@ -426,9 +427,7 @@ def write_comparison(
         ]
         outputs[folder / pair.overlay] = "\n".join(lines) + "\n"
     for path in outputs:
-        refuse_existing(path, force=force)
+        check_output(path, force=force)
     for path, text in outputs.items():
-        temporary = path.with_name(f".{path.name}.tmp")
-        temporary.write_text(text)
-        os.replace(temporary, path)
+        write_text_atomic(path, text, force=force)
     return folder

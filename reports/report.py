@@ -26,15 +26,13 @@ import datetime as dt
 import html
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import h5py
 import numpy as np
 
 import torsionlab
-from torsionlab._files import sha256_file
-from torsionlab.errors import refuse_existing
+from torsionlab._files import check_output, sha256_file, write_text_atomic
 from torsionlab.model.description import Driveline
 from torsionlab.model.modal import campbell, excitation_orders, modes
 from torsionlab.processing.resultsfile import ResultsFile
@@ -249,7 +247,7 @@ def write_report(
     from plotly.offline import get_plotlyjs
 
     target = Path(out)
-    refuse_existing(target, force=force)
+    check_output(target, force=force)
     figures = _figures(measured, simulated, comparison, driveline)
     if family:
         figures += _family(measured, family)
@@ -324,8 +322,5 @@ measured) / measured.</p>
     figures_dir = target.with_name(f"{target.stem}_figures")
     figures_dir.mkdir(exist_ok=True)
     static = _static(figures, figures_dir)
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
-    with os.fdopen(handle, "w", encoding="utf-8") as f:
-        f.write(page)
-    os.replace(temporary, target)
+    write_text_atomic(target, page, force=force)
     return target, static

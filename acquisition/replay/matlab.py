@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from torsionlab._attrs import attr_text
 from torsionlab.acquisition.replay import (
     CHUNK_SAMPLES,
     ChannelInfo,
@@ -404,8 +405,7 @@ class _V73(_Backend):
 
 
 def _class(item: Any) -> str:
-    value = item.attrs.get("MATLAB_class", b"")
-    return value.decode() if isinstance(value, bytes) else str(value)
+    return attr_text(item.attrs.get("MATLAB_class", b""))
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from torsionlab._attrs import attr_value
 from torsionlab.acquisition.blocks import FRAME_FLAGS
 from torsionlab.acquisition.channels import CanBus, CanSignal, EncoderChannel, SampledChannel
 
@@ -98,23 +99,10 @@ def spec_from_attributes(
     for f in dataclasses.fields(spec_type):
         if f.name not in attrs:
             continue
-        values[f.name] = _python_value(attrs[f.name])
+        values[f.name] = attr_value(attrs[f.name])
     if "missing_teeth" in values:
         values["missing_teeth"] = tuple(int(t) for t in np.atleast_1d(attrs["missing_teeth"]))
     if kind == "can":
         values["signals"] = signals
     spec: SampledChannel | EncoderChannel | CanBus = spec_type(**values)
     return spec
-
-
-def _python_value(value: Any) -> Any:
-    """numpy scalars and bytes from HDF5 attributes as plain Python values."""
-    if isinstance(value, bytes):
-        return value.decode()
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating):
-        return float(value)
-    return value

@@ -31,6 +31,7 @@ from types import TracebackType
 import h5py
 import numpy as np
 
+from torsionlab._attrs import attr_text
 from torsionlab.acquisition.blocks import FRAME_DTYPE, SampledBlock
 from torsionlab.acquisition.channels import (
     CanBus,
@@ -80,10 +81,6 @@ class RunMetadata:
         return bool(self.finished_utc)
 
 
-def _text(value: object) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
-
-
 def _bisect(
     dataset: h5py.Dataset, n: int, value: float, scale: float = 1.0, offset: float = 0.0
 ) -> int:
@@ -114,7 +111,7 @@ class _ChannelReader:
     def counters(self) -> dict[str, int]:
         """Drop and rejection counters of this channel at the last flush."""
         dataset = self.group[fmt.COUNTERS]
-        names = [_text(n) for n in dataset.attrs["names"]]
+        names = [attr_text(n) for n in dataset.attrs["names"]]
         return dict(zip(names, (int(v) for v in dataset[()]), strict=True))
 
     def _refresh(self) -> None:
@@ -386,7 +383,7 @@ class RunReader:
                     self.encoders[name] = EncoderReader(group, spec)
             for name, group in file.get(fmt.CAN, {}).items():
                 signals = tuple(
-                    CanSignal(name=s, unit=_text(g["value"].attrs["unit"]))
+                    CanSignal(name=s, unit=attr_text(g["value"].attrs["unit"]))
                     for s, g in group[fmt.SIGNALS].items()
                 )
                 spec = fmt.spec_from_attributes(group.attrs, signals)
@@ -461,7 +458,7 @@ def _check_structure(file: h5py.File, path: Path) -> None:
     required = [f"{fmt.EVENTS}/{c}" for c in ("t", "label", "rows")] + [fmt.FINISHED_UTC]
     for parent in (fmt.CHANNELS, fmt.CAN):
         for name, group in file.get(parent, {}).items():
-            kind = _text(group.attrs.get("kind", ""))
+            kind = attr_text(group.attrs.get("kind", ""))
             if kind not in _REQUIRED or (parent == fmt.CAN) != (kind == "can"):
                 raise RunFileError(
                     f"corrupt run file: {parent}/{name} has kind {kind!r}", where=path
@@ -487,7 +484,7 @@ def _read_metadata(file: h5py.File, path: Path) -> RunMetadata:
             "HDF5 file of another program, not a torsionlab run file (no 'format' attribute)",
             where=path,
         )
-    name = _text(attrs["format"])
+    name = attr_text(attrs["format"])
     if name == fmt.RESULTS_FORMAT_NAME:
         raise RunFileError("this is a torsionlab results file, not a run file", where=path)
     if name != fmt.FORMAT_NAME:
@@ -503,7 +500,7 @@ def _read_metadata(file: h5py.File, path: Path) -> RunMetadata:
         )
 
     def get(key: str) -> str:
-        return _text(attrs.get(key, ""))
+        return attr_text(attrs.get(key, ""))
 
     return RunMetadata(
         format_version=int(version),
@@ -526,7 +523,7 @@ def _finished_utc(file: h5py.File) -> str:
     dataset = file.get(fmt.FINISHED_UTC)
     if not isinstance(dataset, h5py.Dataset):
         return ""
-    return _text(dataset[()]).strip()
+    return attr_text(dataset[()]).strip()
 
 
 def _has_hdf5_signature(path: Path) -> bool:

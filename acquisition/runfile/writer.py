@@ -29,7 +29,6 @@ Examples
 
 from __future__ import annotations
 
-import datetime as dt
 import os
 import threading
 import time
@@ -44,6 +43,7 @@ import h5py
 import numpy as np
 
 import torsionlab
+from torsionlab._attrs import utc_now
 from torsionlab._validate import finite, positive_finite
 from torsionlab.acquisition.blocks import (
     FRAME_DTYPE,
@@ -65,15 +65,10 @@ from torsionlab.acquisition.runfile import format as fmt
 from torsionlab.acquisition.runfile.appendtable import AppendTable, Column
 from torsionlab.errors import RunFileError, refuse_existing
 
-__all__ = ["RunWriter", "partial_path", "utc_now"]
+__all__ = ["RunWriter", "partial_path"]
 
 _Spec = TypeVar("_Spec", SampledChannel, EncoderChannel, CanBus)
 _SEGMENT_TOLERANCE = 0.5  # a block starting within half a sample of the expected time continues
-
-
-def utc_now() -> str:
-    """Current UTC time as ISO 8601 with microseconds and a ``Z`` suffix."""
-    return dt.datetime.now(dt.UTC).isoformat(timespec="microseconds").replace("+00:00", "Z")
 
 
 def partial_path(path: str | os.PathLike[str]) -> Path:
