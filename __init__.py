@@ -20,26 +20,18 @@ from __future__ import annotations
 
 from importlib import metadata as _metadata
 
-from torsionlab.errors import (
-    ConfigError,
-    ModelError,
-    ProcessingError,
-    RunFileError,
-    SourceError,
-    TorsionlabError,
-)
+from torsionlab import errors as _errors
+from torsionlab.errors import ConfigError as ConfigError
+from torsionlab.errors import ModelError as ModelError
+from torsionlab.errors import ProcessingError as ProcessingError
+from torsionlab.errors import RunFileError as RunFileError
+from torsionlab.errors import SourceError as SourceError
+from torsionlab.errors import TorsionlabError as TorsionlabError
 
 try:
     __version__ = _metadata.version("torsionlab")
 except _metadata.PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0+unknown"
 
-__all__ = [
-    "ConfigError",
-    "ModelError",
-    "ProcessingError",
-    "RunFileError",
-    "SourceError",
-    "TorsionlabError",
-    "__version__",
-]
+#: The exception tree of :mod:`torsionlab.errors` (its helpers stay there), and the version.
+__all__ = [*(name for name in _errors.__all__ if name.endswith("Error")), "__version__"]

@@ -8,6 +8,8 @@ blocks
     Typed blocks that sources yield and sinks consume.
 benchconfig
     The bench configuration (TOML): metadata, shaft layout, sensors, sources, replay files.
+shaftlayout
+    The ``[[gear]]`` stages and the speed-ratio propagation (bench and model description).
 sources
     Live sources registered by name (virtual bench, CAN buses, plug-ins).
 recorder
@@ -28,6 +30,9 @@ export
     Run files written out in vendor formats.
 rerun_sink
     The live view of a recording in Rerun.
+kinematics
+    Speed ramps, shaft angle, encoder edge times and the CAN speed frame (one home for the
+    virtual bench, synthetic runs and simulated run-ups).
 synthetic
     Synthetic run files with known content (tests, benchmarks, demo).
 runfile

@@ -6,7 +6,8 @@ replay files), so a bench keeps one file. The format is documented in
 ``docs/bench-config.md``; examples are in ``examples/``.
 
 Everything is validated when the file is loaded: unknown keys, wrong types,
-missing values, unknown sensor kinds, stations absent from the shaft layout,
+missing values, unknown sensor kinds, stations absent from the shaft layout
+(the ``[[gear]]`` stages, read by :mod:`torsionlab.acquisition.shaftlayout`),
 sources that are not declared, and a database file that does not exist each
 raise :class:`~torsionlab.errors.ConfigError` naming the file and the field.
 
@@ -53,27 +54,24 @@ from torsionlab.acquisition.channels import (
     RunInfo,
     SampledChannel,
 )
+from torsionlab.acquisition.shaftlayout import ShaftLayout, gear_stages
 from torsionlab.errors import ConfigError
 
 __all__ = [
     "SENSOR_KINDS",
     "BenchConfig",
     "Binding",
-    "Driveline",
     "SensorConfig",
     "SourceConfig",
     "load_bench_config",
     "parse_bench_config",
-    "parse_driveline",
+    "parse_shaft_layout",
 ]
 
 #: The kinds of sensor a bench configuration may declare.
 SENSOR_KINDS: tuple[str, ...] = ("encoder", "tacho", "accelerometer", "analog", "can")
 
-INPUT_STATION = "input"
-
 _RUN_KEYS = {"operator", "notes", "title"}
-_GEAR_KEYS = {"input", "output", "ratio", "teeth", "u_joints"}
 _SOURCE_KEYS = {"name", "type"}  # plus options of the source type
 _BINDING_KEYS = {"source", "channel", "column", "file"}
 _COMMON_KEYS = {"name", "kind", "station", "speed_ratio", "live", "replay"}
@@ -153,10 +151,9 @@ class BenchConfig:
         Operator and notes for the run file.
     title : str
         Name of the bench or run.
-    station_ratios : dict of str to float
-        Speed of each station's shaft divided by the input shaft's speed.
-    driveline : Driveline
-        The shaft layout with its meshes and U-joints.
+    shaft_layout : ShaftLayout
+        The ``[[gear]]`` stages: each station's speed ratio to the input shaft, the meshes
+        and the U-joints.
     sensors : tuple of SensorConfig
     sources : dict of str to SourceConfig
     """
@@ -165,8 +162,7 @@ class BenchConfig:
     text: str
     info: RunInfo
     title: str
-    station_ratios: dict[str, float]
-    driveline: Driveline
+    shaft_layout: ShaftLayout
     sensors: tuple[SensorConfig, ...]
     sources: dict[str, SourceConfig]
 
@@ -198,65 +194,14 @@ def _missing_teeth(value: object, ppr: int, check: _Checker, field_name: str) ->
     raise check.fail(field_name, f"must be a count or a list of positions, got {value!r}")
 
 
-@dataclass(frozen=True)
-class Driveline:
-    """The shaft layout of a bench: speed ratios and where the excitation lines come from.
-
-    Attributes
-    ----------
-    station_ratios : dict of str to float
-        Speed of each station's shaft divided by the input shaft's speed.
-    meshes : dict of str to (int, float)
-        Gear meshes by the station of their driving gear: (its teeth, that shaft's
-        speed ratio); the mesh frequency is teeth times that shaft's speed.
-    u_joint_shafts : dict of str to float
-        Stations whose shaft runs through U-joints (speed ratio): a line at twice
-        its speed.
-    """
-
-    station_ratios: dict[str, float]
-    meshes: dict[str, tuple[int, float]]
-    u_joint_shafts: dict[str, float]
+def _document(text: str, check: _Checker) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"invalid TOML: {exc}", where=check.where) from None
 
 
-def _driveline(gears: object, check: _Checker) -> Driveline:
-    """The ``[[gear]]`` stages: speed ratio of every station to the input, meshes, U-joints."""
-    if not isinstance(gears, list):
-        raise check.fail("gear", "must be an array of tables ([[gear]])")
-    ratios = {INPUT_STATION: 1.0}
-    stages = []
-    for i, gear in enumerate(gears):
-        where = f"gear[{i}]"
-        table = check.table(gear, where)
-        check.keys(table, _GEAR_KEYS, where)
-        ratio = check.number(table, "ratio", where)
-        if ratio is None:
-            raise check.fail(f"{where}.ratio", "is required")
-        teeth = check.integer(table, "teeth", where)
-        u_joints = check.integer(table, "u_joints", where, minimum=0)
-        upstream = check.string(table, "input", where)
-        downstream = check.string(table, "output", where)
-        stages.append((upstream, downstream, ratio, teeth, u_joints))
-    pending = list(stages)
-    while pending:
-        progressed = False
-        for stage in list(pending):
-            upstream, downstream, ratio = stage[:3]
-            if upstream in ratios:
-                if downstream in ratios:
-                    raise check.fail("gear", f"station {downstream!r} is reached twice")
-                ratios[downstream] = ratios[upstream] / ratio
-                pending.remove(stage)
-                progressed = True
-        if not progressed:
-            names = ", ".join(repr(s[0]) for s in pending)
-            raise check.fail("gear", f"stations {names} are not connected to {INPUT_STATION!r}")
-    meshes = {up: (teeth, ratios[up]) for up, _, _, teeth, _ in stages if teeth}
-    u_joint_shafts = {down: ratios[down] for _, down, _, _, n in stages if n}
-    return Driveline(ratios, meshes, u_joint_shafts)
-
-
-def parse_driveline(text: str, *, path: str | os.PathLike[str] | None = None) -> Driveline:
+def parse_shaft_layout(text: str, *, path: str | os.PathLike[str] | None = None) -> ShaftLayout:
     """The shaft layout (``[[gear]]`` stages) of a bench configuration's text, without
     checking its sources and sensors (as for the configuration stored in a run file).
 
@@ -266,11 +211,12 @@ def parse_driveline(text: str, *, path: str | os.PathLike[str] | None = None) ->
         If the text is not TOML or a stage is invalid.
     """
     check = _Checker(str(path) if path is not None else "<bench config>")
-    try:
-        document = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"invalid TOML: {exc}", where=check.where) from None
-    return _driveline(document.get("gear", []), check)
+    return _shaft_layout(_document(text, check), check)
+
+
+def _shaft_layout(document: Mapping[str, Any], check: _Checker) -> ShaftLayout:
+    stages = gear_stages(document.get("gear", []), source=check.where)
+    return ShaftLayout.from_stages(stages, source=check.where)
 
 
 def _binding(value: object, check: _Checker, field_name: str) -> Binding:
@@ -484,10 +430,7 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
     """
     file = Path(path) if path is not None else None
     check = _Checker(str(file) if file else "<bench config>")
-    try:
-        document = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"invalid TOML: {exc}", where=check.where) from None
+    document = _document(text, check)
     check.keys(document, {"run", "gear", "source", "sensor"}, "top level")
     run = check.table(document.get("run", {}), "run")
     check.keys(run, _RUN_KEYS, "run")
@@ -496,8 +439,7 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
         notes=check.string(run, "notes", "run", ""),
         bench_config=text,
     )
-    driveline = _driveline(document.get("gear", []), check)
-    ratios = driveline.station_ratios
+    layout = _shaft_layout(document, check)
 
     sources: dict[str, SourceConfig] = {}
     raw_sources = document.get("source", [])
@@ -517,7 +459,7 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
     base = file.parent if file else Path.cwd()
     sensors: list[SensorConfig] = []
     for i, raw in enumerate(raw_sensors):
-        sensor = _sensor(check.table(raw, f"sensor[{i}]"), i, check, ratios, base)
+        sensor = _sensor(check.table(raw, f"sensor[{i}]"), i, check, layout.station_ratios, base)
         if any(s.name == sensor.name for s in sensors):
             raise check.fail(f"sensor {sensor.name!r}", "is declared twice")
         if sensor.live and sensor.live.source and sensor.live.source not in sources:
@@ -532,8 +474,7 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
         text=text,
         info=info,
         title=check.string(run, "title", "run", ""),
-        station_ratios=ratios,
-        driveline=driveline,
+        shaft_layout=layout,
         sensors=tuple(sensors),
         sources=sources,
     )

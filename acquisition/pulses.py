@@ -126,6 +126,36 @@ def _push(history: np.ndarray, value: float) -> None:
 
 
 @njit(cache=True)
+def _levels(
+    fixed: bool,
+    low: float,
+    high: float,
+    floor: float,
+    highs: np.ndarray,
+    nh: float,
+    lows: np.ndarray,
+    nl: float,
+    ext: float,
+    in_low: bool,
+) -> tuple[float, float]:
+    """Middle level and trigger level of the current dwell, whose extreme so far is ``ext``:
+    a low dwell (``in_low``) ends rising past its trigger, a high one falling past it.
+
+    Given levels: their mean, and ``high`` or ``low``. Tracked: midway between the median
+    extreme of the other dwells and this dwell's, the trigger a quarter of that swing (at
+    least ``floor``) beyond the middle toward the other dwells.
+    """
+    if fixed:
+        return 0.5 * (low + high), high if in_low else low
+    if in_low:
+        ref, own, sense = _median_of_last(highs, nh), _median_with(lows, nl, ext), 1.0
+    else:
+        ref, own, sense = _median_of_last(lows, nl), _median_with(highs, nh, ext), -1.0
+    mid = 0.5 * (ref + own)
+    return mid, mid + sense * max(0.25 * sense * (ref - own), floor)
+
+
+@njit(cache=True)
 def _track(
     x: np.ndarray,
     n0: float,
@@ -183,25 +213,13 @@ def _track(
                 ext = umax
         elif state == 0.0:
             ext = min(ext, v)
-            if fixed:
-                mid, level = 0.5 * (low + high), high
-            else:
-                ref = _median_of_last(highs, nh)
-                own = _median_with(lows, nl, ext)
-                mid = 0.5 * (ref + own)
-                level = mid + max(0.25 * (ref - own), floor)
+            mid, level = _levels(fixed, low, high, floor, highs, nh, lows, nl, ext, True)
             if have > 0.0 and prev < mid <= v:
                 last = anchor + (n0 + j - 1 + (mid - prev) / (v - prev)) / fs
             rising = v >= level if fixed else v > level
         else:
             ext = max(ext, v)
-            if fixed:
-                mid, level = 0.5 * (low + high), low
-            else:
-                ref = _median_of_last(lows, nl)
-                own = _median_with(highs, nh, ext)
-                mid = 0.5 * (ref + own)
-                level = mid - max(0.25 * (own - ref), floor)
+            mid, level = _levels(fixed, low, high, floor, highs, nh, lows, nl, ext, False)
             if have > 0.0 and prev > mid >= v:
                 last = anchor + (n0 + j - 1 + (prev - mid) / (prev - v)) / fs
             falling = v <= level if fixed else v < level

@@ -8,12 +8,14 @@ run writer, block by block as a live source would deliver it:
   seconds), whose angle carries a torsional vibration of the 2nd order of the
   input with a single-degree-of-freedom resonance;
 * an accelerometer (``acc_gearbox``) seeing the same 2nd-order response plus noise;
-* a classic CAN bus (``can0``) carrying the input speed every 10 ms, raw and decoded;
+* a classic CAN bus (``can0``) carrying the input speed every 10 ms in the
+  ``BENCH_SPEED`` frame of ``examples/virtual-bench.dbc``, raw and decoded;
 * events marking the start and end of the run-up.
 
-Everything is analytic, so tests know the answer: :func:`input_rpm` and
-:func:`vibration_amplitude` give the truth at any time. The virtual bench of the
-acquisition stage is the realistic successor; this module stays the fixture.
+Everything is analytic, so tests know the answer: :attr:`SyntheticRunUp.ramp` and
+:func:`vibration_amplitude` give the truth at any time. The speed ramp, the edge times
+and the CAN frame come from :mod:`~torsionlab.acquisition.kinematics`. The virtual
+bench of the acquisition stage is the realistic successor; this module stays the fixture.
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-from torsionlab.acquisition.blocks import make_frames
 from torsionlab.acquisition.channels import (
     CanBus,
     CanSignal,
@@ -33,12 +34,17 @@ from torsionlab.acquisition.channels import (
     RunInfo,
     SampledChannel,
 )
+from torsionlab.acquisition.kinematics import (
+    FINE_DT_S,
+    SPEED_SIGNAL,
+    SpeedRamp,
+    decode_speed_frames,
+    edge_times,
+    speed_frames,
+)
 from torsionlab.acquisition.runfile.writer import RunWriter
 
-__all__ = ["SyntheticRunUp", "input_rpm", "vibration_amplitude", "write_synthetic_run"]
-
-SPEED_FRAME_ID = 0x17C
-SPEED_SCALE_RPM = 0.25  # rpm per bit of the little-endian uint16 in bytes 0-1
+__all__ = ["SyntheticRunUp", "vibration_amplitude", "write_synthetic_run"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -87,16 +93,16 @@ class SyntheticRunUp:
     noise_rms: float = 0.05
     seed: int = 0
 
+    @property
+    def ramp(self) -> SpeedRamp:
+        """The input shaft's speed ramp: its speed (rpm) and mean rotation (rad) at any time.
 
-def input_rpm(t: np.ndarray, p: SyntheticRunUp) -> np.ndarray:
-    """Input shaft speed in rpm at times ``t`` (s)."""
-    return p.rpm_start + (p.rpm_stop - p.rpm_start) * np.clip(t / p.duration, 0.0, 1.0)
-
-
-def _input_angle(t: np.ndarray, p: SyntheticRunUp) -> np.ndarray:
-    """Mean rotation angle of the input shaft in rad (integral of the speed)."""
-    rate = (p.rpm_stop - p.rpm_start) / p.duration  # rpm/s
-    return 2 * np.pi / 60.0 * (p.rpm_start * t + 0.5 * rate * t**2)
+        Examples
+        --------
+        >>> SyntheticRunUp(duration=10.0).ramp.rpm([0.0, 5.0, 10.0]).tolist()
+        [1000.0, 2250.0, 3500.0]
+        """
+        return SpeedRamp(rpm_start=self.rpm_start, rpm_stop=self.rpm_stop, duration=self.duration)
 
 
 def vibration_amplitude(rpm: np.ndarray, p: SyntheticRunUp) -> np.ndarray:
@@ -104,13 +110,6 @@ def vibration_amplitude(rpm: np.ndarray, p: SyntheticRunUp) -> np.ndarray:
     a single mode at ``resonance_hz`` excited by the chosen order."""
     r = p.order * rpm / 60.0 / p.resonance_hz
     return p.static_amplitude / np.sqrt((1 - r**2) ** 2 + (2 * p.damping_ratio * r) ** 2)
-
-
-def _edge_times(angle: np.ndarray, t: np.ndarray, ppr: int) -> np.ndarray:
-    """Times at which a monotonic ``angle(t)`` crosses multiples of 2 pi / ppr."""
-    pitch = 2 * np.pi / ppr
-    k = np.arange(np.ceil(angle[0] / pitch), np.floor(angle[-1] / pitch) + 1)
-    return np.interp(k * pitch, angle, t)
 
 
 def write_synthetic_run(
@@ -152,30 +151,31 @@ def write_synthetic_run(
     if duration is not None:
         p = SyntheticRunUp(**{**p.__dict__, "duration": duration})
     rng = np.random.default_rng(p.seed)
+    ramp = p.ramp
 
-    t_fine = np.arange(0.0, p.duration + 1e-5, 1e-5)
-    theta_in = _input_angle(t_fine, p)
-    amplitude = vibration_amplitude(input_rpm(t_fine, p), p)
+    t_fine = np.arange(0.0, p.duration + FINE_DT_S, FINE_DT_S)
+    theta_in = ramp.angle(t_fine)
+    rpm_fine = ramp.rpm(t_fine)
+    amplitude = vibration_amplitude(rpm_fine, p)
     # Phase lag of the mode relative to the excitation, as for a forced SDOF system.
-    r = p.order * input_rpm(t_fine, p) / 60.0 / p.resonance_hz
+    r = p.order * rpm_fine / 60.0 / p.resonance_hz
     lag = np.arctan2(2 * p.damping_ratio * r, 1 - r**2)
     vibration = amplitude * np.sin(p.order * theta_in - lag)
     theta_out = theta_in / p.transmission_ratio + vibration
-    edges_in = _edge_times(theta_in, t_fine, p.ppr)
-    edges_out = _edge_times(theta_out, t_fine, p.ppr)
+    edges_in = edge_times(theta_in, t_fine, ppr=p.ppr)
+    edges_out = edge_times(theta_out, t_fine, ppr=p.ppr)
     ticks_in = np.round(edges_in * p.timebase_hz).astype(np.int64)
 
     t_acc = np.arange(round(p.duration * p.fs)) / p.fs
-    omega_exc = p.order * 2 * np.pi * input_rpm(t_acc, p) / 60.0
+    omega_exc = p.order * 2 * np.pi * ramp.rpm(t_acc) / 60.0
     theta_acc = np.interp(t_acc, t_fine, p.order * theta_in - lag)
     amp_acc = np.interp(t_acc, t_fine, amplitude)
     acceleration = -(omega_exc**2) * amp_acc * np.sin(theta_acc) * 0.05  # 50 mm lever arm
     acceleration += rng.normal(0.0, p.noise_rms, t_acc.size)
 
     t_can = np.arange(0.0, p.duration, 0.01)
-    rpm_can = input_rpm(t_can, p)
-    raw = np.round(rpm_can / SPEED_SCALE_RPM).astype("<u2")
-    payloads = [int(v).to_bytes(2, "little") + bytes(6) for v in raw]
+    frames = speed_frames(t_can, ramp.rpm(t_can), is_rx=True)
+    _, rpm_can, _ = decode_speed_frames(frames)  # the speed as the frames carry it
 
     channels: list[ChannelSpec] = [
         EncoderChannel(name="enc_input", ppr=p.ppr, station="input", timebase_hz=p.timebase_hz),
@@ -198,8 +198,8 @@ def write_synthetic_run(
         CanBus(
             name="can0",
             bitrate=500_000,
-            database_name="synthetic.dbc",
-            signals=(CanSignal(name="SPEED.InputSpeed", unit="rpm"),),
+            database_name="virtual-bench.dbc",
+            signals=(CanSignal(name=SPEED_SIGNAL, unit="rpm"),),
         ),
     ]
     info = RunInfo(operator=operator, notes=f"synthetic run-up {p}")
@@ -220,10 +220,7 @@ def write_synthetic_run(
             writer.append_edges("enc_input", ticks_in[j0:j1])
             writer.append_edges("enc_output", edges_out[k0:k1])
             if m1 > m0:
-                ids = np.full(m1 - m0, SPEED_FRAME_ID)
-                frames = make_frames(t_can[m0:m1], ids, payloads[m0:m1], is_rx=True)
-                writer.append_frames("can0", frames)
-                speed = raw[m0:m1] * SPEED_SCALE_RPM
-                writer.append_signal("can0", "SPEED.InputSpeed", t_can[m0:m1], speed)
+                writer.append_frames("can0", frames[m0:m1])
+                writer.append_signal("can0", SPEED_SIGNAL, t_can[m0:m1], rpm_can[m0:m1])
         writer.add_event(p.duration, "run-up end")
     return Path(path)

@@ -63,7 +63,8 @@ acquire(parse_bench_config(open(sys.argv[1]).read(), path=sys.argv[1]), sys.argv
 
 PROCESS = """
 import json, resource, sys, time
-from torsionlab.processing.runprocess import process_run, write_results
+from torsionlab.processing.results import write_results
+from torsionlab.processing.runprocess import process_run
 start = time.perf_counter()
 write_results(process_run(sys.argv[1]), sys.argv[2])
 print(json.dumps({"s": time.perf_counter() - start,

@@ -65,7 +65,7 @@ from torsionlab.errors import ConfigError, ModelError, refuse_existing
 from torsionlab.model.description import Driveline
 from torsionlab.model.response import response_order, response_solver
 from torsionlab.processing.peaks import find_resonances
-from torsionlab.processing.resultsfile import ResultsFile, StationCurve
+from torsionlab.processing.results import ResultsFile, StationCurve
 
 __all__ = [
     "Calibration",

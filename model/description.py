@@ -14,6 +14,9 @@ values (an equivalent chain at one shaft's speed, as the paper's Table 1): each
 inertia's ``speed_ratio`` is then its physical speed divided by the speed of the
 frame the values are referred to. Physical torques are converted with it
 (virtual work: a torque T on a node of speed ratio r acts as r T in the frame).
+Speed ratios not given follow from the links by the propagation a bench's shaft
+layout uses, and ``[[gear]]`` stages are read as a bench's are
+(:mod:`torsionlab.acquisition.shaftlayout`, ``docs/bench-config.md``).
 
 A shaft's stiffness is ``k``, or ``shear_modulus`` G with outer and inner
 diameters D, d and length L (paper eq. 12, k = G pi (D^4 - d^4) / (32 L)); its
@@ -50,11 +53,13 @@ import math
 import os
 import re
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from torsionlab._tablecheck import TableChecker
+from torsionlab.acquisition.shaftlayout import GearStage, Link, gear_stages, propagate_speed_ratios
 from torsionlab.errors import ConfigError
 
 __all__ = [
@@ -63,7 +68,6 @@ __all__ = [
     "Damping",
     "Driveline",
     "Excitation",
-    "GearStage",
     "Inertia",
     "Load",
     "Mesh",
@@ -103,16 +107,6 @@ class Shaft:
     b: str
     stiffness: float
     damping: float
-
-
-@dataclass(frozen=True)
-class GearStage:
-    """A rigid gear stage (paper eqs. 4-8, the mesh taken as rigid): the ``output`` node
-    turns ``1 / ratio`` times as fast as the ``input`` node."""
-
-    input: str
-    output: str
-    ratio: float
 
 
 @dataclass(frozen=True)
@@ -248,7 +242,13 @@ class Damping:
 
 @dataclass(frozen=True)
 class Driveline:
-    """A validated driveline description (see the module documentation)."""
+    """A validated driveline description (see the module documentation).
+
+    ``gears`` are the rigid gear stages (paper eqs. 4-8, the mesh taken as rigid) between
+    inertias, read from ``[[gear]]`` tables as a bench's shaft layout is
+    (:mod:`torsionlab.acquisition.shaftlayout`); their ``teeth`` and ``u_joints`` labels
+    are kept but the model's lines come from its meshes and U-joints.
+    """
 
     name: str
     inertias: tuple[Inertia, ...]
@@ -278,12 +278,19 @@ class Driveline:
         """Physical speed of the input node / frame speed."""
         return self.node(self.input_node).speed_ratio if self.input_node else 1.0
 
+    @property
+    def station_ratios(self) -> dict[str, float]:
+        """Physical speed of each station's node divided by the input node's: the
+        station ratios of a bench's shaft layout (``ShaftLayout.station_ratios``)."""
+        return {
+            n.station: n.speed_ratio / self.input_speed_ratio for n in self.inertias if n.station
+        }
+
 
 _TOP = {
     "model", "inertia", "shaft", "u_joint", "gear", "mesh", "body", "excitation", "load",
     "damping",
 }  # fmt: skip
-_GEAR = {"input", "output", "ratio", "note"}
 _BODY = {"name", "mesh", "mass", "rocking_inertia", "mesh_coefficients", "spring", "note"}
 _SPRING = {"k", "c", "damping_ratio", "deflection", "note"}
 _DOFS = ("x", "y", "z", "rx", "ry", "rz")
@@ -316,14 +323,14 @@ def _number(check: TableChecker, table: dict[str, Any], key: str, where: str, **
 def _speed_ratios(
     document: dict[str, Any],
     inertias: dict[str, Inertia],
-    gears: list[GearStage],
+    gears: tuple[GearStage, ...],
     model: dict[str, Any],
     check: TableChecker,
 ) -> dict[str, float]:
     """Every node's speed ratio: the given ones, the others from the links (shafts and
     U-joints keep the speed, gear stages and meshes divide it); 1 for the first node of a
     chain with none given (the input node's chain starts from the input)."""
-    links: list[tuple[str, str, float, str]] = []  # r_b = r_a / factor
+    links: list[Link] = []
     rigid = model.get("rigid_above", RIGID_ABOVE)
     for i, table in enumerate(document.get("shaft", []) or []):
         pair = table.get("between") if isinstance(table, dict) else None
@@ -331,12 +338,11 @@ def _speed_ratios(
         if stiff and isinstance(rigid, int | float) and table["k"] >= rigid:
             continue  # a rigid coupling of a referred chain may join two speeds (eq. 7)
         if isinstance(pair, list) and len(pair) == 2 and all(p in inertias for p in pair):
-            links.append((pair[0], pair[1], 1.0, f"shaft[{i}]"))
+            links.append(Link(pair[0], pair[1], 1.0, f"shaft[{i}]"))
     for i, table in enumerate(document.get("u_joint", []) or []):
         if isinstance(table, dict) and {table.get("input"), table.get("output")} <= set(inertias):
-            links.append((table["input"], table["output"], 1.0, f"u_joint[{i}]"))
-    for i, stage in enumerate(gears):
-        links.append((stage.input, stage.output, stage.ratio, f"gear[{i}]"))
+            links.append(Link(table["input"], table["output"], 1.0, f"u_joint[{i}]"))
+    links += [stage.link(f"gear[{i}]") for i, stage in enumerate(gears)]
     for i, table in enumerate(document.get("mesh", []) or []):
         if not isinstance(table, dict):
             continue
@@ -345,52 +351,19 @@ def _speed_ratios(
             {table.get("pinion"), table.get("gear")} <= set(inertias)
             and isinstance(zp, int) and isinstance(zg, int) and zp > 0 and zg > 0
         ):  # fmt: skip
-            links.append((table["pinion"], table["gear"], zg / zp, f"mesh[{i}]"))
-    ratio = {n: node.speed_ratio for n, node in inertias.items() if node.speed_ratio > 0}
-    given = set(ratio)
+            slip = "the teeth could not roll without slip"
+            links.append(Link(table["pinion"], table["gear"], zg / zp, f"mesh[{i}]", slip))
+    given = {n: node.speed_ratio for n, node in inertias.items() if node.speed_ratio > 0}
     wanted = model.get("input")
     start: str = wanted if isinstance(wanted, str) and wanted in inertias else next(iter(inertias))
-    order = [n for n in given] + [start] + list(inertias)
-    for seed in order:
-        if seed not in ratio:
-            if any(n in ratio for n in _component(seed, links)):
-                continue  # reached from a node with a ratio (below)
-            ratio[seed] = 1.0
-        frontier = [seed]
-        while frontier:
-            node = frontier.pop()
-            for a, b, factor, where in links:
-                for here, there, scale in ((a, b, 1 / factor), (b, a, factor)):
-                    if here != node:
-                        continue
-                    expected = ratio[node] * scale
-                    if there not in ratio:
-                        ratio[there] = expected
-                        frontier.append(there)
-                    elif abs(ratio[there] / expected - 1) > 1e-6:
-                        what = (
-                            "the teeth could not roll without slip" if where.startswith("mesh")
-                            else "the speeds it links disagree"
-                        )  # fmt: skip
-                        raise check.fail(
-                            where,
-                            f"the speed ratios of {a!r} ({ratio.get(a, 0):.6g}) and {b!r} "
-                            f"({ratio.get(b, 0):.6g}) do not fit it: {what}",
-                        )
-    return ratio
+    return propagate_speed_ratios(links, given, [start, *inertias], source=check.where)
 
 
-def _component(seed: str, links: list[tuple[str, str, float, str]]) -> set[str]:
-    """The nodes linked to ``seed``."""
-    seen, frontier = {seed}, [seed]
-    while frontier:
-        node = frontier.pop()
-        for a, b, _, _ in links:
-            for here, there in ((a, b), (b, a)):
-                if here == node and there not in seen:
-                    seen.add(there)
-                    frontier.append(there)
-    return seen
+def _declared(check: TableChecker, inertias: Mapping[str, Inertia], node: str, where: str) -> str:
+    """``node``, if it names a declared inertia (else an error naming the field ``where``)."""
+    if node not in inertias:
+        raise check.fail(where, f"{node!r} is not a declared [[inertia]]")
+    return node
 
 
 def _nonnegative(check: TableChecker, table: dict[str, Any], key: str, where: str) -> float:
@@ -416,8 +389,7 @@ def _shaft(
     ):
         raise check.fail(f"{where}.between", "must be a list of two inertia names")
     for node in between:
-        if node not in inertias:
-            raise check.fail(f"{where}.between", f"{node!r} is not a declared [[inertia]]")
+        _declared(check, inertias, node, f"{where}.between")
     if between[0] == between[1]:
         raise check.fail(f"{where}.between", "must name two different inertias")
     name = check.string(table, "name", where, f"{between[0]}-{between[1]}")
@@ -465,8 +437,7 @@ def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str
     where = f"mesh {name!r}"
     pinion, gear = check.string(table, "pinion", where), check.string(table, "gear", where)
     for key, node in (("pinion", pinion), ("gear", gear)):
-        if node not in inertias:
-            raise check.fail(f"{where}.{key}", f"{node!r} is not a declared [[inertia]]")
+        _declared(check, inertias, node, f"{where}.{key}")
     if pinion == gear:
         raise check.fail(where, "pinion and gear must be different inertias")
     teeth = check.integer(table, "pinion_teeth", where)
@@ -594,6 +565,158 @@ def _body(table: dict[str, Any], i: int, check: TableChecker, meshes: tuple[Mesh
     return Body(name, mesh, mass, rocking, coefficients, tuple(springs))
 
 
+def _tables(document: dict[str, Any], key: str, check: TableChecker) -> list[dict[str, Any]]:
+    """The ``[[key]]`` array of tables."""
+    raw = document.get(key, [])
+    if not isinstance(raw, list):
+        raise check.fail(key, f"must be an array of tables ([[{key}]])")
+    return [check.table(t, f"{key}[{i}]") for i, t in enumerate(raw)]
+
+
+def _inertias(tables: list[dict[str, Any]], check: TableChecker) -> dict[str, Inertia]:
+    """The ``[[inertia]]`` nodes by name; a speed ratio not given is 0 (from the links)."""
+    inertias: dict[str, Inertia] = {}
+    for i, table in enumerate(tables):
+        where = f"inertia[{i}]"
+        check.keys(table, _INERTIA, where)
+        node = check.string(table, "name", where)
+        if node in inertias:
+            raise check.fail(f"inertia {node!r}", "is declared twice")
+        where = f"inertia {node!r}"
+        station = check.string(table, "station", where, "")
+        if station and not _STATION.match(station):
+            raise check.fail(f"{where}.station", "must be letters, digits, '_', '-' or '.'")
+        if station and any(n.station == station for n in inertias.values()):
+            raise check.fail(f"{where}.station", f"{station!r} is already another inertia's")
+        inertias[node] = Inertia(
+            name=node,
+            inertia=_number(check, table, "inertia", where),
+            mass=check.number(table, "mass", where),
+            speed_ratio=check.number(table, "speed_ratio", where) or 0.0,
+            station=station,
+        )
+    if not inertias:
+        raise check.fail("inertia", "at least one [[inertia]] is required")
+    return inertias
+
+
+def _gears(
+    document: dict[str, Any], check: TableChecker, inertias: Mapping[str, Inertia]
+) -> tuple[GearStage, ...]:
+    """The ``[[gear]]`` stages (the shaft layout's tables) between declared inertias."""
+    stages = gear_stages(document.get("gear", []), source=check.where)
+    for i, stage in enumerate(stages):
+        _declared(check, inertias, stage.input, f"gear[{i}].input")
+        _declared(check, inertias, stage.output, f"gear[{i}].output")
+    return stages
+
+
+def _referred(
+    inertias: dict[str, Inertia], ratios: Mapping[str, float], *, physical: bool
+) -> dict[str, Inertia]:
+    """The inertias with their speed ratios, physical values referred to the frame (J r^2)."""
+    return {
+        name: replace(
+            node,
+            speed_ratio=ratios[name],
+            inertia=node.inertia * ratios[name] ** 2 if physical else node.inertia,
+        )
+        for name, node in inertias.items()
+    }
+
+
+def _u_joint(
+    table: dict[str, Any], i: int, check: TableChecker, inertias: Mapping[str, Inertia]
+) -> UJoint:
+    where = f"u_joint[{i}]"
+    check.keys(table, _UJOINT, where)
+    joint = UJoint(
+        name=check.string(table, "name", where, f"u_joint{i}"),
+        input=_declared(check, inertias, check.string(table, "input", where), f"{where}.input"),
+        output=_declared(check, inertias, check.string(table, "output", where), f"{where}.output"),
+        angle=math.radians(check.number(table, "angle_deg", where, positive=False) or 0.0),
+        phase=math.radians(check.number(table, "phase_deg", where, positive=False) or 0.0),
+    )
+    if joint.input == joint.output:
+        raise check.fail(where, "input and output must be different inertias")
+    if not 0 <= joint.angle < math.radians(45):
+        raise check.fail(f"{where}.angle_deg", "must be in [0, 45) degrees")
+    return joint
+
+
+def _excitation(
+    document: dict[str, Any], check: TableChecker, inertias: Mapping[str, Inertia]
+) -> Excitation | None:
+    """The ``[excitation]`` table, if there is one."""
+    if "excitation" not in document:
+        return None
+    where = "excitation"
+    table = check.table(document[where], where)
+    check.keys(table, _EXCITATION, where)
+    return Excitation(
+        node=_declared(check, inertias, check.string(table, "node", where), f"{where}.node"),
+        torque_mean=check.number(table, "torque_mean", where, positive=False) or 0.0,
+        torque_amplitude=check.number(table, "torque_amplitude", where, positive=False) or 0.0,
+        order=check.number(table, "order", where) or 2.0,
+        phase=math.radians(check.number(table, "phase_deg", where, positive=False) or 0.0),
+    )
+
+
+def _load(
+    table: dict[str, Any], i: int, check: TableChecker, inertias: Mapping[str, Inertia]
+) -> Load:
+    where = f"load[{i}]"
+    check.keys(table, _LOAD, where)
+    node = _declared(check, inertias, check.string(table, "node", where), f"{where}.node")
+    if ("torque" in table) == ("share" in table):
+        raise check.fail(where, "give torque or share (of the balancing torque), one of them")
+    return Load(
+        node=node,
+        torque=check.number(table, "torque", where, positive=False),
+        share=check.number(table, "share", where),
+    )
+
+
+def _damping(document: dict[str, Any], check: TableChecker) -> Damping:
+    """The ``[damping]`` table (default: each shaft's own damping)."""
+    if "damping" not in document:
+        return Damping()
+    table = check.table(document["damping"], "damping")
+    check.keys(table, _DAMPING, "damping")
+    kind = check.string(table, "model", "damping", "shafts")
+    if kind not in ("shafts", "modal", "rayleigh"):
+        raise check.fail("damping.model", f"must be shafts, modal or rayleigh, got {kind!r}")
+    return Damping(
+        model=kind,
+        ratio=_nonnegative(check, table, "ratio", "damping"),
+        alpha=_nonnegative(check, table, "alpha", "damping"),
+        beta=_nonnegative(check, table, "beta", "damping"),
+    )
+
+
+def _check_balance(
+    excitation: Excitation | None,
+    loads: tuple[Load, ...],
+    inertias: Mapping[str, Inertia],
+    check: TableChecker,
+) -> None:
+    """The loads must hold the mean input torque (referred to the frame)."""
+    if excitation is None or excitation.torque_mean == 0:
+        return
+    ratio = {n.name: n.speed_ratio for n in inertias.values()}
+    driving = ratio[excitation.node] * excitation.torque_mean  # frame torque
+    held = sum(
+        ratio[load.node] * (load.torque if load.torque is not None else 0.0) for load in loads
+    ) + driving * sum(load.share or 0.0 for load in loads)
+    if abs(held - driving) > 1e-6 * abs(driving):
+        raise check.fail(
+            "load",
+            f"the loads hold {held:.6g} N m (referred) of the mean input torque's "
+            f"{driving:.6g}: the driveline would run away; balance them (shares summing "
+            "to 1, or torques)",
+        )
+
+
 def parse_driveline(
     text: str, *, path: str | os.PathLike[str] | None = None, name: str = ""
 ) -> Driveline:
@@ -612,154 +735,39 @@ def parse_driveline(
     check.keys(document, _TOP, "top level")
     model = check.table(document.get("model", {}), "model")
     check.keys(model, _MODEL, "model")
-
-    def tables(key: str) -> list[dict[str, Any]]:
-        raw = document.get(key, [])
-        if not isinstance(raw, list):
-            raise check.fail(key, f"must be an array of tables ([[{key}]])")
-        return [check.table(t, f"{key}[{i}]") for i, t in enumerate(raw)]
-
-    inertias: dict[str, Inertia] = {}
-    for i, table in enumerate(tables("inertia")):
-        where = f"inertia[{i}]"
-        check.keys(table, _INERTIA, where)
-        node = check.string(table, "name", where)
-        if node in inertias:
-            raise check.fail(f"inertia {node!r}", "is declared twice")
-        where = f"inertia {node!r}"
-        station = check.string(table, "station", where, "")
-        if station and not _STATION.match(station):
-            raise check.fail(f"{where}.station", "must be letters, digits, '_', '-' or '.'")
-        if station and any(n.station == station for n in inertias.values()):
-            raise check.fail(f"{where}.station", f"{station!r} is already another inertia's")
-        inertias[node] = Inertia(
-            name=node,
-            inertia=_number(check, table, "inertia", where),
-            mass=check.number(table, "mass", where),
-            speed_ratio=check.number(table, "speed_ratio", where) or 0.0,  # 0: from the links
-            station=station,
-        )
-    if not inertias:
-        raise check.fail("inertia", "at least one [[inertia]] is required")
-    gears = []
-    for i, table in enumerate(tables("gear")):
-        where = f"gear[{i}]"
-        check.keys(table, _GEAR, where)
-        stage = GearStage(
-            check.string(table, "input", where),
-            check.string(table, "output", where),
-            _number(check, table, "ratio", where),
-        )
-        for key in ("input", "output"):
-            if getattr(stage, key) not in inertias:
-                raise check.fail(
-                    f"{where}.{key}", f"{getattr(stage, key)!r} is not a declared [[inertia]]"
-                )
-        gears.append(stage)
+    inertias = _inertias(_tables(document, "inertia", check), check)
+    gears = _gears(document, check, inertias)
     ratios = _speed_ratios(document, inertias, gears, model, check)
     values = check.string(model, "values", "model", "referred")
     if values not in ("referred", "physical"):
         raise check.fail("model.values", f"must be referred or physical, got {values!r}")
     physical = values == "physical"
-    inertias = {
-        name: replace(
-            node,
-            speed_ratio=ratios[name],
-            inertia=node.inertia * ratios[name] ** 2 if physical else node.inertia,
-        )
-        for name, node in inertias.items()
-    }
+    inertias = _referred(inertias, ratios, physical=physical)
     shafts = tuple(
-        _shaft(t, i, check, inertias, physical=physical) for i, t in enumerate(tables("shaft"))
+        _shaft(t, i, check, inertias, physical=physical)
+        for i, t in enumerate(_tables(document, "shaft", check))
     )
-    u_joints = []
-    for i, table in enumerate(tables("u_joint")):
-        where = f"u_joint[{i}]"
-        check.keys(table, _UJOINT, where)
-        joint = UJoint(
-            name=check.string(table, "name", where, f"u_joint{i}"),
-            input=check.string(table, "input", where),
-            output=check.string(table, "output", where),
-            angle=math.radians(check.number(table, "angle_deg", where, positive=False) or 0.0),
-            phase=math.radians(check.number(table, "phase_deg", where, positive=False) or 0.0),
-        )
-        for key in ("input", "output"):
-            if getattr(joint, key) not in inertias:
-                raise check.fail(
-                    f"{where}.{key}", f"{getattr(joint, key)!r} is not a declared [[inertia]]"
-                )
-        if joint.input == joint.output:
-            raise check.fail(where, "input and output must be different inertias")
-        if not 0 <= joint.angle < math.radians(45):
-            raise check.fail(f"{where}.angle_deg", "must be in [0, 45) degrees")
-        u_joints.append(joint)
-    meshes = tuple(_mesh(t, i, check, inertias) for i, t in enumerate(tables("mesh")))
-    bodies = tuple(_body(t, i, check, meshes) for i, t in enumerate(tables("body")))
+    u_joints = tuple(
+        _u_joint(t, i, check, inertias) for i, t in enumerate(_tables(document, "u_joint", check))
+    )
+    meshes = tuple(
+        _mesh(t, i, check, inertias) for i, t in enumerate(_tables(document, "mesh", check))
+    )
+    bodies = tuple(
+        _body(t, i, check, meshes) for i, t in enumerate(_tables(document, "body", check))
+    )
     if len({b.name for b in bodies}) < len(bodies):
         raise check.fail("body", "two bodies have one name")
-    excitation = None
-    if "excitation" in document:
-        table = check.table(document["excitation"], "excitation")
-        check.keys(table, _EXCITATION, "excitation")
-        node = check.string(table, "node", "excitation")
-        if node not in inertias:
-            raise check.fail("excitation.node", f"{node!r} is not a declared [[inertia]]")
-        excitation = Excitation(
-            node=node,
-            torque_mean=check.number(table, "torque_mean", "excitation", positive=False) or 0.0,
-            torque_amplitude=check.number(table, "torque_amplitude", "excitation", positive=False)
-            or 0.0,
-            order=check.number(table, "order", "excitation") or 2.0,
-            phase=math.radians(
-                check.number(table, "phase_deg", "excitation", positive=False) or 0.0
-            ),
-        )
-    loads = []
-    for i, table in enumerate(tables("load")):
-        where = f"load[{i}]"
-        check.keys(table, _LOAD, where)
-        node = check.string(table, "node", where)
-        if node not in inertias:
-            raise check.fail(f"{where}.node", f"{node!r} is not a declared [[inertia]]")
-        if ("torque" in table) == ("share" in table):
-            raise check.fail(where, "give torque or share (of the balancing torque), one of them")
-        loads.append(
-            Load(
-                node=node,
-                torque=check.number(table, "torque", where, positive=False),
-                share=check.number(table, "share", where),
-            )
-        )
-    damping = Damping()
-    if "damping" in document:
-        table = check.table(document["damping"], "damping")
-        check.keys(table, _DAMPING, "damping")
-        kind = check.string(table, "model", "damping", "shafts")
-        if kind not in ("shafts", "modal", "rayleigh"):
-            raise check.fail("damping.model", f"must be shafts, modal or rayleigh, got {kind!r}")
-        damping = Damping(
-            model=kind,
-            ratio=_nonnegative(check, table, "ratio", "damping"),
-            alpha=_nonnegative(check, table, "alpha", "damping"),
-            beta=_nonnegative(check, table, "beta", "damping"),
-        )
-    if excitation is not None and excitation.torque_mean != 0:
-        ratio = {n.name: n.speed_ratio for n in inertias.values()}
-        driving = ratio[excitation.node] * excitation.torque_mean  # frame torque
-        held = sum(
-            ratio[load.node] * (load.torque if load.torque is not None else 0.0) for load in loads
-        ) + driving * sum(load.share or 0.0 for load in loads)
-        if abs(held - driving) > 1e-6 * abs(driving):
-            raise check.fail(
-                "load",
-                f"the loads hold {held:.6g} N m (referred) of the mean input torque's "
-                f"{driving:.6g}: the driveline would run away; balance them (shares summing "
-                "to 1, or torques)",
-            )
+    excitation = _excitation(document, check, inertias)
+    loads = tuple(
+        _load(t, i, check, inertias) for i, t in enumerate(_tables(document, "load", check))
+    )
+    damping = _damping(document, check)
+    _check_balance(excitation, loads, inertias, check)
     input_node = check.string(model, "input", "model", "")
-    if input_node and input_node not in inertias:
-        raise check.fail("model.input", f"{input_node!r} is not a declared [[inertia]]")
-    if not input_node:
+    if input_node:
+        _declared(check, inertias, input_node, "model.input")
+    else:
         input_node = excitation.node if excitation else next(iter(inertias))
     assumptions = model.get("assumptions", [])
     if not isinstance(assumptions, list) or not all(isinstance(a, str) for a in assumptions):
@@ -768,12 +776,12 @@ def parse_driveline(
         name=check.string(model, "name", "model", name or (Path(path).stem if path else "model")),
         inertias=tuple(inertias.values()),
         shafts=shafts,
-        u_joints=tuple(u_joints),
-        gears=tuple(gears),
+        u_joints=u_joints,
+        gears=gears,
         meshes=meshes,
         bodies=bodies,
         excitation=excitation,
-        loads=tuple(loads),
+        loads=loads,
         damping=damping,
         rigid_above=check.number(model, "rigid_above", "model") or RIGID_ABOVE,
         input_node=input_node,

@@ -7,9 +7,9 @@ Cardan function through U-joints, unwrapped:
     u(x) = x + atan2((1 - c) sin y cos y, c cos^2 y + sin^2 y),  y = x - phase, c = cos(alpha)
     u'(x) = c / (1 - s^2 cos^2 y),  u''(x) = -c s^2 sin 2y / (1 - s^2 cos^2 y)^2
 
-applied to the physical angle (the node's speed ratio times its frame angle,
-I-20). With theta_n = Phi_n(q), Lagrange's equations give for each group g
-(notes 2.1)
+applied to the physical angle (the node's speed ratio times its frame angle;
+assumption I-20, docs/model.md). With theta_n = Phi_n(q), Lagrange's equations
+give for each group g (the same as substituting the paper's eq. 10 into eq. 28)
 
     (sum_n J_n Phi_n'^2) q'' + (sum_n J_n Phi_n' Phi_n'') q'^2 = sum_n Phi_n' Q_n,
 
@@ -18,15 +18,16 @@ nodes), gear meshes, the input torque and the loads. A mesh acts along its line
 of action, x = lever * r_p (theta_p - theta_g) - e(t), with the dead zone
 f(x) of half the backlash and F = k(t) f(x) + c dx/dt (eqs. 17-24); its
 torques on pinion and gear, -F lever r_p and +F lever r_p, are the derivatives of
-x (I-7): the linear part stays symmetric. The stiffness and error harmonics run
-with the pinion's nominal angle (teeth x angle); the input torque's harmonic
-with the input node's nominal angle, as the paper's cos(2 omega_f t).
+x (assumption I-7, docs/model.md): the linear part stays symmetric. The
+stiffness and error harmonics run with the pinion's nominal angle (teeth x
+angle); the input torque's harmonic with the input node's nominal angle, as the
+paper's cos(2 omega_f t).
 
 The loads hold the speed: a constant torque balancing the mean input torque
 plus a weak regulator ``c_v (theta_dot - Omega)`` toward the nominal frame speed
-Omega(t) (assumption I-12 of ``paper-2020``; time constant ``SPEED_CONTROL_S``). In a run-up the
-input torque also carries the torque that accelerates the whole driveline along
-the nominal ramp.
+Omega(t) (assumption I-12, docs/model.md; time constant ``SPEED_CONTROL_S``).
+In a run-up the input torque also carries the torque that accelerates the whole
+driveline along the nominal ramp.
 
 The excitations (the input torque's harmonic, the mesh harmonics and the U-joint
 angles) ramp in smoothly over ``run[2]`` seconds from the static wind-up, so that

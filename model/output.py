@@ -25,21 +25,17 @@ from pathlib import Path
 import numpy as np
 
 from torsionlab.acquisition.channels import EncoderChannel, RunInfo, SampledChannel
+from torsionlab.acquisition.kinematics import edge_times
 from torsionlab.acquisition.runfile.writer import RunWriter
 from torsionlab.errors import ModelError
 from torsionlab.model.description import Driveline
 from torsionlab.model.modal import excitation_orders
 from torsionlab.model.simulate import RunupResult, SweepResult
+from torsionlab.processing.parameters import ProcessingParameters
 from torsionlab.processing.peaks import find_resonances
 from torsionlab.processing.quantities import UNITS
+from torsionlab.processing.results import RunResults, StationResult, SteadyResult, write_results
 from torsionlab.processing.rpmbins import RpmCurve
-from torsionlab.processing.runprocess import (
-    ProcessingParameters,
-    RunResults,
-    StationResult,
-    SteadyResult,
-    write_results,
-)
 from torsionlab.processing.spectra import Line, SteadySegment
 
 __all__ = ["model_provenance", "write_runup", "write_sweep"]
@@ -98,9 +94,8 @@ def write_runup(
             )
     with RunWriter(out, channels, info=info, force=force, background_flush=False) as writer:
         for station, angle in result.angles.items():
-            unwrapped = angle - angle[0]
-            positions = np.arange(0, unwrapped[-1], 2 * np.pi / ppr)
-            writer.append_edges(f"enc_{station}", np.interp(positions, unwrapped, result.t))
+            edges = edge_times(angle - angle[0], result.t, ppr=ppr)
+            writer.append_edges(f"enc_{station}", edges)
         writer.append_samples("input_torque", 0.0, result.input_torque.astype(np.float32))
     return Path(out)
 

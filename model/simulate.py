@@ -538,7 +538,6 @@ def steady_spectra(
     keep = result.t >= result.t[-1] - window
     t = result.t[keep] - result.t[keep][0]
     spectra = {}
-    equations = equations or compile_equations(driveline)
     for station, angle in result.angles.items():
         vibration = angle[keep]
         vibration = vibration - np.polyval(np.polyfit(t, vibration, 1), t)

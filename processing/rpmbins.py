@@ -72,6 +72,24 @@ class RpmCurve:
     direction: str
 
 
+class _SpeedBins:
+    """Bins ``width`` rpm wide centred on multiples of it plus half a width, from the bin
+    holding ``low`` rpm to the one holding ``high``."""
+
+    def __init__(self, width: float, low: float, high: float) -> None:
+        self.width = width
+        self.first = int(np.floor(low / width))
+        self.n = int(np.floor(high / width)) - self.first + 1
+
+    def index(self, rpm: np.ndarray) -> np.ndarray:
+        """The bin of each speed (rpm): below 0 or from ``n`` on outside the bins."""
+        return np.floor(rpm / self.width).astype(np.int64) - self.first
+
+    def centres(self, occupied: np.ndarray) -> np.ndarray:
+        """Centres of the bins where ``occupied`` (bool per bin), rpm."""
+        return (np.arange(self.n)[occupied] + self.first + 0.5) * self.width
+
+
 def _centred_mean(x: np.ndarray, span: int) -> np.ndarray:
     """Running mean over ``span`` samples, centred, shorter windows at the ends (O(n))."""
     cumulative = np.concatenate([[0.0], np.cumsum(x)])
@@ -136,7 +154,7 @@ class RpmBinner:
             raise ValueError(
                 f"speed_t and speed_rpm must be 1-D of one length >= 2, got {self.t.shape}"
             )
-        self.width = positive_finite("bin_rpm", bin_rpm)
+        width = positive_finite("bin_rpm", bin_rpm)
         self.direction = one_of("direction", direction, ("up", "down", "any"))
         if direction == "any":
             self.rising = np.ones(self.t.shape, dtype=bool)
@@ -154,16 +172,16 @@ class RpmBinner:
             raise ProcessingError(
                 f"no speed going {direction} in {self.low:.6g} ... {self.high:.6g} rpm"
             )
-        self.first = int(np.floor(self.low / self.width))
-        self.n_bins = int(np.floor(self.high / self.width)) - self.first + 1
-        index = np.floor(self.rpm[in_range] / self.width).astype(np.int64) - self.first
-        self.start = np.full(self.n_bins, np.inf)
-        self.stop = np.full(self.n_bins, -np.inf)
+        self.bins = _SpeedBins(width, self.low, self.high)
+        n_bins = self.bins.n
+        index = self.bins.index(self.rpm[in_range])
+        self.start = np.full(n_bins, np.inf)
+        self.stop = np.full(n_bins, -np.inf)
         np.minimum.at(self.start, index, self.t[in_range])
         np.maximum.at(self.stop, index, self.t[in_range])
-        self.energy = np.zeros(self.n_bins * _PARTS)
-        self.duration = np.zeros(self.n_bins * _PARTS)
-        self.count = np.zeros(self.n_bins, np.int64)
+        self.energy = np.zeros(n_bins * _PARTS)
+        self.duration = np.zeros(n_bins * _PARTS)
+        self.count = np.zeros(n_bins, np.int64)
 
     def add(self, x: np.ndarray, t: np.ndarray, *, samples_per_value: int = 1) -> None:
         """Add samples ``x`` at times ``t`` (s, increasing; one piece of the signal).
@@ -182,8 +200,8 @@ class RpmBinner:
         sense = self.rising[nearest]
         keep = (sense if self.direction != "down" else ~sense) & np.isfinite(x) & np.isfinite(rpm)
         keep &= (rpm >= self.low) & (rpm <= self.high)
-        index = np.floor(rpm[keep] / self.width).astype(np.int64) - self.first
-        valid = (index >= 0) & (index < self.n_bins)
+        index = self.bins.index(rpm[keep])
+        valid = (index >= 0) & (index < self.bins.n)
         index, tk = index[valid], t[keep][valid]
         xk, wk = x[keep][valid], weights[keep][valid]
         length = np.where(self.stop > self.start, self.stop - self.start, np.inf)[index]
@@ -194,20 +212,20 @@ class RpmBinner:
         cell = index * _PARTS + part
         self.energy += np.bincount(cell, weights=wk * xk**2, minlength=self.energy.size)
         self.duration += np.bincount(cell, weights=wk, minlength=self.duration.size)
-        self.count += samples_per_value * np.bincount(index, minlength=self.n_bins)
+        self.count += samples_per_value * np.bincount(index, minlength=self.bins.n)
 
     def curve(self) -> RpmCurve:
         """The RMS per bin of everything added (bins without samples left out)."""
-        energy = self.energy.reshape(self.n_bins, _PARTS)
-        duration = self.duration.reshape(self.n_bins, _PARTS)
+        energy = self.energy.reshape(self.bins.n, _PARTS)
+        duration = self.duration.reshape(self.bins.n, _PARTS)
         occupied = self.count > 0
         if not occupied.any():
             raise ProcessingError("no samples fell into the speed bins")
         rms = np.sqrt(energy.sum(axis=1)[occupied] / duration.sum(axis=1)[occupied])
         with np.errstate(invalid="ignore", divide="ignore"):
             spread = np.std(np.sqrt(energy / duration), axis=1)[occupied]
-        centres = (np.arange(self.n_bins)[occupied] + self.first + 0.5) * self.width
-        return RpmCurve(centres, rms, self.count[occupied], spread, self.width, self.direction)
+        centres = self.bins.centres(occupied)
+        return RpmCurve(centres, rms, self.count[occupied], spread, self.bins.width, self.direction)
 
 
 def rms_per_rpm(
@@ -313,13 +331,12 @@ class RpmMap:
         self, axis: np.ndarray, *, bin_rpm: float = 25.0, rpm_min: float, rpm_max: float
     ) -> None:
         self.axis = np.asarray(axis, dtype=np.float64)
-        self.width = positive_finite("bin_rpm", bin_rpm)
+        width = positive_finite("bin_rpm", bin_rpm)
         if not rpm_max >= rpm_min:
             raise ValueError(f"{rpm_max=} must not be below {rpm_min=}")
-        self.first = int(np.floor(rpm_min / self.width))
-        self.n_bins = int(np.floor(rpm_max / self.width)) - self.first + 1
-        self.power = np.zeros((self.n_bins, self.axis.size))
-        self.count = np.zeros(self.n_bins, np.int64)
+        self.bins = _SpeedBins(width, rpm_min, rpm_max)
+        self.power = np.zeros((self.bins.n, self.axis.size))
+        self.count = np.zeros(self.bins.n, np.int64)
 
     def add(self, rpm: np.ndarray, magnitude: np.ndarray) -> None:
         """Add the spectra ``magnitude`` (blocks, axis) of blocks at speeds ``rpm``."""
@@ -327,14 +344,14 @@ class RpmMap:
         magnitude = np.asarray(magnitude, dtype=np.float64)[:, : self.axis.size]
         finite = np.isfinite(rpm)
         index = np.full(rpm.shape, -1, np.int64)
-        index[finite] = np.floor(rpm[finite] / self.width).astype(np.int64) - self.first
-        keep = (index >= 0) & (index < self.n_bins)
+        index[finite] = self.bins.index(rpm[finite])
+        keep = (index >= 0) & (index < self.bins.n)
         np.add.at(self.power, index[keep], magnitude[keep] ** 2)
-        self.count += np.bincount(index[keep], minlength=self.n_bins)
+        self.count += np.bincount(index[keep], minlength=self.bins.n)
 
     def result(self) -> RpmMapResult:
         """The map of everything added (bins without blocks left out)."""
         occupied = self.count > 0
         magnitude = np.sqrt(self.power[occupied] / self.count[occupied, None])
-        centres = (np.arange(self.n_bins)[occupied] + self.first + 0.5) * self.width
-        return RpmMapResult(centres, self.axis, magnitude, self.count[occupied], self.width)
+        centres = self.bins.centres(occupied)
+        return RpmMapResult(centres, self.axis, magnitude, self.count[occupied], self.bins.width)

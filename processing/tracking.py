@@ -15,77 +15,19 @@ phases rad, of ``cos(order * angle + phase)`` against the reference shaft's angl
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
 from torsionlab.errors import ProcessingError
 from torsionlab.processing.orders import OrderSpectraStream
-from torsionlab.processing.peaks import Resonance, find_resonances
+from torsionlab.processing.peaks import find_resonances
 from torsionlab.processing.reference import SpeedReference
+from torsionlab.processing.results.data import OrderCut, SweepCurves
 from torsionlab.processing.rpmbins import RpmBinner, RpmCurve, RpmMap, RpmMapResult
 from torsionlab.processing.sweeps import Sweep
 
-__all__ = ["OrderCut", "OrderTracks", "SweepBins", "SweepCurves", "order_label", "sweep_curves"]
-
-
-def order_label(order: float) -> str:
-    """``"4"``, ``"1.5"``: how an order names its cut (group names, tables)."""
-    return f"{order:g}"
-
-
-@dataclass(frozen=True)
-class OrderCut:
-    """One order's magnitude and phase against speed, block by block.
-
-    Attributes
-    ----------
-    order : float
-        Order of the input shaft.
-    t, rpm : numpy.ndarray
-        Mean time (s) and input speed (rpm) of each block.
-    magnitude : numpy.ndarray
-        RMS magnitude of the order in each block, in the channel's unit.
-    phase : numpy.ndarray
-        Phase of the order in each block, rad.
-    """
-
-    order: float
-    t: np.ndarray
-    rpm: np.ndarray
-    magnitude: np.ndarray
-    phase: np.ndarray
-
-    def within(self, sweep: Sweep) -> OrderCut:
-        """The blocks inside a sweep's time span."""
-        inside = (self.t >= sweep.t_start) & (self.t <= sweep.t_stop) & np.isfinite(self.rpm)
-        return OrderCut(
-            self.order, self.t[inside], self.rpm[inside], self.magnitude[inside], self.phase[inside]
-        )
-
-
-@dataclass
-class SweepCurves:
-    """A channel's curves over one sweep.
-
-    Attributes
-    ----------
-    sweep : Sweep
-    rms : RpmCurve or None
-        RMS per speed bin (None when no sample of the channel fell in the sweep).
-    peaks : list of Resonance
-        Resonances of the RMS curve (frequencies for the primary order).
-    cuts : dict of float to OrderCut
-        Each tracked order's cut within the sweep.
-    cut_peaks : dict of float to list of Resonance
-        Resonances of each order's cut (frequencies for that order).
-    """
-
-    sweep: Sweep
-    rms: RpmCurve | None
-    peaks: list[Resonance] = field(default_factory=list)
-    cuts: dict[float, OrderCut] = field(default_factory=dict)
-    cut_peaks: dict[float, list[Resonance]] = field(default_factory=dict)
+__all__ = ["OrderTracks", "SweepBins", "sweep_curves"]
 
 
 class SweepBins:

@@ -55,7 +55,7 @@ from torsionlab.acquisition.channels import ACCELERATION_AXES
 from torsionlab.errors import TorsionlabError
 from torsionlab.processing.peaks import Resonance
 from torsionlab.processing.quantities import ANGULAR_QUANTITIES, UNITS
-from torsionlab.processing.resultsfile import ResultsFile, StationCurve
+from torsionlab.processing.results import ResultsFile, StationCurve
 
 __all__ = [
     "Comparison",

@@ -24,42 +24,19 @@ from __future__ import annotations
 
 import datetime as dt
 import html
-import json
 import os
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 import torsionlab
 from torsionlab._files import check_output, sha256_file, write_text_atomic
 from torsionlab.model.description import Driveline
 from torsionlab.model.modal import campbell, excitation_orders, modes
-from torsionlab.processing.resultsfile import ResultsFile
+from torsionlab.processing.results import ResultsFile
 from torsionlab.reports.compare import Comparison
 
 __all__ = ["write_report"]
-
-
-def _steady_spectra(path: Path) -> list[dict[str, object]]:
-    """The steady stretches of a results file: rpm, lines and each channel's spectrum."""
-    found = []
-    with h5py.File(path, "r") as f:
-        for group in f.get("steady", {}).values():
-            labels = json.loads(group.attrs["line_labels"])
-            spectra = {
-                name: (item["f_hz"][:], item["amplitude"][:], str(item.attrs.get("unit", "")))
-                for name, item in group.items()
-                if isinstance(item, h5py.Group)
-            }
-            found.append(
-                {
-                    "rpm": float(group.attrs["rpm"]),
-                    "lines": list(zip(labels, group["line_hz"][:].tolist(), strict=True)),
-                    "spectra": spectra,
-                }
-            )
-    return found
 
 
 def _figures(
@@ -88,18 +65,21 @@ def _figures(
     stations.update_layout(xaxis_title="input speed (rpm)", yaxis_title="RMS", yaxis_type="log")
     figures.append(("stations", "Measured RMS of every channel (Fig. 10)", stations))
 
-    for source, path in (("model", simulated.path), ("measured", measured.path)):
-        for k, steady in enumerate(_steady_spectra(path)):
+    for source, results in (("model", simulated), ("measured", measured)):
+        for k, steady in enumerate(results.steady):
             spectrum = go.Figure()
-            for name, (f, amplitude, unit) in steady["spectra"].items():  # type: ignore[attr-defined]
+            for name, (f, amplitude) in steady.spectra.items():
+                unit = steady.units.get(name, "")
                 spectrum.add_trace(go.Scatter(x=f, y=amplitude, name=f"{name} ({unit})"))
-            for label, hz in steady["lines"]:  # type: ignore[attr-defined]
-                spectrum.add_vline(x=hz, line_dash="dot", annotation_text=f"{label} {hz:.2f} Hz")
+            for line in steady.lines:
+                hz = line.frequency_hz
+                label = f"{line.label} {hz:.2f} Hz"
+                spectrum.add_vline(x=hz, line_dash="dot", annotation_text=label)
             spectrum.update_layout(
                 xaxis_title="frequency (Hz)", yaxis_title="amplitude", yaxis_type="log",
                 xaxis_range=[0, 300],
             )  # fmt: skip
-            title = f"Spectrum at {steady['rpm']:.0f} rpm, {source} (Fig. 6)"
+            title = f"Spectrum at {steady.segment.rpm:.0f} rpm, {source} (Fig. 6)"
             figures.append((f"spectrum-{source}-{k}", title, spectrum))
 
     found = modes(driveline)

@@ -16,18 +16,18 @@ viewer at a URL, and/or an ``.rrd`` file:
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
 
+from torsionlab._attrs import attr_text
 from torsionlab.acquisition.rerun_sink import open_stream
 from torsionlab.acquisition.runfile import format as fmt
 from torsionlab.acquisition.runfile.reader import open_hdf5, open_run
 from torsionlab.errors import RunFileError, SourceError
+from torsionlab.processing.results import is_results_file, read_results
 
 __all__ = ["RPM_TIMELINE", "TIMELINE", "view"]
 
@@ -98,42 +98,31 @@ def _send_run(rr: Any, recording: Any, path: Path, max_rate_hz: float) -> int:
 
 def _send_results(rr: Any, recording: Any, path: Path) -> int:
     sent = 0
-    file, _ = open_hdf5(path)
-    with file:
-        for name, group in file.get("stations", {}).items():
-            rpm, rms = group["rms_vs_rpm/rpm"][:], group["rms_vs_rpm/rms"][:]
-            _columns(rr, recording, f"rms_vs_rpm/{name}", rms, rpm=rpm)
-            sent += rms.size
-            if "order_cut" in group and group["order_cut/rpm"].shape[0]:
-                cut_rpm, cut = group["order_cut/rpm"][:], group["order_cut/magnitude"][:]
-                keep = np.isfinite(cut_rpm)
-                _columns(rr, recording, f"order_cut/{name}", cut[keep], rpm=cut_rpm[keep])
-            if "rpm_order_map" in group:
-                magnitude = group["rpm_order_map/magnitude"][:]
-                tensor = rr.Tensor(magnitude, dim_names=["rpm bin", "order"])
-                rr.log(f"rpm_order_map/{name}", tensor, static=True, recording=recording)
-            peaks = group["peaks"]
-            for k in range(peaks["rpm"].shape[0]):
-                recording.set_time(RPM_TIMELINE, sequence=round(float(peaks["rpm"][k])))
-                rr.log(
-                    f"resonances/{name}",
-                    rr.TextLog(
-                        f"{name}: {peaks['frequency_hz'][k]:.2f} Hz at {peaks['rpm'][k]:.0f} rpm"
-                    ),
-                    recording=recording,
-                )
-        for key, steady in file.get("steady", {}).items():
-            labels = json.loads(steady.attrs["line_labels"])
-            lines = ", ".join(
-                f"{label} {hz:.2f} Hz"
-                for label, hz in zip(labels, steady["line_hz"][:], strict=True)
+    results = read_results(path)
+    for name, curve in results.stations.items():
+        _columns(rr, recording, f"rms_vs_rpm/{name}", curve.rms, rpm=curve.rpm)
+        sent += curve.rms.size
+        if curve.order_rpm.size:
+            keep = np.isfinite(curve.order_rpm)
+            _columns(rr, recording, f"order_cut/{name}", curve.order_magnitude[keep],
+                     rpm=curve.order_rpm[keep])  # fmt: skip
+        if curve.order_map is not None:
+            tensor = rr.Tensor(curve.order_map.magnitude, dim_names=["rpm bin", "order"])
+            rr.log(f"rpm_order_map/{name}", tensor, static=True, recording=recording)
+        for peak in curve.peaks:
+            recording.set_time(RPM_TIMELINE, sequence=round(peak.rpm))
+            rr.log(
+                f"resonances/{name}",
+                rr.TextLog(f"{name}: {peak.frequency_hz:.2f} Hz at {peak.rpm:.0f} rpm"),
+                recording=recording,
             )
-            text = rr.TextDocument(f"{steady.attrs['rpm']:.0f} rpm: {lines}")
-            rr.log(f"steady/{key}/lines", text, static=True, recording=recording)
-            for channel, item in steady.items():
-                if isinstance(item, h5py.Group):
-                    rr.log(f"steady/{key}/{channel}", rr.BarChart(item["amplitude"][:]),
-                           static=True, recording=recording)  # fmt: skip
+    for key, steady in enumerate(results.steady):
+        lines = ", ".join(f"{line.label} {line.frequency_hz:.2f} Hz" for line in steady.lines)
+        text = rr.TextDocument(f"{steady.segment.rpm:.0f} rpm: {lines}")
+        rr.log(f"steady/{key}/lines", text, static=True, recording=recording)
+        for channel, (_, amplitude) in steady.spectra.items():
+            rr.log(f"steady/{key}/{channel}", rr.BarChart(amplitude), static=True,
+                   recording=recording)  # fmt: skip
     return sent
 
 
@@ -158,11 +147,11 @@ def view(
     path = Path(path)
     file, _ = open_hdf5(path)
     with file:
-        kind = file.attrs.get("format", b"")
-        kind = kind.decode() if isinstance(kind, bytes) else str(kind)
+        kind = attr_text(file.attrs.get("format", ""))
+        results = is_results_file(file)
     recording = open_stream(rr, "torsionlab", spawn=spawn, url=url, rrd=rrd, recording_id=path.name)
     try:
-        if kind == fmt.RESULTS_FORMAT_NAME:
+        if results:
             return _send_results(rr, recording, path)
         if kind == fmt.FORMAT_NAME:
             return _send_run(rr, recording, path, max_rate_hz)

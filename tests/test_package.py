@@ -53,14 +53,16 @@ def test_wheel_installs_nothing_but_torsionlab(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     top = {n.split("/")[0] for n in names}
     assert top == {"torsionlab", f"{wheel.name.split('-')[0]}-{wheel.name.split('-')[1]}.dist-info"}
-    for module in (
-        "torsionlab/cli.py",
-        "torsionlab/acquisition/runfile/writer.py",
-        "torsionlab/model/__init__.py",
+    # every module of the source tree ships (a sub-package missing from pyproject's list would not)
+    for name in MODULES:
+        module = importlib.import_module(name)
+        relative = Path(module.__file__).resolve().relative_to(REPO)
+        assert f"torsionlab/{relative.as_posix()}" in names, f"{name} is not in the wheel"
+    for data in (
         "torsionlab/examples/paper-2020-bench.toml",  # the demo's bench ships as package data
         "torsionlab/examples/virtual-bench.dbc",
     ):
-        assert module in names
+        assert data in names
     assert not any(
         n.startswith(("torsionlab/tests/", "torsionlab/benchmarks/", "torsionlab/scripts/"))
         for n in names

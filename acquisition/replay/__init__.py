@@ -1,62 +1,86 @@
-"""Replay files: vendor exports, recorder files and CAN logs, read in chunks as typed data.
+"""Replay files: vendor exports, recorder files and CAN logs, read in chunks as typed data,
+and the writers that export run files to the same formats.
 
-One module per format, registered by file name extension (:data:`FORMATS`; other
-packages add formats in the ``torsionlab.replay`` entry-point group, named by the
-extension without its dot, e.g. ``xyz = "mypkg.xyz:XyzFile"``). Each reader opens a
+One module per format, holding its reader and its writer side by side, each registered
+by file name extension in a :class:`~torsionlab.acquisition.replay.registry.SuffixRegistry`
+with its entry-point group:
+
+:data:`READERS` (``torsionlab.replay``)
+    A :class:`ReplayFile` class, or a factory taking the path.
+:data:`CHANNEL_WRITERS` (``torsionlab.replay.channel_writers``)
+    A :class:`ChannelWriter`: sampled channels (and encoder edges) of a run to a file.
+:data:`CAN_LOG_WRITERS` (``torsionlab.replay.can_log_writers``)
+    A :class:`CanLogWriter`: the frames of one CAN bus of a run to a log.
+
+Other packages add formats in those groups, each entry named by the extension without
+its dot (``xyz = "mypkg.xyz:XyzFile"``). :func:`open_replay` picks the reader;
+:func:`torsionlab.acquisition.export.export_run` the writer. Each reader opens a
 file, says what it holds (data channels, CAN frames) and its absolute start time
 when the format records one, and reads a channel as a stream of (start time,
 sample rate, samples) pieces or frames as structured arrays, so files larger
-than memory are never loaded whole. :func:`open_replay` picks the reader.
+than memory are never loaded whole. Each writer writes through
+:func:`torsionlab._files.atomic_output`: a failure leaves neither the output nor a
+temporary file, and an existing file is replaced only when forced.
 
 A channel is addressed by its name, by its column (1-based: the first column,
 WAV channel or matrix column is 1), or both (a column of a named MATLAB matrix).
 Files without a time base (a headerless text file without a time column) take
 the sample rate the bench configuration gives.
 
-================== ===================================== ==================================
-extension           format                                holds
-================== ===================================== ==================================
-.asc .blf .trc      Vector ASC/BLF, PCAN TRC (python-can) CAN frames
-.log                candump log (python-can)              CAN frames
-.csv                python-can CSV log (by its header)    CAN frames
-.mf4 .mdf           ASAM MDF 4 (asammdf)                  channels; CAN bus logging frames
-.tdms               NI TDMS (npTDMS)                      channels (``group/channel``)
-.uff .unv           Universal File Format 58 (pyuff)      records (by name or index)
-.csv .tsv .txt .dat delimited text                        columns (by name or column)
-.mat                MATLAB v4/v5/v7 (scipy), v7.3 (h5py)  variables, matrix columns
-.wav                WAV PCM or float                      channels (by column)
-================== ===================================== ==================================
+=================== ================================= ========================= ===================
+extension           format                            holds                     written from a run
+=================== ================================= ========================= ===================
+.asc .blf .trc .log Vector ASC/BLF, PCAN TRC, candump CAN frames                a CAN bus
+.csv                python-can CSV (by its header)    CAN frames                a CAN bus
+.mf4 .mdf           ASAM MDF 4 (asammdf)              channels, CAN frames      channels
+.tdms               NI TDMS (npTDMS)                  channels (group/channel)  sampled channels
+.uff .unv           UFF 58 (pyuff)                    records (name or index)
+.csv .tsv .txt .dat delimited text                    columns (name or column)  sampled channels
+.mat                MATLAB v4-v7 (scipy), v7.3 (h5py) variables, matrix columns
+.wav                WAV PCM or float                  channels (by column)
+=================== ================================= ========================= ===================
+
+CAN logs are read and written by python-can, MDF 4 is written as ``.mf4`` and delimited
+text as ``.csv`` (comma-separated, a ``time`` column first).
 """
 
 from __future__ import annotations
 
-import importlib
 import os
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from importlib.metadata import entry_points
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
+from torsionlab._attrs import epoch_of_utc
+from torsionlab.acquisition.replay.registry import SuffixRegistry
 from torsionlab.acquisition.replay.textlayout import TIME_UNITS
 from torsionlab.acquisition.replay.timegrid import TimeAxis, snap_rate, uniform_rate
-from torsionlab.errors import ConfigError, SourceError
+from torsionlab.acquisition.runfile.reader import RunReader
+from torsionlab.errors import ConfigError, RunFileError, SourceError
 
 __all__ = [
+    "CAN_LOG_WRITERS",
+    "CHANNEL_WRITERS",
     "CHUNK_SAMPLES",
-    "FORMATS",
+    "READERS",
+    "CanLogWriter",
     "ChannelInfo",
+    "ChannelWriter",
     "ReplayFile",
     "SampledPiece",
     "TimeAxis",
+    "chosen_channels",
     "edge_problem",
     "looks_like_edges",
     "memory_pieces",
+    "needs_package",
     "open_replay",
-    "register_format",
     "snap_rate",
+    "time_origin_epoch",
     "uniform_rate",
 ]
 
@@ -289,51 +313,109 @@ def memory_pieces(samples: np.ndarray, *, t0: float, fs: float) -> Iterator[Samp
         yield SampledPiece(t0 + start / fs, fs, piece)
 
 
-_PYTHON_CAN_CSV_HEADER = "timestamp,arbitration_id,extended,remote,error,dlc,data"
 _PACKAGE = "torsionlab.acquisition.replay"
 
-#: Reader of each extension: a class or factory taking the path, or ``"module:name"``.
-FORMATS: dict[str, str | Callable[[Path], ReplayFile]] = {
-    **dict.fromkeys((".asc", ".blf", ".trc", ".log"), f"{_PACKAGE}.canlog:CanLogFile"),
-    **dict.fromkeys((".mf4", ".mdf"), f"{_PACKAGE}.mdf:MdfFile"),
-    ".tdms": f"{_PACKAGE}.tdms:TdmsReplay",
-    **dict.fromkeys((".uff", ".unv"), f"{_PACKAGE}.uff:UffFile"),
-    **dict.fromkeys((".csv", ".tsv", ".txt", ".dat"), f"{_PACKAGE}.delimited:DelimitedFile"),
-    ".mat": f"{_PACKAGE}.matlab:MatFile",
-    ".wav": f"{_PACKAGE}.wav:WavFile",
-}
-_plugins_loaded = False
+#: Reader of each extension: a :class:`ReplayFile` class or factory taking the path.
+READERS: SuffixRegistry[Callable[[Path], ReplayFile]] = SuffixRegistry(
+    "torsionlab.replay",
+    {
+        **dict.fromkeys((".asc", ".blf", ".trc", ".log"), f"{_PACKAGE}.canlog:CanLogFile"),
+        **dict.fromkeys((".mf4", ".mdf"), f"{_PACKAGE}.mdf:MdfFile"),
+        ".tdms": f"{_PACKAGE}.tdms:TdmsReplay",
+        **dict.fromkeys((".uff", ".unv"), f"{_PACKAGE}.uff:UffFile"),
+        ".csv": f"{_PACKAGE}.delimited:open_csv",
+        **dict.fromkeys((".tsv", ".txt", ".dat"), f"{_PACKAGE}.delimited:DelimitedFile"),
+        ".mat": f"{_PACKAGE}.matlab:MatFile",
+        ".wav": f"{_PACKAGE}.wav:WavFile",
+    },
+)
 
 
-def register_format(suffix: str, reader: str | Callable[[Path], ReplayFile]) -> None:
-    """Register the reader of an extension (``".xyz"``): a class or factory taking the
-    path, or ``"module:name"`` imported when a file of that kind is first opened."""
-    if not suffix.startswith(".") or len(suffix) < 2:
-        raise ValueError(f"{suffix=} must be an extension such as '.xyz'")
-    FORMATS[suffix.lower()] = reader
+class ChannelWriter(Protocol):
+    """Writes channels of a run to a file of its format: ``channels`` by name (every one
+    the format holds when None), atomically, an existing file replaced only when ``force``;
+    returns the path written."""
+
+    def __call__(
+        self,
+        run: RunReader,
+        path: str | os.PathLike[str],
+        *,
+        channels: Sequence[str] | None = None,
+        force: bool = False,
+    ) -> Path: ...
 
 
-def _reader(suffix: str) -> Callable[[Path], ReplayFile] | None:
-    global _plugins_loaded
-    if suffix not in FORMATS and not _plugins_loaded:
-        _plugins_loaded = True
-        for point in entry_points(group="torsionlab.replay"):
-            FORMATS.setdefault(f".{point.name.lower().lstrip('.')}", point.value)
-    reader = FORMATS.get(suffix)
-    if isinstance(reader, str):
-        module, _, name = reader.partition(":")
-        reader = getattr(importlib.import_module(module), name)
-    return reader
+class CanLogWriter(Protocol):
+    """Writes every frame of the CAN bus ``bus`` of a run to a log of its format,
+    atomically, an existing file replaced only when ``force``; returns the path written."""
+
+    def __call__(
+        self, run: RunReader, bus: str, path: str | os.PathLike[str], *, force: bool = False
+    ) -> Path: ...
 
 
-def _is_python_can_csv(file: Path) -> bool:
-    """True for python-can's CSV log format (recognised by its header line)."""
-    with file.open("r", encoding="utf-8", errors="replace") as f:
-        return f.readline().strip().replace(" ", "") == _PYTHON_CAN_CSV_HEADER
+#: Writer of sampled channels (and encoder edges) for each extension.
+CHANNEL_WRITERS: SuffixRegistry[ChannelWriter] = SuffixRegistry(
+    "torsionlab.replay.channel_writers",
+    {
+        ".mf4": f"{_PACKAGE}.mdf:export_mdf",
+        ".tdms": f"{_PACKAGE}.tdms:export_tdms",
+        ".csv": f"{_PACKAGE}.delimited:export_csv",
+    },
+)
+
+#: Writer of a CAN bus's frames for each extension (python-can's writer of that extension;
+#: not its MF4 writer, which dates the file by the wall clock, not by the frames).
+CAN_LOG_WRITERS: SuffixRegistry[CanLogWriter] = SuffixRegistry(
+    "torsionlab.replay.can_log_writers",
+    dict.fromkeys((".asc", ".blf", ".csv", ".log", ".trc"), f"{_PACKAGE}.canlog:export_can_log"),
+)
+
+
+def time_origin_epoch(run: RunReader) -> float:
+    """POSIX time (s) of a run's time 0 (0.0 when the run records no absolute time): the
+    clock a writer gives a format that records one."""
+    text = run.metadata.info.time_origin_utc
+    if not text:
+        return 0.0
+    return epoch_of_utc(text)
+
+
+def chosen_channels(
+    available: Iterable[str], wanted: Sequence[str] | None, *, what: str, run: RunReader
+) -> list[str]:
+    """The channels a writer writes: ``wanted`` in its order (once each), or all
+    ``available`` when None.
+
+    Raises
+    ------
+    RunFileError
+        If a wanted channel is not available, naming it, the run and what it holds
+        (``what`` says of which kind: ``"sampled channel"``, ``"CAN bus"``).
+    """
+    names = list(available)
+    if wanted is None:
+        return names
+    for name in wanted:
+        if name not in names:
+            held = ", ".join(names) or "none"
+            raise RunFileError(f"no {what} {name!r} in the run (it holds: {held})", where=run.path)
+    return list(dict.fromkeys(wanted))
+
+
+def needs_package(exc: ImportError, *, doing: str, where: Path) -> ConfigError:
+    """The error for a format whose package is not installed (``doing``: ``"reading"``)."""
+    return ConfigError(
+        f"{doing} {where.suffix} files needs the package {exc.name!r}: "
+        "pip install 'torsionlab[formats]'",
+        where=where,
+    )
 
 
 def open_replay(path: str | os.PathLike[str]) -> ReplayFile:
-    """Open a replay file by its extension (see the module documentation).
+    """Open a replay file with the reader :data:`READERS` has for its extension (see the
+    module documentation).
 
     Raises
     ------
@@ -347,18 +429,10 @@ def open_replay(path: str | os.PathLike[str]) -> ReplayFile:
         raise SourceError("replay file not found", where=file)
     suffix = file.suffix.lower()
     try:
-        if suffix == ".csv" and _is_python_can_csv(file):
-            from torsionlab.acquisition.replay.canlog import CanLogFile
-
-            return CanLogFile(file)
-        reader = _reader(suffix)
+        reader = READERS.get(suffix)
         if reader is None:
-            known = " ".join(sorted(FORMATS))
+            known = " ".join(READERS.suffixes())
             raise ConfigError(f"unknown replay format {suffix!r} (known: {known})", where=file)
         return reader(file)
     except ImportError as exc:
-        raise ConfigError(
-            f"reading {file.suffix} files needs the package {exc.name!r}: "
-            "pip install 'torsionlab[formats]'",
-            where=file,
-        ) from None
+        raise needs_package(exc, doing="reading", where=file) from None

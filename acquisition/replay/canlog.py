@@ -1,27 +1,43 @@
-"""CAN logs through python-can's readers: Vector ASC and BLF, PCAN TRC, candump logs.
+"""CAN logs through python-can: Vector ASC and BLF, PCAN TRC, candump logs, python-can CSV.
 
 Frames are read in pieces as structured arrays; times become relative to the
 first frame's absolute time (python-can gives POSIX times for formats that
-record them).
+record them). :func:`export_can_log` writes a run's bus with python-can's writer
+of the extension, at absolute times (run time 0 = the run's time origin).
 """
 
 from __future__ import annotations
 
 import itertools
+import os
 from collections.abc import Generator, Iterator
 from pathlib import Path
 
 import can
 import numpy as np
 
-from torsionlab.acquisition.replay import CHUNK_SAMPLES, ReplayFile
+from torsionlab._files import atomic_output
+from torsionlab.acquisition.replay import (
+    CHUNK_SAMPLES,
+    ReplayFile,
+    chosen_channels,
+    time_origin_epoch,
+)
+from torsionlab.acquisition.runfile.reader import RunReader
 from torsionlab.acquisition.sources.can import frames_from_messages
 from torsionlab.errors import SourceError
 
-__all__ = ["CanLogFile"]
+__all__ = ["CanLogFile", "export_can_log", "is_python_can_csv"]
 
 _PIECE = CHUNK_SAMPLES // 16
 _EPOCH_1973 = 1e8  # s; smaller timestamps are relative
+_PYTHON_CAN_CSV_HEADER = "timestamp,arbitration_id,extended,remote,error,dlc,data"
+
+
+def is_python_can_csv(path: Path) -> bool:
+    """True for python-can's CSV log format (recognised by its header line)."""
+    with path.open("r", encoding="utf-8", errors="replace") as f:
+        return f.readline().strip().replace(" ", "") == _PYTHON_CAN_CSV_HEADER
 
 
 class CanLogFile(ReplayFile):
@@ -97,3 +113,42 @@ class CanLogFile(ReplayFile):
 
     def describe(self) -> str:
         return f"CAN log ({self.path.suffix.lower()[1:]})"
+
+
+def export_can_log(
+    run: RunReader, bus: str, path: str | os.PathLike[str], *, force: bool = False
+) -> Path:
+    """Write every frame of the CAN bus ``bus`` to a log in the format its extension names
+    (python-can's writer of it: ``.asc`` ``.blf`` ``.csv`` ``.log`` ``.trc``).
+
+    Frame times are absolute: run time 0 is the run's time origin (the POSIX epoch when
+    it records none).
+
+    Raises
+    ------
+    RunFileError
+        If the run has no bus ``bus``, ``path`` exists and ``force`` is false, or the
+        place cannot be written (see :func:`torsionlab._files.atomic_output`).
+    """
+    (name,) = chosen_channels(run.can, [bus], what="CAN bus", run=run)
+    origin = time_origin_epoch(run)
+    with atomic_output(path, force=force) as file, can.Logger(file) as logger:
+        for frames in run.can[name].iter_chunks():
+            for frame in frames:
+                logger.on_message_received(
+                    can.Message(
+                        timestamp=origin + float(frame["timestamp"]),
+                        arbitration_id=int(frame["arbitration_id"]),
+                        is_extended_id=bool(frame["is_extended"]),
+                        is_remote_frame=bool(frame["is_remote"]),
+                        is_error_frame=bool(frame["is_error"]),
+                        is_fd=bool(frame["is_fd"]),
+                        bitrate_switch=bool(frame["bitrate_switch"]),
+                        error_state_indicator=bool(frame["error_state_indicator"]),
+                        is_rx=bool(frame["is_rx"]),
+                        dlc=int(frame["dlc"]),
+                        data=frame["data"][: frame["dlc"]].tobytes(),
+                        channel=0,
+                    )
+                )
+    return Path(path)

@@ -24,30 +24,40 @@ The file is read in blocks of whole lines; every row is checked to have the
 data's field count (a ragged row is an error naming its line) and to hold
 numbers (text is an error naming the line and the column; empty fields and
 ``nan`` are NaN), and parsed by pandas. Memory does not grow with the file.
+
+A ``.csv`` file whose first line is python-can's CSV header is a CAN log
+(:func:`open_csv`). :func:`export_csv` writes sampled channels of one sample rate,
+start and length beside a ``time`` column (s, run time), comma-separated with a
+header line, as this reader reads them back.
 """
 
 from __future__ import annotations
 
 import io
-from collections.abc import Iterator
+import os
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from torsionlab._files import atomic_output, check_output
 from torsionlab.acquisition.replay import (
     CHUNK_SAMPLES,
     ChannelInfo,
     ReplayFile,
     SampledPiece,
     TimeAxis,
+    chosen_channels,
     edge_problem,
     looks_like_edges,
     uniform_rate,
 )
+from torsionlab.acquisition.replay.canlog import CanLogFile, is_python_can_csv
 from torsionlab.acquisition.replay.textlayout import ragged, sniff_layout, split_fields
-from torsionlab.errors import SourceError
+from torsionlab.acquisition.runfile.reader import RunReader
+from torsionlab.errors import RunFileError, SourceError
 
-__all__ = ["DelimitedFile"]
+__all__ = ["DelimitedFile", "export_csv", "open_csv"]
 
 _IS_SPACE = np.zeros(256, bool)
 _IS_SPACE[[ord(" "), ord("\t"), ord("\r"), ord("\n"), 0]] = True
@@ -348,3 +358,40 @@ class DelimitedFile(ReplayFile):
         )
         header = "no header" if layout.names is None else layout.preamble
         return f"delimited text ({columns}{decimal}; {header}; {time})"
+
+
+def open_csv(path: Path) -> ReplayFile:
+    """A ``.csv`` file: python-can's CAN log when its first line is that format's header,
+    else delimited text."""
+    return CanLogFile(path) if is_python_can_csv(path) else DelimitedFile(path)
+
+
+def export_csv(
+    run: RunReader,
+    path: str | os.PathLike[str],
+    *,
+    channels: Sequence[str] | None = None,
+    force: bool = False,
+) -> Path:
+    """Write sampled channels (``channels`` by name, all when None) of one sample rate,
+    start and length beside a ``time`` column (s), one row per sample.
+
+    Raises
+    ------
+    RunFileError
+        If ``path`` exists and ``force`` is false, a channel is not a sampled channel of
+        the run, the channels differ in rate, start or length, or the place cannot be
+        written (see :func:`torsionlab._files.atomic_output`).
+    """
+    check_output(path, force=force)
+    names = chosen_channels(run.sampled, channels, what="sampled channel", run=run)
+    blocks = [run.sampled[name].read() for name in names]
+    if len({(b.fs, b.samples.size, b.t0) for b in blocks}) != 1:
+        raise RunFileError(
+            "CSV export needs channels of one sample rate, start and length", where=path
+        )
+    columns = np.column_stack([blocks[0].times(), *(b.samples.astype(np.float64) for b in blocks)])
+    header = ",".join(["time", *names])
+    with atomic_output(path, force=force) as file:
+        np.savetxt(file, columns, delimiter=",", header=header, comments="", fmt="%.17g")
+    return Path(path)

@@ -1,31 +1,41 @@
 """ASAM MDF 4 (and MDF 3) files through asammdf: channels with their own time bases, and CAN
 bus logging (``CAN_DataFrame`` groups, as CANedge and Vector loggers write them).
+
+:func:`export_mdf` writes a run's sampled channels (each segment with its time base) and
+encoder edges (a channel whose values are the edge times, s) to an MDF 4.10 file whose
+start time is the run's time origin.
 """
 
 from __future__ import annotations
 
 import contextlib
+import datetime as dt
 import gc
 import io
 import logging
+import os
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
 
+from torsionlab._files import atomic_output
 from torsionlab.acquisition.blocks import FRAME_DTYPE
 from torsionlab.acquisition.replay import (
     ChannelInfo,
     ReplayFile,
     SampledPiece,
     TimeAxis,
+    chosen_channels,
+    time_origin_epoch,
     uniform_rate,
 )
+from torsionlab.acquisition.runfile.reader import RunReader
 from torsionlab.errors import SourceError
 
-__all__ = ["MdfFile"]
+__all__ = ["MdfFile", "export_mdf"]
 
 _T = TypeVar("_T")
 _FRAME_CHANNELS = (
@@ -195,3 +205,40 @@ class MdfFile(ReplayFile):
     def describe(self) -> str:
         frames = "with" if self.has_frames else "without"
         return f"MDF {self._mdf.version} ({len(self._channels)} channels, {frames} CAN frames)"
+
+
+def export_mdf(
+    run: RunReader,
+    path: str | os.PathLike[str],
+    *,
+    channels: Sequence[str] | None = None,
+    force: bool = False,
+) -> Path:
+    """Write sampled channels and encoder edges (``channels`` by name, all when None) to an
+    MDF 4 file, its start time the run's time origin.
+
+    Raises
+    ------
+    RunFileError
+        If a channel is not in the run, ``path`` exists and ``force`` is false, or the
+        place cannot be written (see :func:`torsionlab._files.atomic_output`).
+    """
+    from asammdf import MDF, Signal
+
+    names = chosen_channels(run.channels, channels, what="channel", run=run)
+    mdf = MDF(version="4.10")
+    try:
+        mdf.start_time = dt.datetime.fromtimestamp(time_origin_epoch(run), dt.UTC)
+        for name in names:
+            if name in run.sampled:
+                unit = run.sampled[name].spec.unit
+                for block in run.sampled[name].segments():
+                    mdf.append([Signal(block.samples, block.times(), name=name, unit=unit)])
+            elif (edges := run.encoders[name].read()).size:
+                mdf.append([Signal(edges, edges, name=name, unit="s")])
+        # written through an open file: given a name, asammdf would write "<stem>.mf4"
+        with atomic_output(path, force=force) as file, open(file, "wb+") as f:
+            mdf.save(f, overwrite=True)
+    finally:
+        mdf.close()
+    return Path(path)

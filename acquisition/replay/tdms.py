@@ -2,26 +2,35 @@
 
 The sample rate comes from the ``wf_increment`` property, the absolute start
 from ``wf_start_time`` where present. Channels are read in pieces (the file is
-opened lazily, not loaded).
+opened lazily, not loaded). :func:`export_tdms` writes a run's sampled channels as
+waveforms of the group :data:`TDMS_GROUP`, their start the run's time origin.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import os
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from torsionlab._files import atomic_output
 from torsionlab.acquisition.replay import (
     CHUNK_SAMPLES,
     ChannelInfo,
     ReplayFile,
     SampledPiece,
+    chosen_channels,
     snap_rate,
+    time_origin_epoch,
 )
+from torsionlab.acquisition.runfile.reader import RunReader
 from torsionlab.errors import SourceError
 
-__all__ = ["TdmsReplay"]
+__all__ = ["TDMS_GROUP", "TdmsReplay", "export_tdms"]
+
+#: The group :func:`export_tdms` writes the channels in (read back as ``torsionlab/<name>``).
+TDMS_GROUP = "torsionlab"
 
 
 def _epoch(start: object) -> float | None:
@@ -108,3 +117,40 @@ class TdmsReplay(ReplayFile):
 
     def describe(self) -> str:
         return f"TDMS ({len(self._channels)} channels)"
+
+
+def export_tdms(
+    run: RunReader,
+    path: str | os.PathLike[str],
+    *,
+    channels: Sequence[str] | None = None,
+    force: bool = False,
+) -> Path:
+    """Write sampled channels (``channels`` by name, all when None) to a TDMS file as
+    waveforms (``wf_increment``, ``wf_start_time``, ``unit_string``) of :data:`TDMS_GROUP`.
+
+    Raises
+    ------
+    RunFileError
+        If a channel is not a sampled channel of the run, ``path`` exists and ``force`` is
+        false, or the place cannot be written (see :func:`torsionlab._files.atomic_output`).
+    """
+    from nptdms import ChannelObject, TdmsWriter
+
+    names = chosen_channels(run.sampled, channels, what="sampled channel", run=run)
+    origin = time_origin_epoch(run)
+    with atomic_output(path, force=force) as file, TdmsWriter(file) as writer:
+        for name in names:
+            reader = run.sampled[name]
+            block = reader.read()
+            start = np.datetime64(round((origin + block.t0) * 1e6), "us")
+            properties = {
+                "wf_increment": 1.0 / block.fs,
+                "wf_start_time": start,
+                "wf_start_offset": 0.0,
+                "unit_string": reader.spec.unit,
+            }
+            writer.write_segment(
+                [ChannelObject(TDMS_GROUP, name, block.samples, properties=properties)]
+            )
+    return Path(path)

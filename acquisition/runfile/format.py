@@ -34,7 +34,6 @@ from torsionlab.acquisition.channels import CanBus, CanSignal, EncoderChannel, S
 
 FORMAT_NAME = "torsionlab-run"
 FORMAT_VERSION = 1
-RESULTS_FORMAT_NAME = "torsionlab-results"
 
 CHANNELS = "channels"
 CAN = "can"

@@ -237,17 +237,14 @@ def _summarize_encoder(reader: EncoderReader) -> ChannelSummary:
         problems.append(
             f"{gaps} gaps in the edge stream (longest {longest:.6g} s at {_at(longest_at)})"
         )
-    n = reader.n_edges
-    summary = ChannelSummary(
+    summary = _series_summary(
+        checks,
         name=spec.name,
         kind="encoder",
         station=spec.station,
         unit="tick" if spec.uses_ticks else "s",
         detail=_encoder_detail(spec),
-        count=n,
-        rate_hz=_mean_rate(n, checks),
-        t_start=checks.t_first,
-        t_end=checks.t_last,
+        count=reader.n_edges,
         counters=reader.counters(),
         problems=problems,
     )
@@ -272,6 +269,35 @@ def _mean_rate(n: int, checks: _TimeChecks) -> float | None:
     return (n - 1) / (checks.t_last - checks.t_first)
 
 
+def _series_summary(
+    checks: _TimeChecks,
+    *,
+    name: str,
+    kind: str,
+    unit: str,
+    detail: str,
+    count: int,
+    problems: list[str],
+    station: str = "",
+    counters: dict[str, int] | None = None,
+) -> ChannelSummary:
+    """The summary of ``count`` time-stamped values (edges, frames, signal values) whose
+    times ``checks`` was fed: their mean rate and time span from it."""
+    return ChannelSummary(
+        name=name,
+        kind=kind,
+        station=station,
+        unit=unit,
+        detail=detail,
+        count=count,
+        rate_hz=_mean_rate(count, checks),
+        t_start=checks.t_first,
+        t_end=checks.t_last,
+        counters={} if counters is None else counters,
+        problems=problems,
+    )
+
+
 def _summarize_can(reader: CanBusReader) -> list[ChannelSummary]:
     spec = reader.spec
     checks = _TimeChecks()
@@ -284,17 +310,13 @@ def _summarize_can(reader: CanBusReader) -> list[ChannelSummary]:
     problems = checks.problems("frame timestamps")
     if error_frames:
         problems.append(f"{error_frames} error frames")
-    n = reader.n_frames
-    bus = ChannelSummary(
+    bus = _series_summary(
+        checks,
         name=spec.name,
         kind="can",
-        station="",
         unit="",
         detail=f"{'CAN FD' if spec.fd else 'CAN'}, {len(ids)} frame ids",
-        count=n,
-        rate_hz=_mean_rate(n, checks),
-        t_start=checks.t_first,
-        t_end=checks.t_last,
+        count=reader.n_frames,
         counters=reader.counters(),
         problems=problems,
     )
@@ -303,18 +325,14 @@ def _summarize_can(reader: CanBusReader) -> list[ChannelSummary]:
         t, values = reader.signal(signal.name)
         signal_checks = _TimeChecks()
         signal_checks.feed(t)
-        problems = signal_checks.problems("timestamps")
-        summary = ChannelSummary(
+        summary = _series_summary(
+            signal_checks,
             name=f"{spec.name}/{signal.name}",
             kind="can-signal",
-            station="",
             unit=signal.unit,
             detail="decoded signal",
             count=t.size,
-            rate_hz=_mean_rate(t.size, signal_checks),
-            t_start=signal_checks.t_first,
-            t_end=signal_checks.t_last,
-            problems=problems,
+            problems=signal_checks.problems("timestamps"),
         )
         finite = values[np.isfinite(values)]
         if signal.unit.strip().lower() in _RPM_UNITS and finite.size:

@@ -26,7 +26,7 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
+from typing import Generic, TypeVar
 
 import h5py
 import numpy as np
@@ -104,9 +104,15 @@ def _iter_ranges(n: int, chunk_rows: int) -> Iterator[tuple[int, int]]:
         yield start, min(n, start + chunk_rows)
 
 
-class _ChannelReader:
-    def __init__(self, group: h5py.Group) -> None:
+_Spec = TypeVar("_Spec", SampledChannel, EncoderChannel, CanBus)
+
+
+class _ChannelReader(Generic[_Spec]):
+    """A channel or bus of a run file: its group and its declaration (``spec``)."""
+
+    def __init__(self, group: h5py.Group, spec: _Spec) -> None:
         self.group = group
+        self.spec: _Spec = spec
 
     def counters(self) -> dict[str, int]:
         """Drop and rejection counters of this channel at the last flush."""
@@ -139,15 +145,11 @@ def _first_index_at(t: float, t0: float, fs: float) -> int:
     return int(np.ceil(x - tolerance))
 
 
-class SampledReader(_ChannelReader):
+class SampledReader(_ChannelReader[SampledChannel]):
     """A sampled channel of a run file.
 
     Samples are read lazily: only the requested range is read from disk.
     """
-
-    def __init__(self, group: h5py.Group, spec: SampledChannel) -> None:
-        super().__init__(group)
-        self.spec = spec
 
     @property
     def samples(self) -> h5py.Dataset:
@@ -251,12 +253,8 @@ class SampledReader(_ChannelReader):
         ]
 
 
-class EncoderReader(_ChannelReader):
+class EncoderReader(_ChannelReader[EncoderChannel]):
     """An encoder channel of a run file: edge times, lazily read."""
-
-    def __init__(self, group: h5py.Group, spec: EncoderChannel) -> None:
-        super().__init__(group)
-        self.spec = spec
 
     @property
     def edges(self) -> h5py.Dataset:
@@ -295,12 +293,8 @@ class EncoderReader(_ChannelReader):
             yield self.to_seconds(read_rows(self.edges, lo, hi))
 
 
-class CanBusReader(_ChannelReader):
+class CanBusReader(_ChannelReader[CanBus]):
     """A CAN bus of a run file: raw frames and decoded signals."""
-
-    def __init__(self, group: h5py.Group, spec: CanBus) -> None:
-        super().__init__(group)
-        self.spec = spec
 
     @property
     def n_frames(self) -> int:
@@ -432,12 +426,7 @@ class RunReader:
     def __enter__(self) -> RunReader:
         return self
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def __exit__(self, *exc_info: object) -> None:
         self.close()
 
 
@@ -485,8 +474,9 @@ def _read_metadata(file: h5py.File, path: Path) -> RunMetadata:
             where=path,
         )
     name = attr_text(attrs["format"])
-    if name == fmt.RESULTS_FORMAT_NAME:
-        raise RunFileError("this is a torsionlab results file, not a run file", where=path)
+    if name != fmt.FORMAT_NAME and name.startswith("torsionlab-"):
+        kind = name.removeprefix("torsionlab-")
+        raise RunFileError(f"this is a torsionlab {kind} file, not a run file", where=path)
     if name != fmt.FORMAT_NAME:
         raise RunFileError(f"HDF5 file of format {name!r}, not a torsionlab run file", where=path)
     version = attrs.get("format_version")

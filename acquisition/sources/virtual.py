@@ -43,9 +43,9 @@ send_to              none         {interface, channel}: send frames on a python-
 seed                 0            random seed
 ==================== ============ ===================================================
 
-The speed/torque frame (id 0x100, 8 bytes) is described by ``examples/virtual-bench.dbc``:
-``InputSpeed`` bytes 0-1 (uint16 little-endian, 0.25 rpm/bit) and ``InputTorque`` bytes 2-3
-(int16 little-endian, 0.1 N m/bit).
+The speed ramp, the shaft angles' integration, the edge times of the teeth and the
+speed/torque frame (id 0x100, ``BENCH_SPEED`` of ``examples/virtual-bench.dbc``) come from
+:mod:`~torsionlab.acquisition.kinematics`.
 """
 
 from __future__ import annotations
@@ -60,10 +60,17 @@ import numpy as np
 from torsionlab.acquisition.benchconfig import SensorConfig, SourceConfig
 from torsionlab.acquisition.blocks import Block, EdgeBlock, FrameBlock, SampledBlock, make_frames
 from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
+from torsionlab.acquisition.kinematics import (
+    FINE_DT_S,
+    SpeedRamp,
+    WheelEdges,
+    spacing_errors,
+    speed_frames,
+)
 from torsionlab.acquisition.sources import Source
 from torsionlab.errors import ConfigError, SourceError
 
-__all__ = ["SPEED_FRAME_ID", "ModalStandIn", "ResponseModel", "VirtualBench", "encode_speed_frame"]
+__all__ = ["ModalStandIn", "ResponseModel", "VirtualBench"]
 
 #: Options a ``[[source]]`` of type ``virtual`` accepts (see the module documentation).
 OPTIONS = frozenset(
@@ -75,18 +82,7 @@ OPTIONS = frozenset(
     }
 )  # fmt: skip
 
-SPEED_FRAME_ID = 0x100
-SPEED_SCALE = 0.25  # rpm per bit
-TORQUE_SCALE = 0.1  # N m per bit
-_FINE_DT = 1e-5  # s, grid on which angles are inverted into edge times
 _DOUBLE_TRIGGER_S = 2e-6
-
-
-def encode_speed_frame(rpm: np.ndarray, torque: np.ndarray) -> list[bytes]:
-    """Payloads of the virtual bench's speed/torque frame (see ``examples/virtual-bench.dbc``)."""
-    speed = np.clip(np.round(np.asarray(rpm) / SPEED_SCALE), 0, 65535).astype("<u2")
-    torque_raw = np.clip(np.round(np.asarray(torque) / TORQUE_SCALE), -32768, 32767).astype("<i2")
-    return [s.tobytes() + q.tobytes() + bytes(4) for s, q in zip(speed, torque_raw, strict=True)]
 
 
 class ResponseModel(Protocol):
@@ -175,9 +171,9 @@ class VirtualBench(Source):
                 raise ConfigError(
                     f"must be 'runup' or 'steady', got {self.profile!r}", where="profile"
                 )
-            self.rpm_start = float(_option(o, "rpm_start", 1000.0, number))
-            self.rpm_stop = float(_option(o, "rpm_stop", 3500.0, number))
-            self.rpm_steady = float(_option(o, "rpm", 1500.0, number))
+            rpm_start = float(_option(o, "rpm_start", 1000.0, number))
+            rpm_stop = float(_option(o, "rpm_stop", 3500.0, number))
+            rpm_steady = float(_option(o, "rpm", 1500.0, number))
             default_duration = 60.0 if self.profile == "runup" else None
             duration = _option(o, "duration", default_duration, number)
             self.duration = None if duration is None else float(duration)
@@ -214,59 +210,48 @@ class VirtualBench(Source):
             raise ConfigError(
                 "must not be negative", where=f"source {self.name!r}.filler_frames_per_s"
             )
+        try:
+            if self.duration is None or self.profile == "steady":
+                self.ramp = SpeedRamp.steady(rpm_steady)
+            else:
+                self.ramp = SpeedRamp(
+                    rpm_start=rpm_start, rpm_stop=rpm_stop, duration=self.duration
+                )
+        except ValueError as exc:
+            raise ConfigError(str(exc), where=f"source {self.name!r}") from None
         self.model: ResponseModel = model or ModalStandIn(modes, order, static)
         self.rng = np.random.default_rng(seed)
-        self._tooth_errors = {
-            s.name: self._wheel_errors(s.spec)
+        self._wheels = {
+            s.name: WheelEdges(
+                s.spec.ppr,
+                spacing_errors=spacing_errors(
+                    s.spec.ppr,
+                    sd_rad=self.tooth_error,
+                    butt_joint_rad=self.butt_joint,
+                    rng=self.rng,
+                ),
+                missing_teeth=s.spec.missing_teeth,
+            )
             for s in self.sensors
             if isinstance(s.spec, EncoderChannel)
         }
         self._block = 0
-        self._next_tooth = dict.fromkeys(self._tooth_errors, 0)  # next tooth count per encoder
         self._wall_start = 0.0
         self._can_count = 0
         self._bus: Any = None
 
     # -- kinematics ----------------------------------------------------------------------
 
-    def input_rpm(self, t: np.ndarray) -> np.ndarray:
-        """Input speed in rpm at run times ``t`` (s)."""
-        if self.profile == "steady":
-            return np.full_like(t, self.rpm_steady)
-        assert self.duration is not None
-        fraction = np.clip(t / self.duration, 0.0, 1.0)
-        return self.rpm_start + (self.rpm_stop - self.rpm_start) * fraction
-
-    def input_angle(self, t: np.ndarray) -> np.ndarray:
-        """Mean rotation of the input shaft in rad (integral of :meth:`input_rpm`)."""
-        to_rad = 2 * np.pi / 60.0
-        if self.profile == "steady":
-            return to_rad * self.rpm_steady * t
-        assert self.duration is not None
-        rate = (self.rpm_stop - self.rpm_start) / self.duration
-        ramp = np.minimum(t, self.duration)
-        angle = self.rpm_start * ramp + 0.5 * rate * ramp**2
-        return to_rad * (angle + self.rpm_stop * np.maximum(t - self.duration, 0.0))
-
     def station_angle(self, station: str, ratio: float, t: np.ndarray) -> np.ndarray:
         """Angle of a station's shaft (rad): mean rotation plus the model's vibration."""
-        theta = self.input_angle(t)
-        return ratio * theta + self.model.vibration(station, theta, self.input_rpm(t))
+        theta = self.ramp.angle(t)
+        return ratio * theta + self.model.vibration(station, theta, self.ramp.rpm(t))
 
     def input_torque(self, t: np.ndarray) -> np.ndarray:
         """Input torque T_m + T_d2 cos(2 theta), N m."""
-        return self.torque_mean + self.torque_amplitude * np.cos(2 * self.input_angle(t))
+        return self.torque_mean + self.torque_amplitude * np.cos(2 * self.ramp.angle(t))
 
     # -- blocks --------------------------------------------------------------------------
-
-    def _wheel_errors(self, spec: EncoderChannel) -> np.ndarray:
-        errors = (
-            self.rng.normal(0.0, self.tooth_error, spec.ppr)
-            if self.tooth_error
-            else np.zeros(spec.ppr)
-        )
-        errors[0] += self.butt_joint
-        return errors - errors.mean()
 
     @property
     def finite(self) -> bool:
@@ -336,20 +321,11 @@ class VirtualBench(Source):
 
     def _edges(self, name: str, spec: EncoderChannel, t0: float, t1: float) -> EdgeBlock:
         """Edges of the teeth passing in [t0, t1): each tooth count is used exactly once."""
-        pitch = 2 * np.pi / spec.ppr
-        t = np.arange(t0, t1 + 2 * _FINE_DT, _FINE_DT)
+        t = np.arange(t0, t1 + 2 * FINE_DT_S, FINE_DT_S)
         angle = self.station_angle(spec.station, spec.speed_ratio, t)
-        first = self._next_tooth[name]
-        k = np.arange(first, max(first, int(np.ceil(angle[-1] / pitch)) + 2), dtype=np.int64)
-        tooth = k % spec.ppr
-        times = np.interp(k * pitch + self._tooth_errors[name][tooth], angle, t)
-        passed = times < t1
-        k, tooth, times = k[passed], tooth[passed], times[passed]
-        if k.size:
-            self._next_tooth[name] = int(k[-1]) + 1
-        keep = ~np.isin(tooth, spec.missing_teeth)
+        times, keep = self._wheels[name].next_edges(angle, t, t_stop=t1)
         if self.missing_rate:
-            keep &= self.rng.random(k.size) >= self.missing_rate
+            keep &= self.rng.random(keep.size) >= self.missing_rate
         times = times[keep]
         if self.extra_rate:
             doubled = times[self.rng.random(times.size) < self.extra_rate] + _DOUBLE_TRIGGER_S
@@ -369,8 +345,8 @@ class VirtualBench(Source):
 
     def _samples(self, spec: SampledChannel, t0: float, t1: float) -> SampledBlock:
         t = self._sample_times(spec.fs, t0, t1)
-        theta = self.input_angle(t)
-        rpm = self.input_rpm(t)
+        theta = self.ramp.angle(t)
+        rpm = self.ramp.rpm(t)
         if spec.quantity == "acceleration":
             omega = getattr(self.model, "order", 2.0) * 2 * np.pi * rpm / 60.0
             values = -self.lever * omega**2 * self.model.vibration(spec.station, theta, rpm)
@@ -389,11 +365,7 @@ class VirtualBench(Source):
             int(np.ceil(t1 / self.can_period - 1e-9)),
         )
         t = np.arange(first, last) * self.can_period
-        speed = make_frames(
-            t,
-            np.full(t.size, SPEED_FRAME_ID),
-            encode_speed_frame(self.input_rpm(t), self.input_torque(t)),
-        )
+        speed = speed_frames(t, self.ramp.rpm(t), self.input_torque(t))
         if not self.filler_rate:
             return speed
         n = round((t1 - t0) * self.filler_rate)

@@ -39,8 +39,9 @@ def test_examples_load(example):
 
 def test_paper_bench_layout():
     config = load_bench_config(EXAMPLES / "paper-2020-bench.toml")
-    assert config.station_ratios["transmission_output"] == pytest.approx(1 / 1.35)
-    assert config.station_ratios["half_shaft_right"] == pytest.approx(1 / (1.35 * 4.1))
+    ratios = config.shaft_layout.station_ratios
+    assert ratios["transmission_output"] == pytest.approx(1 / 1.35)
+    assert ratios["half_shaft_right"] == pytest.approx(1 / (1.35 * 4.1))
     kinds = [s.kind for s in config.sensors]
     assert kinds.count("accelerometer") == 5 and kinds.count("encoder") + kinds.count("tacho") == 4
     can = config.sensor("can0").spec

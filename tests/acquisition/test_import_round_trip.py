@@ -1,4 +1,5 @@
-"""Round trips: a virtual-bench run exported to BLF, ASC, MDF4, TDMS and CSV imports back the same."""
+"""Round trips: a virtual-bench run exported to every format there is a writer for (CAN logs:
+BLF, ASC, candump, python-can CSV, TRC; channels: MDF4, TDMS, CSV) imports back the same."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import pytest
 
 from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import parse_bench_config
-from torsionlab.acquisition.export import export_can_log, export_csv, export_mdf, export_tdms
+from torsionlab.acquisition.export import export_csv, export_run
 from torsionlab.acquisition.importer import import_files
 from torsionlab.acquisition.runfile.reader import open_run
 
@@ -54,11 +55,11 @@ def bench_run(tmp_path_factory):
     return path, config  # one configuration drives both recording and import
 
 
-@pytest.mark.parametrize("suffix", [".blf", ".asc", ".log", ".csv"])
+@pytest.mark.parametrize("suffix", [".blf", ".asc", ".log", ".csv", ".trc"])
 def test_can_logs(tmp_path, bench_run, suffix):
     original, _ = bench_run
     with open_run(original) as run:
-        log = export_can_log(run, "can0", tmp_path / f"bus{suffix}")
+        log = export_run(run, tmp_path / f"bus{suffix}", bus="can0")
         frames = run.can["can0"].frames()
         speed = run.can["can0"].signal("BENCH_SPEED.InputSpeed")
     only_can = parse_bench_config(
@@ -77,20 +78,15 @@ def test_can_logs(tmp_path, bench_run, suffix):
         np.testing.assert_allclose(back.can["can0"].signal("BENCH_SPEED.InputSpeed")[1], speed[1])
 
 
-@pytest.mark.parametrize("kind", ["mdf", "tdms", "csv"])
-def test_channel_exports(tmp_path, bench_run, kind):
+@pytest.mark.parametrize("suffix", [".mf4", ".tdms", ".csv"])
+def test_channel_exports(tmp_path, bench_run, suffix):
     original, config = bench_run
     with open_run(original) as run:
-        if kind == "mdf":
-            exported = [export_mdf(run, tmp_path / "run.mf4")]
-        elif kind == "tdms":
-            exported = [export_tdms(run, tmp_path / "run.tdms")]
-        else:
-            exported = [export_csv(run, ["acc", "torque"], tmp_path / "run.csv")]
+        exported = [export_run(run, tmp_path / f"run{suffix}")]
         acc = run.sampled["acc"].read().samples
         torque = run.sampled["torque"].read().samples
-        log = export_can_log(run, "can0", tmp_path / "bus.blf")
-    if kind == "tdms":
+        log = export_run(run, tmp_path / "bus.blf", bus="can0")
+    if suffix == ".tdms":
         replay = config.text.replace('channel = "acc"', 'channel = "torsionlab/acc"').replace(
             'channel = "torque"', 'channel = "torsionlab/torque"'
         )
@@ -101,6 +97,13 @@ def test_channel_exports(tmp_path, bench_run, kind):
         np.testing.assert_array_equal(back.sampled["torque"].read().samples, torque)
         assert back.sampled["acc"].read().t0 == pytest.approx(back.sampled["torque"].read().t0)
         assert back.can["can0"].n_frames == 300
-        if kind != "csv":  # files with clocks line up with the CAN log
+        if suffix != ".csv":  # files with clocks line up with the CAN log
             frame_t0 = back.can["can0"].frames(0, 1)["timestamp"][0]
             assert back.sampled["acc"].read().t0 == pytest.approx(frame_t0, abs=1e-3)
+
+
+def test_csv_columns_in_the_order_asked(tmp_path, bench_run):
+    original, _ = bench_run
+    with open_run(original) as run:
+        path = export_csv(run, tmp_path / "run.csv", channels=["torque", "acc", "torque"])
+    assert path.read_text().splitlines()[0] == "time,torque,acc"

@@ -26,7 +26,7 @@ def test_synthetic_run_summary(synthetic_run):
     out = summary.channel("enc_output")
     assert out.rpm_min == pytest.approx(out.input_rpm_min / 1.35)
     assert 1000 < out.input_rpm_min < 1015 and 1985 < out.input_rpm_max < 2000
-    speed = summary.channel("can0/SPEED.InputSpeed")
+    speed = summary.channel("can0/BENCH_SPEED.InputSpeed")
     assert speed.rpm_min == 1000.0 and speed.rpm_max == pytest.approx(1997.5)
     assert summary.channel("can0").count == 400 and summary.n_events == 2
     json.dumps(summary.to_dict())

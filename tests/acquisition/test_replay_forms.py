@@ -9,7 +9,7 @@ import pytest
 
 from torsionlab.acquisition.benchconfig import parse_bench_config
 from torsionlab.acquisition.importer import import_files
-from torsionlab.acquisition.replay import FORMATS, ReplayFile, open_replay, register_format
+from torsionlab.acquisition.replay import READERS, ReplayFile, open_replay
 from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.errors import ConfigError, SourceError
 
@@ -370,13 +370,13 @@ def test_the_formats_registry_takes_new_readers(tmp_path):
     path = write(tmp_path / "data.zzq", "anything")
     with pytest.raises(ConfigError, match=r"unknown replay format '\.zzq'"):
         open_replay(path)
-    register_format(".zzq", Fixed)
+    READERS.register(".zzq", Fixed)
     try:
         assert open_replay(path).channels() == ["x"]
     finally:
-        del FORMATS[".zzq"]
+        READERS.unregister(".zzq")
     with pytest.raises(ValueError, match="suffix"):
-        register_format("zzq", Fixed)
+        READERS.register("zzq", Fixed)
 
 
 def test_a_missing_file(tmp_path):

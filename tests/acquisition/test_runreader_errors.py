@@ -6,7 +6,6 @@ import h5py
 import numpy as np
 import pytest
 
-from torsionlab.acquisition.runfile import format as fmt
 from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.errors import RunFileError
 
@@ -66,7 +65,7 @@ def test_other_format_name(tmp_path):
 def test_results_file(tmp_path):
     path = tmp_path / "results.h5"
     with h5py.File(path, "w") as f:
-        f.attrs["format"] = fmt.RESULTS_FORMAT_NAME
+        f.attrs["format"] = "torsionlab-results"
         f.attrs["format_version"] = 1
     with pytest.raises(RunFileError, match="results file, not a run file"):
         open_run(path)

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from torsionlab.acquisition.benchconfig import parse_bench_config
 from torsionlab.acquisition.blocks import EdgeBlock, FrameBlock, SampledBlock
 from torsionlab.acquisition.candecode import CanDecoder
+from torsionlab.acquisition.kinematics import SPEED_SIGNAL, TORQUE_SIGNAL
 from torsionlab.acquisition.sources import open_source
 from torsionlab.acquisition.sources.virtual import ModalStandIn, Mode, VirtualBench
 from torsionlab.errors import ConfigError
+
+DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"
 
 SENSORS = """
 [[gear]]
@@ -109,13 +114,17 @@ def test_steady_speed_edges_and_samples():
 
 
 def test_runup_speed_and_can_frames():
-    dbc = 'VERSION ""\nBO_ 256 BENCH_SPEED: 8 Bench\n SG_ InputSpeed : 0|16@1+ (0.25,0) [0|16383.75] "rpm" X\n'
     blocks = run(bench("rpm_start = 1000\nrpm_stop = 3000\nduration = 4.0"))
     frames = np.concatenate([b.frames for b in blocks["can0"]])
     assert frames.size == 400
-    result = CanDecoder(dbc, "v.dbc").decode(frames)
-    t, rpm = result.series["BENCH_SPEED.InputSpeed"]
+    result = CanDecoder(DBC.read_text(), DBC.name).decode(frames)
+    assert result.unknown == 0
+    t, rpm = result.series[SPEED_SIGNAL]
     np.testing.assert_allclose(rpm, 1000 + 500 * t, atol=0.125)
+    t, torque = result.series[TORQUE_SIGNAL]
+    np.testing.assert_allclose(
+        torque, 150 + 100 * np.cos(2 * np.pi / 30 * (1000 * t + 250 * t**2)), atol=0.05
+    )
     enc = edges(blocks["enc"])
     per_rev = enc[60:] - enc[:-60]
     rpm_out = 60 / per_rev
@@ -134,7 +143,7 @@ def test_tooth_errors_missing_and_extra_pulses():
     assert 5970 < enc.size < 6010
     doubled = np.sum(np.diff(enc) < 1e-5)
     assert 1 <= doubled <= 15
-    errors = source._tooth_errors["enc"]
+    errors = source._wheels["enc"].spacing_errors
     assert errors[0] - np.mean(errors[1:]) == pytest.approx(np.deg2rad(1.0), abs=np.deg2rad(0.35))
 
 

@@ -19,7 +19,7 @@ from torsionlab.model.output import write_sweep
 from torsionlab.model.response import harmonic_response, response_order
 from torsionlab.model.simulate import stepped_sweep
 from torsionlab.processing.peaks import find_resonances
-from torsionlab.processing.resultsfile import ResultsFile, StationCurve, read_results
+from torsionlab.processing.results import ResultsFile, StationCurve, read_results
 
 #: Speed bins of a measured RMS curve, as ``process`` makes them (25 rpm).
 BIN_RPM = 25.0
@@ -239,7 +239,7 @@ def test_calibrate_command(measured, tmp_path):
     _, path = measured
     out = tmp_path / "calibrated.toml"
     runner = CliRunner()
-    args = ["calibrate", "--measured", str(path), "--params", "k1,k5,k11", "--out", str(out)]
+    args = ["calibrate", str(path), "--params", "k1,k5,k11", "--out", str(out)]
     shown = runner.invoke(app, args)
     assert shown.exit_code == 0, shown.output
     assert "fixed at x1: k5: moves no paired resonance" in shown.stdout
@@ -263,7 +263,7 @@ def test_calibrate_command(measured, tmp_path):
 
 def test_calibrate_command_errors(measured, tmp_path, capsys):
     _, path = measured
-    base = ["calibrate", "--measured", str(path), "--out", str(tmp_path / "x.toml")]
+    base = ["calibrate", str(path), "--out", str(tmp_path / "x.toml")]
     for extra, message in (
         (["--params", "k99"], "no shaft called 'k99'"),
         (["--params", "k1", "--min-mac", "2"], "must be in [0, 1], got 2.0 (--min-mac)"),
@@ -297,7 +297,7 @@ def test_demo_measurement_keeps_what_it_cannot_determine(demo_results, tmp_path,
     gives every station the same amplitude, unlike the model's mode (MAC 0.27), so this
     takes --min-mac 0; by default the command refuses and says why."""
     out = tmp_path / "calibrated.toml"
-    args = ["calibrate", "--measured", str(demo_results), "--params", DEMO_PARAMS]
+    args = ["calibrate", str(demo_results), "--params", DEMO_PARAMS]
     assert main([*args, "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "has another shape (MAC 0.27 < 0.8)" in err and not out.exists()

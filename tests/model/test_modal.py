@@ -1,4 +1,5 @@
-"""Modal analysis against published answers (../shared/known-answers.md)."""
+"""Modal analysis against published answers (the sources are named in each test) and the
+paper's chain (docs/model.md)."""
 
 from __future__ import annotations
 
@@ -61,9 +62,11 @@ def test_textbook_geared_system():
 
 
 def test_paper_chain_free_free_and_wheels_fixed():
-    """The paper's Table 1 as one chain (model notes 3(a), frame A): U-joints at ratio 1, mesh
-    rigid, undamped; the 1e11 couplings rigid. Free-free 0, 5.55, 8.36, 58.91, 110.92, 228.54,
-    515.91 Hz; wheels fixed 8.26, 58.91, 110.80 Hz (known-answers.md); within 0.5 %."""
+    """The paper's Table 1 as one chain (assumption I-9, docs/model.md: referred to the drive
+    shaft): U-joints at ratio 1, mesh rigid, undamped; the 1e11 couplings rigid. Free-free 0,
+    5.55, 8.36, 58.91, 110.92, 228.54, 515.91 Hz; wheels fixed 8.26, 58.91, 110.80 Hz (an
+    independent eigenvalue computation of Table 1's chain; docs/model.md, "The paper's
+    powertrain"); within 0.5 %."""
     paper = load_driveline("paper-2020")
     free = [m.frequency_hz for m in modes(paper, rigid_meshes=True)]
     assert free[0] == pytest.approx(0.0, abs=1e-6)
@@ -76,7 +79,7 @@ def test_paper_chain_free_free_and_wheels_fixed():
 
 def test_the_rigid_couplings_change_no_mode():
     """k4, k6, k10 = 1e11 kept as springs instead of rigid: no mode below 3 kHz moves by more
-    than 0.01 Hz (model notes 3(a))."""
+    than 0.01 Hz (why the model makes them rigid; docs/model.md, "Assumptions")."""
     paper = load_driveline("paper-2020")
     rigid = [m.frequency_hz for m in modes(paper, rigid_meshes=True)]
     kept = [m.frequency_hz for m in modes(_with_rigid_above(paper, 1e12), rigid_meshes=True)]
@@ -93,9 +96,9 @@ def _with_rigid_above(driveline, threshold):
 
 def test_mesh_as_a_spring_and_damping():
     """With the mesh as its torsional spring k_m (eps3 R_p)^2 = 5.66e5 N m/rad (the gear bodies
-    left out) the upper modes drop to 110.73 and 226.61 Hz (model notes 3(a)); eq. (12) damping
+    left out) the upper modes drop to 110.73 and 226.61 Hz (docs/model.md, "The paper's powertrain"); eq. (12) damping
     leaves the 8.4 Hz shuffle mode almost undamped (modal zeta 0.0008) and the 5.55 Hz mode at
-    0.003 (model notes I-15)."""
+    0.003 (assumption I-15, docs/model.md)."""
     from dataclasses import replace
 
     paper = replace(load_driveline("paper-2020"), bodies=())
@@ -141,7 +144,7 @@ def test_modal_command(capsys):
     summary = json.loads(capsys.readouterr().out)
     assert summary["model"] == "paper-2020"
     first = summary["modes"][1]
-    assert set(first) == {"frequency_hz", "damping_ratio", "dominant_stations"}
+    assert set(first) == {"frequency_hz", "damping_ratio", "dominant_stations", "shape"}
     assert first["frequency_hz"] == pytest.approx(5.55, rel=5e-3)
     assert main(["modal", "--model", "no-such-model"]) == 2
     assert "no such model" in capsys.readouterr().err
@@ -213,8 +216,8 @@ def test_a_mesh_must_roll_without_slip():
 def test_gear_bodies_move_the_torsional_modes_little():
     """The pinion and gear translations and rocking on 5e8 N/m bearings: 21 coordinates (the
     paper's 26 less the three rigid couplings and the uncoupled intermediate support); the
-    torsional modes move by less than 4 % (model notes I-16: 106.8 ... 110.7 Hz for bearings
-    from 1e8 N/m to rigid)."""
+    torsional modes move by less than 4 % (assumption I-16, docs/model.md: 106.4 ... 110.7 Hz for
+    bearings from 1e8 N/m to rigid)."""
     from dataclasses import replace
 
     paper = load_driveline("paper-2020")
@@ -234,6 +237,10 @@ TWO = "[[inertia]]\nname = 'a'\ninertia = 1\n[[inertia]]\nname = 'b'\ninertia = 
     ("text", "message"),
     [
         (TWO + "[[shaft]]\nbetween = ['a', 'a']\nk = 1\n", "two different inertias"),
+        (
+            TWO + "[[gear]]\ninput = 'a'\noutput = 'c'\nratio = 2\n",
+            "'c' is not a declared [[inertia]] (<model>: gear[0].output)",
+        ),
         (TWO + "[[u_joint]]\ninput = 'a'\noutput = 'a'\nangle_deg = 1\n", "input and output"),
         (TWO + "[damping]\nmodel = 'modal'\nratio = -0.1\n", "must not be negative"),
         (TWO + "[[inertia]]\nname = 'c'\ninertia = 1\nstation = 'x/y'\n", "must be letters"),

@@ -10,7 +10,7 @@ import pytest
 from torsionlab.model.description import load_driveline, parse_driveline
 from torsionlab.model.output import write_sweep
 from torsionlab.model.simulate import stepped_sweep
-from torsionlab.processing.resultsfile import read_results
+from torsionlab.processing.results import read_results
 
 J_A, J_B, K, ZETA = 0.1, 0.3, 1.0e4, 0.05  # kg m^2, kg m^2, N m/rad, shaft damping ratio
 TORQUE_AMPLITUDE = 5.0  # N m, 2nd order of the input

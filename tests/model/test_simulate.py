@@ -54,7 +54,8 @@ def harmonic_rms(driveline, rpm):
 
 
 def test_common_period():
-    assert common_period_revolutions([2.0, 2 / 1.35, 10 / 1.35]) == 27  # model notes I-27
+    # The paper's orders repeat after 27 input revolutions (assumption I-27, docs/model.md).
+    assert common_period_revolutions([2.0, 2 / 1.35, 10 / 1.35]) == 27
     assert common_period_revolutions([2.0]) == 1
 
 
@@ -111,7 +112,7 @@ def test_fast_path_matches_the_reference_path(paper, rpm, bodies):
 
 def test_lines_at_1500_rpm(paper):
     """At 1500 rpm the torsional spectrum shows the 2nd order (50 Hz), the U-joint line
-    (37.04 Hz) and the mesh (185.19 Hz) at those frequencies (known-answers.md)."""
+    (37.04 Hz) and the mesh (185.19 Hz) at those frequencies (Xu, Zhu, Xia 2020, section 3.1 and eq. 35)."""
     period = 27 * 60 / 1500  # 1.08 s: every line on a bin of a 1.08 s window
     result = runup(paper, rpm_start=1500, rpm_stop=1500, duration_s=1.0 + 3 * period,
                    sample_rate=2000.0)  # fmt: skip

@@ -1,5 +1,5 @@
-"""Computed order tracking against the MathWorks documentation examples (known-answers.md):
-order magnitudes within 1 %.
+"""Computed order tracking against the MathWorks documentation examples: order magnitudes
+within 1 %.
 
 Source: MathWorks, Signal Processing Toolbox documentation, examples of ``ordertrack``,
 ``orderwaveform`` and ``rpmordermap`` (magnitudes reported as RMS, amplitude / sqrt(2)).

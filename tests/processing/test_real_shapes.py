@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 from torsionlab.acquisition.pulses import PulseEdgeDetector
-from torsionlab.processing.runprocess import ProcessingParameters, process_run, write_results
+from torsionlab.processing.parameters import ProcessingParameters
+from torsionlab.processing.results import write_results
+from torsionlab.processing.runprocess import process_run
 from torsionlab.processing.sweeps import detect_sweeps
 
 from support.rigs import Rig, sine_tacho
@@ -212,7 +214,7 @@ class TestCommandLine:
 
 
 def test_results_file_reads_back_the_sweeps_and_the_report_lists_them(tmp_path):
-    from torsionlab.processing.resultsfile import read_results
+    from torsionlab.processing.results import read_results
     from torsionlab.reports.report import _sweeps_section
 
     rig = Rig()

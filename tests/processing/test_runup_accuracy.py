@@ -1,7 +1,9 @@
-"""The issue's accuracy case: a run-up 1000 -> 3500 rpm of a known 3-mode torsional system excited
-by the 2nd order, recorded through a 60-PPR encoder with an 80 MHz counter (the virtual bench),
-processed to RMS per 25 rpm and resonances; clean, and with 0.2 % missing pulses, 0.1 % double
-pulses and a 0.5 degree tape butt joint."""
+"""Accuracy of the whole chain on a known answer: a run-up 1000 -> 3500 rpm of a known 3-mode
+torsional system excited by the 2nd order, recorded through a 60-PPR encoder with an 80 MHz
+counter (the virtual bench), processed to RMS per 25 rpm and resonances; clean, and with 0.2 %
+missing pulses, 0.1 % double pulses and a 0.5 degree tape butt joint. The resonances lie within
+0.5 % of the steady-state truth's, the RMS at them within 3 %, the first mode's damping within
+15 %."""
 
 from __future__ import annotations
 

@@ -10,7 +10,7 @@ from torsionlab.processing.spectra import amplitude_spectrum, excitation_lines, 
 
 
 def test_the_papers_lines_at_1500_rpm():
-    """Xu, Zhu, Xia (2020), via known-answers.md: at 1500 rpm the 2nd order of the input at
+    """Xu, Zhu, Xia (2020), section 3.1 and eq. (35): at 1500 rpm the 2nd order of the input at
     50 Hz, the U-joint line at twice the drive-shaft speed (ratio 1/1.35) at 37.04 Hz and the
     mesh of the 10-tooth pinion on the drive shaft at 185.19 Hz."""
     lines = excitation_lines(

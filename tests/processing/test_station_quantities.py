@@ -9,8 +9,8 @@ import pytest
 from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
 from torsionlab.acquisition.runfile.writer import RunWriter
 from torsionlab.processing.quantities import station_quantity
-from torsionlab.processing.resultsfile import read_results
-from torsionlab.processing.runprocess import process_run, write_results
+from torsionlab.processing.results import read_results, write_results
+from torsionlab.processing.runprocess import process_run
 
 PPR = 60
 FS = 2000.0  # Hz

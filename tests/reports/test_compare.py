@@ -18,16 +18,11 @@ from torsionlab.cli import app, main
 from torsionlab.model.description import load_driveline
 from torsionlab.model.output import write_sweep
 from torsionlab.model.simulate import SweepResult
+from torsionlab.processing.parameters import ProcessingParameters
 from torsionlab.processing.peaks import find_resonances
 from torsionlab.processing.quantities import channel_attributes
-from torsionlab.processing.resultsfile import read_results
+from torsionlab.processing.results import RunResults, StationResult, read_results, write_results
 from torsionlab.processing.rpmbins import RpmCurve
-from torsionlab.processing.runprocess import (
-    ProcessingParameters,
-    RunResults,
-    StationResult,
-    write_results,
-)
 from torsionlab.reports.compare import compare, curve_correlation, write_comparison
 
 MEASURED_HZ = (35.0, 55.7, 88.3)

@@ -1,0 +1,193 @@
+"""Commands on results: ``process``, ``compare``, ``report``."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+
+from torsionlab.cli._common import (
+    Force,
+    ModelName,
+    OrderList,
+    Tolerance,
+    order_list,
+    orders,
+    positive,
+    print_json,
+    print_peaks,
+)
+from torsionlab.errors import TorsionlabError, refuse_existing
+
+PANEL = "Analysis"
+
+app = typer.Typer()
+
+
+@app.command(rich_help_panel=PANEL)
+def process(
+    run: Annotated[Path, typer.Argument(metavar="RUN", help="Run file (.h5).")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Results file to write (.h5).")],
+    order: Annotated[
+        list[OrderList] | None,
+        typer.Option(
+            "--order",
+            parser=order_list,
+            metavar="ORDERS",
+            help="Orders of the input shaft to cut, e.g. 1,2,4 (or repeated); the first is "
+            "the primary one (the RMS curves' resonance frequencies). Default 2.",
+        ),
+    ] = None,
+    bin_rpm: Annotated[
+        float,
+        typer.Option(
+            "--bin-rpm", callback=positive("speed in rpm"), help="Width of the speed bins, rpm."
+        ),
+    ] = 25.0,
+    sweep_min_rpm: Annotated[
+        float | None,
+        typer.Option(
+            "--sweep-min-rpm",
+            callback=positive("speed in rpm"),
+            help="Smallest speed span of a sweep, rpm (default: a quarter of the run's range).",
+        ),
+    ] = None,
+    config: Annotated[
+        Path | None,
+        typer.Option(
+            "--config",
+            help=f"Bench configuration whose {escape('[[gear]]')} stages (teeth, U-joints) "
+            "label the excitation lines; by default the one stored in the run.",
+        ),
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the peaks as JSON.")] = False,
+    force: Force = False,
+) -> None:
+    """Speed, torsional vibration, RMS per rpm, order cuts, maps and resonances of a run.
+
+    Also the fixed-speed spectra of its steady stretches, with the excitation lines labelled.
+    """
+    from torsionlab.acquisition.benchconfig import load_bench_config
+    from torsionlab.processing.parameters import ProcessingParameters
+    from torsionlab.processing.results import write_results
+    from torsionlab.processing.runprocess import process_run
+
+    cut = orders(order) or (2.0,)
+    try:  # the parameters' own checks (the order resolution of the blocks)
+        parameters = ProcessingParameters(
+            order=cut[0], more_orders=cut[1:], bin_rpm=bin_rpm, sweep_min_rpm=sweep_min_rpm
+        )
+    except ValueError as exc:
+        raise TorsionlabError(str(exc), where="--order") from None
+    refuse_existing(out, force=force)  # before the work, not after it
+    layout = load_bench_config(config).shaft_layout if config is not None else None
+    results = process_run(run, parameters, layout=layout)
+    path = write_results(results, out, force=force)
+    for warning in results.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    summary = results.summary()
+    if as_json:
+        print_json(summary)
+        return
+    print_peaks(summary, run)
+    print(f"results: {path}")
+
+
+@app.command(rich_help_panel=PANEL)
+def compare(
+    measured: Annotated[
+        Path, typer.Argument(metavar="MEASURED", help="Results file of a measurement (process).")
+    ],
+    simulated: Annotated[
+        Path, typer.Argument(metavar="SIMULATED", help="Results file of the model (simulate).")
+    ],
+    station: Annotated[
+        list[str] | None, typer.Option("--station", help="Compare only this station (repeatable).")
+    ] = None,
+    order: Annotated[
+        float | None,
+        typer.Option(
+            "--order",
+            callback=positive("order"),
+            help="Order of the input the peaks refer to.",
+        ),
+    ] = None,
+    tolerance: Tolerance = 15.0,
+    out: Annotated[
+        Path | None,
+        typer.Option("-o", "--out", help="Folder for compare.json and the overlay CSVs."),
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the comparison as JSON.")] = False,
+    force: Force = False,
+) -> None:
+    """Match measured and simulated resonances and report the frequency errors."""
+    from torsionlab.processing.results import read_results
+    from torsionlab.reports.compare import compare as compare_results
+    from torsionlab.reports.compare import write_comparison
+
+    result = compare_results(
+        read_results(measured), read_results(simulated), stations=station, order=order,
+        tolerance=tolerance / 100,
+    )  # fmt: skip
+    if out is not None:
+        write_comparison(result, out, force=force)
+    if as_json:
+        print_json(result.summary())
+        return
+    print(f"{measured} against {simulated} (like quantities; matches within {tolerance:g} %):")
+    for pair in result.pairs:
+        shown = "-" if pair.correlation is None else f"{pair.correlation:.3f}"
+        print(
+            f"  compared {pair.measured.name} with {pair.simulated.name}: {pair.quantity} "
+            f"({pair.unit}), curve correlation {shown}"
+        )
+    for lone_curve in result.not_comparable:
+        m = lone_curve.measured
+        print(f"  not comparable: {m.name} ({m.quantity}, {m.unit}): {lone_curve.reason}")
+    print(f"  {'channel':<28} {'measured':>12} {'simulated':>12} {'error':>8} {'amplitude':>10}")
+    for mode in result.modes:
+        print(
+            f"  {mode.channel:<28} {mode.measured.frequency_hz:9.2f} Hz "
+            f"{mode.simulated.frequency_hz:9.2f} Hz {mode.error_pct:+7.2f} % "
+            f"{mode.amplitude_ratio:9.3g}x"
+        )
+    for lone in result.unmatched:
+        print(f"  unmatched {lone['side']}: {lone['channel']} {lone['frequency_hz']:.2f} Hz")
+
+
+@app.command(rich_help_panel=PANEL)
+def report(
+    measured: Annotated[
+        Path, typer.Argument(metavar="MEASURED", help="Results file of a measurement (process).")
+    ],
+    simulated: Annotated[
+        Path, typer.Argument(metavar="SIMULATED", help="Results file of the model (simulate).")
+    ],
+    out: Annotated[Path, typer.Option("-o", "--out", help="The report to write (.html).")],
+    model: ModelName = "paper-2020",
+    tolerance: Tolerance = 15.0,
+    family: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--family", help="Results of a further run (e.g. another torque fluctuation)."
+        ),
+    ] = None,
+    force: Force = False,
+) -> None:
+    """Self-contained HTML validation report (opens offline), with PNG/SVG figures beside it."""
+    from torsionlab.model.description import load_driveline
+    from torsionlab.processing.results import read_results
+    from torsionlab.reports.compare import compare as compare_results
+    from torsionlab.reports.report import write_report
+
+    refuse_existing(out, force=force)
+    m, s = read_results(measured), read_results(simulated)
+    driveline = load_driveline(model)
+    comparison = compare_results(m, s, tolerance=tolerance / 100)
+    others = [read_results(f) for f in family or []]
+    path, figures = write_report(m, s, comparison, driveline, out, family=others, force=force)
+    print(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB, {len(figures)} static figures in "
+          f"{figures[0].parent if figures else '-'})")  # fmt: skip

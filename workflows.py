@@ -1,0 +1,380 @@
+"""Whole jobs of the library, for the command line, notebooks and batch tasks alike.
+
+:func:`run_demo`
+    The built-in default end to end: record the reference paper's bench from the virtual
+    bench, process the run, sweep the ``paper-2020`` model, compare the two and write the
+    validation report (``torsionlab demo``).
+:func:`simulate_sweep`
+    A driveline model through a speed sweep into a results file (stepped) or a processed
+    run file (run-up) (``torsionlab simulate``).
+
+Nothing here prints: :func:`run_demo` reports its steps to an optional callback, and each
+function returns an object holding the paths it wrote and what it found.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> from torsionlab.model.description import load_driveline
+>>> out = pathlib.Path(tempfile.mkdtemp()) / "sweep.h5"
+>>> sim = simulate_sweep(load_driveline("paper-2020"), [1600.0, 1700.0], out, spectrum_rpm=None)
+>>> sim.mode, sim.points, sim.path == out
+('stepped', 2, True)
+>>> sorted(sim.summary()["cost"])
+['points', 'rhs_evaluations', 'settled', 'wall_s']
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from torsionlab._validate import one_of, positive_finite
+from torsionlab.acquisition.acquire import acquire
+from torsionlab.acquisition.benchconfig import load_bench_config
+from torsionlab.acquisition.recorder import RecordingStats
+from torsionlab.acquisition.runfile.inspection import RunSummary, inspect_run
+from torsionlab.errors import ModelError, RunFileError, refuse_existing
+from torsionlab.model.description import Driveline, load_driveline
+from torsionlab.model.output import write_runup, write_sweep
+from torsionlab.model.simulate import runup, steady_spectra, stepped_sweep
+from torsionlab.processing.results import RunResults, read_results, write_results
+from torsionlab.processing.runprocess import process_run
+from torsionlab.reports.compare import Comparison, compare, write_comparison
+from torsionlab.reports.report import write_report
+
+__all__ = [
+    "DEMO_BENCH",
+    "DEMO_MODEL",
+    "DEMO_RPM",
+    "DEMO_SPECTRUM_RPM",
+    "DemoResult",
+    "SimulationResult",
+    "run_demo",
+    "simulate_sweep",
+]
+
+#: The bench configuration the demo records (in the package's examples).
+DEMO_BENCH = "paper-2020-bench.toml"
+#: The model the demo sweeps.
+DEMO_MODEL = "paper-2020"
+#: The speeds of the demo's model sweep, rpm (the bench's run-up).
+DEMO_RPM = (1000.0, 3500.0)
+#: The steady speed of the demo's simulated spectra, rpm.
+DEMO_SPECTRUM_RPM = 1500.0
+
+SweepMode = Literal["stepped", "runup"]
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """What :func:`simulate_sweep` wrote and found.
+
+    Attributes
+    ----------
+    path : Path
+        The results file (stepped) or the run file (runup).
+    mode : {"stepped", "runup"}
+    model : str
+        The driveline's name.
+    results : RunResults
+        The resonances of the sweep (a run-up: its run file processed like a measurement).
+    wall_s : float
+        Wall time of the integration, s.
+    rhs_evaluations : int
+        Right-hand-side evaluations of the equations of motion.
+    points, settled : int or None
+        Stepped: the speeds swept and how many of them settled; None for a run-up.
+    """
+
+    path: Path
+    mode: SweepMode
+    model: str
+    results: RunResults
+    wall_s: float
+    rhs_evaluations: int
+    points: int | None = None
+    settled: int | None = None
+
+    def cost(self) -> dict[str, float | int]:
+        """What the integration took: ``wall_s``, ``rhs_evaluations`` (and, stepped,
+        ``points``, ``settled``)."""
+        cost: dict[str, float | int] = {
+            "wall_s": self.wall_s,
+            "rhs_evaluations": self.rhs_evaluations,
+        }
+        if self.points is not None and self.settled is not None:
+            cost |= {"points": self.points, "settled": self.settled}
+        return cost
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON summary: the results' (``RunResults.summary``) with ``cost``, ``mode``
+        and ``model``."""
+        return self.results.summary() | {
+            "cost": self.cost(),
+            "mode": self.mode,
+            "model": self.model,
+        }
+
+
+def _with_torque_amplitude(driveline: Driveline, amplitude: float) -> Driveline:
+    if not (np.isfinite(amplitude) and amplitude >= 0):
+        raise ValueError(f"torque_amplitude={amplitude!r} must be a finite number >= 0")
+    if driveline.excitation is None:
+        raise ModelError(
+            "has no [excitation] whose torque amplitude could be set",
+            where=driveline.source or driveline.name,
+        )
+    excitation = dataclasses.replace(driveline.excitation, torque_amplitude=amplitude)
+    return dataclasses.replace(driveline, excitation=excitation)
+
+
+def simulate_sweep(
+    model: Driveline,
+    rpm_grid: Sequence[float] | np.ndarray,
+    out: str | os.PathLike[str],
+    *,
+    mode: SweepMode = "stepped",
+    duration_s: float = 60.0,
+    spectrum_rpm: float | None = DEMO_SPECTRUM_RPM,
+    torque_amplitude: float | None = None,
+    force: bool = False,
+) -> SimulationResult:
+    """Sweep a driveline model through input speeds and write what it does.
+
+    Parameters
+    ----------
+    model : Driveline
+        The driveline (:func:`~torsionlab.model.description.load_driveline`).
+    rpm_grid : array_like
+        Input speeds, rpm, increasing. Stepped: steady state at each; runup: a ramp from
+        the first to the last.
+    out : str or os.PathLike
+        File to write (.h5): a results file (stepped) or a run file (runup); never
+        overwritten without ``force``.
+    mode : {"stepped", "runup"}
+    duration_s : float
+        Length of a run-up, s.
+    spectrum_rpm : float or None
+        Stepped: also the stations' spectra at this steady speed, rpm.
+    torque_amplitude : float, optional
+        Replaces the amplitude of the model's input torque harmonic, N m.
+    force : bool
+        Overwrite an existing ``out``.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ValueError
+        A bad argument (named); ``ModelError`` if the model cannot be simulated or a
+        run-up cannot be processed (its file is then removed).
+    """
+    one_of("mode", mode, ("stepped", "runup"))
+    grid = np.asarray(rpm_grid, dtype=float)
+    if grid.ndim != 1 or grid.size == 0:
+        raise ValueError(f"rpm_grid must be a non-empty list of speeds, got shape {grid.shape}")
+    bad = grid[~(np.isfinite(grid) & (grid > 0))]
+    if bad.size:
+        raise ValueError(f"rpm_grid must hold positive finite speeds (rpm), holds {bad[0]:g}")
+    if np.any(np.diff(grid) < 0):
+        raise ValueError("rpm_grid must increase")
+    duration_s = positive_finite("duration_s", duration_s)
+    if spectrum_rpm is not None:
+        spectrum_rpm = positive_finite("spectrum_rpm", spectrum_rpm)
+    refuse_existing(out, force=force)  # before the work, not after it
+    if torque_amplitude is not None:
+        model = _with_torque_amplitude(model, torque_amplitude)
+    out = Path(out)
+    if mode == "stepped":
+        sweep = stepped_sweep(model, grid)
+        spectra = None
+        if spectrum_rpm is not None:
+            found, window = steady_spectra(model, spectrum_rpm)
+            spectra = (spectrum_rpm, window, found)
+        path, results = write_sweep(sweep, model, out, spectra=spectra, force=force)
+        return SimulationResult(
+            path, "stepped", model.name, results, sweep.wall_s, sweep.rhs_evaluations,
+            points=int(grid.size), settled=int(sweep.settled.sum()),
+        )  # fmt: skip
+    simulated = runup(
+        model, rpm_start=float(grid[0]), rpm_stop=float(grid[-1]), duration_s=duration_s
+    )
+    path = write_runup(simulated, model, out, force=force)
+    try:
+        results = process_run(path)
+    except BaseException:
+        path.unlink(missing_ok=True)  # our own new file: nothing of the user's is lost
+        raise
+    return SimulationResult(
+        path, "runup", model.name, results, simulated.wall_s, simulated.rhs_evaluations
+    )
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    """What :func:`run_demo` wrote and found.
+
+    Attributes
+    ----------
+    out : Path
+        The folder of the demo's files.
+    bench_title : str
+        The title of the recorded bench configuration.
+    run_path : Path
+        The recorded run (``run.h5``).
+    recording : RecordingStats
+        The recording's totals.
+    run_summary : RunSummary
+        What ``torsionlab inspect`` shows of the run.
+    results_path : Path
+        The run's results (``results.h5``).
+    results : RunResults
+    simulation : SimulationResult
+        The model sweep (``simulated.h5``).
+    comparison_path : Path
+        The folder of ``compare.json`` and the overlay CSVs (``comparison/``).
+    comparison : Comparison
+    report_path : Path
+        The validation report (``report.html``).
+    figures : list of Path
+        Its static figures.
+    timings_s : dict of str to float
+        Wall time of each step, s: ``record``, ``process``, ``simulate``, ``compare``,
+        ``report``.
+    """
+
+    out: Path
+    bench_title: str
+    run_path: Path
+    recording: RecordingStats
+    run_summary: RunSummary
+    results_path: Path
+    results: RunResults
+    simulation: SimulationResult
+    comparison_path: Path
+    comparison: Comparison
+    report_path: Path
+    figures: list[Path]
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+class _Steps:
+    """Announces each step to the callback and times it."""
+
+    def __init__(self, progress: Callable[[str], None] | None) -> None:
+        self.progress = progress
+        self.timings: dict[str, float] = {}
+        self._current: tuple[str, float] | None = None
+
+    def start(self, name: str, what: str) -> None:
+        self.stop()
+        if self.progress is not None:
+            self.progress(what)
+        self._current = (name, time.perf_counter())
+
+    def stop(self) -> dict[str, float]:
+        if self._current is not None:
+            name, started = self._current
+            self.timings[name] = time.perf_counter() - started
+            self._current = None
+        return self.timings
+
+
+def run_demo(
+    out: str | os.PathLike[str],
+    *,
+    force: bool = False,
+    sweep_step: float = 10.0,
+    progress: Callable[[str], None] | None = None,
+) -> DemoResult:
+    """Run the built-in default end to end into the folder ``out``.
+
+    Records the paper's bench (``examples/paper-2020-bench.toml``) from the virtual bench
+    as fast as it computes (``run.h5``), processes it (``results.h5``), sweeps the
+    ``paper-2020`` model over the bench's speeds every ``sweep_step`` rpm
+    (``simulated.h5``, with the spectra at 1500 rpm), compares the two
+    (``comparison/``) and writes the validation report (``report.html``).
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        Folder for the files (made when missing).
+    force : bool
+        Overwrite the files of an earlier demo.
+    sweep_step : float
+        Speed step of the model sweep, rpm; at most the sweep's span (2500).
+    progress : callable, optional
+        Called with a line saying what the next step does, before each step.
+
+    Returns
+    -------
+    DemoResult
+
+    Examples
+    --------
+    >>> result = run_demo("demo-output", sweep_step=250)  # doctest: +SKIP
+    >>> [round(m.error_pct, 1) for m in result.comparison.modes]  # doctest: +SKIP
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise RunFileError("must be a folder for the demo's files", where=out)
+    low, high = DEMO_RPM
+    sweep_step = positive_finite("sweep_step", sweep_step)
+    if sweep_step > high - low:
+        raise ValueError(f"sweep_step={sweep_step!r} must be at most {high - low:g} rpm")
+    steps = _Steps(progress)
+
+    steps.start("record", f"recording {DEMO_BENCH} from the virtual bench")
+    with resources.as_file(resources.files("torsionlab") / "examples" / DEMO_BENCH) as path:
+        bench = load_bench_config(path)
+        source = bench.sources["bench"]
+        fast = dataclasses.replace(source, options={**source.options, "realtime": False})
+        bench = dataclasses.replace(bench, sources={**bench.sources, "bench": fast})
+        run_path, recording = acquire(bench, out / "run.h5", force=force)
+    run_summary = inspect_run(run_path)
+
+    steps.start("process", f"processing {run_path}")
+    results = process_run(run_path)
+    results_path = write_results(results, out / "results.h5", force=force)
+
+    grid = np.arange(low, high + sweep_step / 2, sweep_step)
+    steps.start("simulate", f"sweeping the {DEMO_MODEL} model at {grid.size} speeds")
+    model = load_driveline(DEMO_MODEL)
+    simulation = simulate_sweep(
+        model, grid, out / "simulated.h5", spectrum_rpm=DEMO_SPECTRUM_RPM, force=force
+    )
+
+    steps.start("compare", "comparing the measurement with the model")
+    measured, simulated = read_results(results_path), read_results(simulation.path)
+    comparison = compare(measured, simulated)
+    comparison_path = write_comparison(comparison, out / "comparison", force=force)
+
+    steps.start("report", "writing the validation report")
+    report_path, figures = write_report(
+        measured, simulated, comparison, model, out / "report.html", force=force
+    )
+    return DemoResult(
+        out=out,
+        bench_title=bench.title,
+        run_path=run_path,
+        recording=recording,
+        run_summary=run_summary,
+        results_path=results_path,
+        results=results,
+        simulation=simulation,
+        comparison_path=comparison_path,
+        comparison=comparison,
+        report_path=report_path,
+        figures=figures,
+        timings_s=steps.stop(),
+    )
