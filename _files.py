@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import stat
 import tempfile
 from collections.abc import Iterator
@@ -31,7 +32,15 @@ from pathlib import Path
 
 from torsionlab.errors import RunFileError, TorsionlabError, refuse_existing
 
-__all__ = ["atomic_output", "check_output", "sha256_file", "umask", "write_text_atomic"]
+__all__ = [
+    "atomic_folder",
+    "atomic_output",
+    "check_output",
+    "check_output_folder",
+    "sha256_file",
+    "umask",
+    "write_text_atomic",
+]
 
 
 def sha256_file(path: str | os.PathLike[str]) -> str:
@@ -126,6 +135,68 @@ def atomic_output(path: str | os.PathLike[str], *, force: bool = False) -> Itera
         if isinstance(exc, OSError) and not isinstance(exc, TorsionlabError):
             raise _unwritable(target, exc) from None
         raise
+
+
+def check_output_folder(path: str | os.PathLike[str], *, force: bool) -> Path:
+    """The checks before an output folder is written, as a path: refused if it is a file, or
+    a folder that is not empty (unless ``force``)."""
+    target = Path(path)
+    if target.exists() and not target.is_dir():
+        raise RunFileError("the output folder is a file", where=target)
+    if target.is_dir() and any(target.iterdir()) and not force:
+        raise RunFileError("output folder exists; use --force to replace it", where=target)
+    return target
+
+
+@contextmanager
+def atomic_folder(path: str | os.PathLike[str], *, force: bool = False) -> Iterator[Path]:
+    """Reserve a temporary folder beside ``path``, yield it to be filled, then rename it onto
+    ``path``: the folder appears whole or not at all, and an error removes what was written.
+
+    A folder that exists and is not empty is refused unless ``force``; with ``force`` it is
+    replaced whole once the new one is complete.
+
+    Raises
+    ------
+    RunFileError
+        If ``path`` is a file, a non-empty folder (without ``force``), or cannot be written.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> target = os.path.join(tempfile.mkdtemp(), "figures")
+    >>> with atomic_folder(target) as folder:
+    ...     _ = (folder / "a.svg").write_text("<svg/>")
+    >>> os.listdir(target)
+    ['a.svg']
+    """
+    target = check_output_folder(path, force=force)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        temporary = Path(
+            tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        )
+    except OSError as exc:
+        raise _unwritable(target, exc) from None
+    old = None
+    try:
+        yield temporary
+        os.chmod(temporary, 0o777 & ~umask())
+        if target.exists():
+            old = target.with_name(f"{temporary.name}.old")
+            os.replace(target, old)
+        os.replace(temporary, target)
+    except BaseException as exc:
+        shutil.rmtree(temporary, ignore_errors=True)
+        if old is not None and not target.exists():
+            os.replace(old, target)  # the earlier folder back
+            old = None
+        if isinstance(exc, OSError) and not isinstance(exc, TorsionlabError):
+            raise _unwritable(target, exc) from None
+        raise
+    finally:
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
 
 
 def write_text_atomic(

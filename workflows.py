@@ -36,12 +36,13 @@ from typing import Any, Literal
 
 import numpy as np
 
+from torsionlab._files import check_output
 from torsionlab._validate import one_of, positive_finite
 from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import load_bench_config
 from torsionlab.acquisition.recorder import RecordingStats
 from torsionlab.acquisition.runfile.inspection import RunSummary, inspect_run
-from torsionlab.errors import ModelError, RunFileError, refuse_existing
+from torsionlab.errors import ModelError, RunFileError
 from torsionlab.model.description import Driveline, load_driveline
 from torsionlab.model.output import write_runup, write_sweep
 from torsionlab.model.simulate import runup, steady_spectra, stepped_sweep
@@ -191,7 +192,7 @@ def simulate_sweep(
     duration_s = positive_finite("duration_s", duration_s)
     if spectrum_rpm is not None:
         spectrum_rpm = positive_finite("spectrum_rpm", spectrum_rpm)
-    refuse_existing(out, force=force)  # before the work, not after it
+    check_output(out, force=force)  # before the work, not after it
     if torque_amplitude is not None:
         model = _with_torque_amplitude(model, torque_amplitude)
     out = Path(out)

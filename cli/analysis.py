@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 from rich.markup import escape
 
+from torsionlab._files import check_output
 from torsionlab.cli._common import (
     Force,
     ModelName,
@@ -20,7 +21,7 @@ from torsionlab.cli._common import (
     print_json,
     print_peaks,
 )
-from torsionlab.errors import TorsionlabError, refuse_existing
+from torsionlab.errors import TorsionlabError
 
 PANEL = "Analysis"
 
@@ -82,7 +83,7 @@ def process(
         )
     except ValueError as exc:
         raise TorsionlabError(str(exc), where="--order") from None
-    refuse_existing(out, force=force)  # before the work, not after it
+    check_output(out, force=force)  # before the work, not after it
     layout = load_bench_config(config).shaft_layout if config is not None else None
     results = process_run(run, parameters, layout=layout)
     path = write_results(results, out, force=force)
@@ -183,7 +184,7 @@ def report(
     from torsionlab.reports.compare import compare as compare_results
     from torsionlab.reports.report import write_report
 
-    refuse_existing(out, force=force)
+    check_output(out, force=force)
     m, s = read_results(measured), read_results(simulated)
     driveline = load_driveline(model)
     comparison = compare_results(m, s, tolerance=tolerance / 100)

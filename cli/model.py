@@ -10,6 +10,7 @@ from typing import Annotated
 
 import typer
 
+from torsionlab._files import check_output
 from torsionlab.cli._common import (
     Force,
     ModelName,
@@ -23,7 +24,7 @@ from torsionlab.cli._common import (
     rpm_grid,
     rpm_range,
 )
-from torsionlab.errors import TorsionlabError, refuse_existing
+from torsionlab.errors import TorsionlabError
 
 PANEL = "Model"
 
@@ -180,7 +181,7 @@ def calibrate(
     names = [p.strip() for p in params.split(",") if p.strip()]
     if not names:
         raise TorsionlabError("name at least one shaft", where="--params")
-    refuse_existing(out, force=force)
+    check_output(out, force=force)
     driveline = load_driveline(model)
     result = fit(
         driveline, read_results(measured), names, tolerance=tolerance / 100, min_mac=min_mac

@@ -13,8 +13,9 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from torsionlab._files import check_output
 from torsionlab.cli._common import Force, console, fmt, positive, print_json, print_run_summary
-from torsionlab.errors import TorsionlabError, refuse_existing
+from torsionlab.errors import TorsionlabError
 
 if TYPE_CHECKING:
     from torsionlab.acquisition.recorder import Recorder, RecordingStats
@@ -66,7 +67,7 @@ def acquire(
 
     bench = load_bench_config(config)
     if rrd is not None:
-        refuse_existing(rrd, force=force)
+        check_output(rrd, force=force)
     status_console = Console(stderr=True)
     sinks = []
     if live or viewer_url or rrd:
@@ -212,7 +213,7 @@ def import_(
         if list_:
             _print_survey(survey(sources), console())
         if starter is not None:
-            refuse_existing(starter, force=force)  # before reading the files
+            check_output(starter, force=force)  # before reading the files
             write_text_atomic(starter, starter_config(sources, fs=fs), force=force)
             print(f"starter configuration: {starter} (check the lines marked CHECK)")
         return
@@ -269,7 +270,7 @@ def view(
     from torsionlab.reports.view import view as send
 
     if rrd is not None:
-        refuse_existing(rrd, force=force)
+        check_output(rrd, force=force)
     sent = send(file, spawn=rrd is None and viewer_url is None, url=viewer_url, rrd=rrd)
     where = ", ".join(str(x) for x in (rrd, viewer_url) if x) or "a spawned viewer"
     print(f"{file}: {sent:,} values sent to {where}")

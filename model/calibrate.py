@@ -60,8 +60,8 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
 
-from torsionlab._files import write_text_atomic
-from torsionlab.errors import ConfigError, ModelError, refuse_existing
+from torsionlab._files import check_output, write_text_atomic
+from torsionlab.errors import ConfigError, ModelError
 from torsionlab.model.description import Driveline
 from torsionlab.model.response import response_order, response_solver
 from torsionlab.processing.peaks import find_resonances
@@ -796,7 +796,7 @@ def write_calibrated(
         If the model was not read from a file.
     """
     out = Path(out)
-    refuse_existing(out, force=force)
+    check_output(out, force=force)
     source = calibration.driveline.source
     if not source:
         raise ConfigError("the model was not read from a file: nothing to rewrite", where=str(out))

@@ -30,7 +30,13 @@ from pathlib import Path
 import numpy as np
 
 import torsionlab
-from torsionlab._files import check_output, sha256_file, write_text_atomic
+from torsionlab._files import (
+    atomic_folder,
+    check_output,
+    check_output_folder,
+    sha256_file,
+    write_text_atomic,
+)
 from torsionlab.model.description import Driveline
 from torsionlab.model.modal import campbell, excitation_orders, modes
 from torsionlab.processing.results import ResultsFile
@@ -228,6 +234,7 @@ def write_report(
 
     target = Path(out)
     check_output(target, force=force)
+    figures_dir = check_output_folder(target.with_name(f"{target.stem}_figures"), force=force)
     figures = _figures(measured, simulated, comparison, driveline)
     if family:
         figures += _family(measured, family)
@@ -298,9 +305,8 @@ measured) / measured.</p>
 <h2>Model assumptions</h2><ul>{assumptions}</ul>
 </body></html>
 """
-    target.parent.mkdir(parents=True, exist_ok=True)
-    figures_dir = target.with_name(f"{target.stem}_figures")
-    figures_dir.mkdir(exist_ok=True)
-    static = _static(figures, figures_dir)
-    write_text_atomic(target, page, force=force)
+    # figures and page appear together: a failure or a kill leaves neither half-written
+    with atomic_folder(figures_dir, force=force) as folder:
+        static = [figures_dir / p.name for p in _static(figures, folder)]
+        write_text_atomic(target, page, force=force)
     return target, static

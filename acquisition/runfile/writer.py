@@ -44,6 +44,7 @@ import numpy as np
 
 import torsionlab
 from torsionlab._attrs import utc_now
+from torsionlab._files import check_output
 from torsionlab._validate import finite, positive_finite
 from torsionlab.acquisition.blocks import (
     FRAME_DTYPE,
@@ -63,7 +64,7 @@ from torsionlab.acquisition.channels import (
 )
 from torsionlab.acquisition.runfile import format as fmt
 from torsionlab.acquisition.runfile.appendtable import AppendTable, Column
-from torsionlab.errors import RunFileError, refuse_existing
+from torsionlab.errors import RunFileError
 
 __all__ = ["RunWriter", "partial_path"]
 
@@ -202,7 +203,7 @@ class RunWriter:
     def _check_outputs(self, force: bool) -> None:
         if force:
             return
-        refuse_existing(self.path, force=force)
+        check_output(self.path, force=force)
         if self.partial_path.exists():
             raise RunFileError(
                 "an unfinished recording is in the way; inspect or move it, or use --force",
