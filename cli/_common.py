@@ -275,6 +275,12 @@ Tolerance = Annotated[
         "--tolerance", callback=percent, help="Largest frequency difference of a match, %."
     ),
 ]
+MeasuredResults = Annotated[
+    Path, typer.Argument(metavar="MEASURED", help="Results file of a measurement (process).")
+]
+SimulatedResults = Annotated[
+    Path, typer.Argument(metavar="SIMULATED", help="Results file of the model (simulate).")
+]
 
 
 # -- printing -------------------------------------------------------------------------

@@ -12,8 +12,10 @@ from rich.markup import escape
 from torsionlab._files import check_output
 from torsionlab.cli._common import (
     Force,
+    MeasuredResults,
     ModelName,
     OrderList,
+    SimulatedResults,
     Tolerance,
     order_list,
     orders,
@@ -99,12 +101,8 @@ def process(
 
 @app.command(rich_help_panel=PANEL)
 def compare(
-    measured: Annotated[
-        Path, typer.Argument(metavar="MEASURED", help="Results file of a measurement (process).")
-    ],
-    simulated: Annotated[
-        Path, typer.Argument(metavar="SIMULATED", help="Results file of the model (simulate).")
-    ],
+    measured: MeasuredResults,
+    simulated: SimulatedResults,
     station: Annotated[
         list[str] | None, typer.Option("--station", help="Compare only this station (repeatable).")
     ] = None,
@@ -161,12 +159,8 @@ def compare(
 
 @app.command(rich_help_panel=PANEL)
 def report(
-    measured: Annotated[
-        Path, typer.Argument(metavar="MEASURED", help="Results file of a measurement (process).")
-    ],
-    simulated: Annotated[
-        Path, typer.Argument(metavar="SIMULATED", help="Results file of the model (simulate).")
-    ],
+    measured: MeasuredResults,
+    simulated: SimulatedResults,
     out: Annotated[Path, typer.Option("-o", "--out", help="The report to write (.html).")],
     model: ModelName = "paper-2020",
     tolerance: Tolerance = 15.0,

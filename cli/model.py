@@ -13,6 +13,7 @@ import typer
 from torsionlab._files import check_output
 from torsionlab.cli._common import (
     Force,
+    MeasuredResults,
     ModelName,
     RpmGrid,
     RpmRange,
@@ -152,9 +153,7 @@ def simulate(
 
 @app.command(rich_help_panel=PANEL)
 def calibrate(
-    measured: Annotated[
-        Path, typer.Argument(metavar="MEASURED", help="Results file of a measurement (process).")
-    ],
+    measured: MeasuredResults,
     params: Annotated[str, typer.Option("--params", help="Shafts to fit, e.g. k1,k11.")],
     out: Annotated[
         Path, typer.Option("-o", "--out", help="Calibrated model description to write (.toml).")

@@ -1,11 +1,16 @@
-"""Shared fixtures: channel declarations of every kind, synthetic run files, shared data."""
+"""Shared fixtures: channel declarations of every kind, synthetic run files, shared data;
+and the inputs that tests of a module and of its command share: replay files of three kinds,
+a measured/simulated pair of results files, a nonlinear sweep of the paper's model."""
 
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
+import scipy.io.wavfile
 
 from torsionlab.acquisition.channels import (
     CanBus,
@@ -15,8 +20,25 @@ from torsionlab.acquisition.channels import (
     SampledChannel,
 )
 from torsionlab.acquisition.synthetic import write_synthetic_run
+from torsionlab.model.description import load_driveline
+from torsionlab.model.output import write_sweep
+from torsionlab.model.simulate import SweepResult, stepped_sweep
 
-REPO = Path(__file__).resolve().parent.parent
+from support.drivelines import TRUE
+from support.paths import REPO
+from support.resonances import (
+    MEASURED_HZ,
+    OMEGA,
+    RADIUS,
+    RPM,
+    SIMULATED_HZ,
+    accelerometer,
+    curve,
+    results_file,
+    station_result,
+    write_curves,
+)
+
 # The real recordings: ../shared/data beside the checkout, or where TORSIONLAB_SHARED_DATA says.
 SHARED_DATA = Path(os.environ.get("TORSIONLAB_SHARED_DATA", REPO.parent / "shared" / "data"))
 
@@ -99,3 +121,88 @@ def synthetic_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     path = tmp_path_factory.mktemp("synthetic") / "run.h5"
     return write_synthetic_run(path, params=SyntheticRunUp(duration=4.0, rpm_stop=2000.0))
+
+
+@pytest.fixture
+def three_files(tmp_path):
+    """A headerless two-column export, an edge list and a stereo WAV, all at 1 kHz."""
+    first = tmp_path / "a.txt"
+    first.write_text("".join(f"{k}\t{-k}\n" for k in range(100)))
+    second = tmp_path / "b.txt"  # the same column names (none): told apart by the file
+    second.write_text("".join(f"{k * 2}\t{k * 3}\n" for k in range(100)))
+    edges = tmp_path / "edges.csv"
+    edges.write_text("t_edge_s\n" + "".join(f"{0.01 * k + 0.001}\n" for k in range(1, 60)))
+    wav = tmp_path / "w.wav"
+    scipy.io.wavfile.write(wav, 1000, np.zeros((100, 2), np.int16))
+    return first, second, edges, wav
+
+
+@pytest.fixture
+def pair(tmp_path):
+    measured = results_file(tmp_path / "measured.h5", "rear_axle_input", "rad", MEASURED_HZ,
+                            name="enc_rear_axle_input")  # fmt: skip
+    # the model has one more resonance, far from every measured one: left unmatched
+    simulated = results_file(tmp_path / "simulated.h5", "rear_axle_input", "rad",
+                             [*SIMULATED_HZ, 75.0], kind="simulated")  # fmt: skip
+    return measured, simulated
+
+
+@pytest.fixture
+def mixed(tmp_path):
+    """A bench with an encoder and a tangential accelerometer (radius 0.05 m) on one station,
+    an accelerometer without radius, one on the pinion body's z axis and one without axis
+    there, a laser vibrometer's angular velocity, an angle in degrees, a station the model
+    lacks; the model (written by write_sweep) with the same modes shifted by the offsets."""
+    angle_m, angle_s = curve(RPM, MEASURED_HZ), curve(RPM, [*SIMULATED_HZ, 75.0])
+    measured = write_curves(tmp_path / "measured.h5", [
+        station_result("enc_transmission_output", "transmission_output", "rad", angle_m),
+        station_result("acc_gearbox", "transmission_output", "m/s^2",
+                       RADIUS * OMEGA**2 * angle_m, kind="sampled",
+                       attributes=accelerometer(radius=RADIUS)),
+        station_result("acc_support", "drive_shaft", "m/s^2", OMEGA**2 * angle_m,
+                       kind="sampled", attributes=accelerometer()),
+        station_result("acc_pinion_z", "pinion_body", "m/s^2", 1e-3 * OMEGA**2 * angle_m,
+                       kind="sampled", attributes=accelerometer(axis="z")),
+        station_result("acc_pinion", "pinion_body", "m/s^2", 1e-3 * OMEGA**2 * angle_m,
+                       kind="sampled", attributes=accelerometer()),
+        station_result("lv_input", "input", "rad/s", OMEGA * angle_m, kind="sampled",
+                       attributes={"quantity": "angular_velocity"}),
+        station_result("angle_input_deg", "input", "deg", np.degrees(angle_m), kind="sampled",
+                       attributes={"quantity": "angle"}),
+        station_result("acc_housing", "housing", "m/s^2", OMEGA**2 * angle_m, kind="sampled",
+                       attributes=accelerometer(radius=RADIUS)),
+    ])  # fmt: skip
+    stations = ["drive_shaft", "input", "transmission_output"]
+    sweep = SweepResult(
+        rpm=RPM,
+        stations=stations,
+        rms=np.column_stack([angle_s] * 3),
+        windows=np.full(RPM.size, 2),
+        settled=np.ones(RPM.size, bool),
+        rhs_evaluations=0,
+        wall_s=0.0,
+        step_s=np.full(RPM.size, 1e-4),
+        velocity_rms=np.column_stack([OMEGA * angle_s] * 3),
+        acceleration_rms=np.column_stack([OMEGA**2 * angle_s] * 3),
+        body_translations=["pinion_body.x", "pinion_body.y", "pinion_body.z"],
+        body_acceleration_rms=np.column_stack([k * 1e-3 * OMEGA**2 * angle_s for k in (3, 2, 1)]),
+    )
+    simulated, _ = write_sweep(sweep, load_driveline("paper-2020"), tmp_path / "simulated.h5")
+    return measured, simulated
+
+
+@pytest.fixture(scope="session")
+def measured(tmp_path_factory):
+    """A 'measurement': the full nonlinear stepped sweep of the paper's torsional model (gear
+    bodies left out for speed) with k1 x 1.2 and k11 x 0.85, written as a results file."""
+    paper = replace(load_driveline("paper-2020"), bodies=())
+    truth = replace(
+        paper,
+        shafts=tuple(
+            replace(s, stiffness=s.stiffness * TRUE.get(s.name, 1.0)) for s in paper.shafts
+        ),
+    )
+    sweep = stepped_sweep(truth, np.arange(1000.0, 3500.0 + 1, 10.0))
+    path = tmp_path_factory.mktemp("calibrate") / "measured.h5"
+    write_sweep(sweep, truth, path)
+    return paper, path

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parent.parent
+from support.paths import REPO
 
 #: What each room may not import (prefixes of module names inside torsionlab).
 FORBIDDEN = {

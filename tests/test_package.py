@@ -14,7 +14,8 @@ import pytest
 
 import torsionlab
 
-REPO = Path(__file__).resolve().parent.parent
+from support.paths import REPO
+
 MODULES = sorted(m.name for m in pkgutil.walk_packages(torsionlab.__path__, "torsionlab."))
 
 

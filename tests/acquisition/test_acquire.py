@@ -19,9 +19,10 @@ from torsionlab.acquisition.runfile.inspection import inspect_run
 from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.acquisition.runfile.writer import partial_path
 from torsionlab.cli import main
-from torsionlab.errors import ConfigError
+from torsionlab.errors import ConfigError, SourceError
 
-DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"
+from support.bench import config
+from support.paths import DBC
 
 
 def live_config(tmp_path: Path, *, duration: float, channel: str, realtime: bool = True) -> Path:
@@ -162,3 +163,31 @@ def test_acquire_killed_after_5_s_keeps_at_least_4_s(tmp_path):
     assert acc.duration is not None and acc.duration >= 4.0
     assert summary.channel("can0").count >= 400
     assert summary.channel("enc").t_end >= 3.95
+
+
+def test_a_source_that_cannot_open_leaves_no_file(tmp_path):
+    text = (
+        '[[source]]\nname = "bus"\ntype = "can"\ninterface = "no-such-interface"\nchannel = "x"\n'
+        '[[sensor]]\nname = "can0"\nkind = "can"\nlive = { source = "bus" }\n'
+    )
+    out = tmp_path / "run.h5"
+    with pytest.raises(SourceError, match="cannot open the CAN bus"):
+        acquire(config(tmp_path, text), out)
+    assert not out.exists() and not partial_path(out).exists()
+    with pytest.raises(SourceError):  # and a second try is not blocked by a leftover
+        acquire(config(tmp_path, text), out)
+
+
+def test_a_wrong_database_still_publishes_the_recording(tmp_path):
+    wrong = tmp_path / "wrong.dbc"
+    wrong.write_text(
+        DBC.read_text().replace("BENCH_SPEED: 8", "BENCH_SPEED: 12").replace("0|16@1+", "80|16@1+")
+    )
+    text = (
+        '[[source]]\nname = "bench"\ntype = "virtual"\nduration = 1.0\nrealtime = false\n'
+        f'[[sensor]]\nname = "can0"\nkind = "can"\ndatabase = "{wrong}"\nlive = {{ source = "bench" }}\n'
+    )
+    path, stats = acquire(config(tmp_path, text), tmp_path / "run.h5")
+    assert path.exists() and any("BENCH_SPEED" in w for w in stats.warnings)
+    with open_run(path) as run:
+        assert run.can["can0"].n_frames == 100

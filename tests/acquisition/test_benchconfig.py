@@ -1,8 +1,7 @@
-"""Bench configuration: the examples load, and every mistake names the file and the field."""
+"""Bench configuration: the examples load, and every mistake names the file and the field;
+an accelerometer's radius and axis; a tacho's threshold levels."""
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import pytest
 
@@ -10,7 +9,7 @@ from torsionlab.acquisition.benchconfig import load_bench_config, parse_bench_co
 from torsionlab.acquisition.channels import CanBus, EncoderChannel, SampledChannel
 from torsionlab.errors import ConfigError
 
-EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+from support.paths import EXAMPLES
 
 BASE = """
 [[gear]]
@@ -170,3 +169,91 @@ def test_top_level_types(tmp_path):
 def test_missing_file(tmp_path):
     with pytest.raises(ConfigError, match="bench configuration not found"):
         load_bench_config(tmp_path / "none.toml")
+
+
+def sensor(extra: str, kind: str = "accelerometer") -> str:
+    return f"""
+[[sensor]]
+name = "acc_gearbox"
+kind = "{kind}"
+station = "transmission_output"
+fs = 1000.0
+{extra}
+"""
+
+
+@pytest.mark.parametrize(
+    ("extra", "radius", "axis"),
+    [
+        ("", None, ""),
+        ("radius = 0.05", 0.05, "tangential"),
+        ('radius = 0.05\naxis = "tangential"', 0.05, "tangential"),
+        ('axis = "z"', None, "z"),
+    ],
+)
+def test_radius_and_axis(extra, radius, axis):
+    (spec,) = parse_bench_config(sensor(extra), path="bench.toml").channel_specs()
+    assert isinstance(spec, SampledChannel)
+    assert (spec.radius, spec.axis) == (radius, axis)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ("radius = -0.05", "must be positive, got -0.05 (bench.toml: sensor 'acc_gearbox'.radius)"),
+        ('radius = "5 cm"', "must be a number"),
+        ('axis = "tangential"', "axis='tangential' needs the radius (m)"),
+        ('radius = 0.05\naxis = "z"', "is for the tangential axis, not axis='z'"),
+        ('axis = "w"', "axis='w' must be one of tangential, x, y, z"),
+    ],
+)
+def test_mistakes_name_the_sensor_and_key(extra, message):
+    with pytest.raises(ConfigError) as caught:
+        parse_bench_config(sensor(extra), path="bench.toml")
+    assert message in str(caught.value)
+    assert "acc_gearbox" in str(caught.value)
+
+
+def test_only_accelerometers_take_them():
+    with pytest.raises(ConfigError, match="radius"):
+        parse_bench_config(sensor('radius = 0.05\nquantity = "torque"', "analog"), path="b.toml")
+    with pytest.raises(ValueError, match="describe an acceleration channel"):
+        SampledChannel(name="t", fs=10.0, unit="N m", quantity="torque", radius=0.05)
+
+
+@pytest.mark.parametrize(
+    ("keys", "expected"),
+    [
+        ("", (None, None, 0.0)),
+        (
+            'threshold_low = "auto"\nthreshold_high = "auto"\nmin_peak_to_peak = 0.2',
+            (None, None, 0.2),
+        ),
+        ("threshold_low = 1.5\nthreshold_high = 3.5", (1.5, 3.5, 0.0)),  # as before
+        (
+            'threshold_low = 1.5\nthreshold_high = "auto"',
+            "threshold_high: cannot be automatic with threshold_low = 1.5",
+        ),
+        (
+            "threshold_high = 3.5",
+            "threshold_low: is required for a tacho with threshold_high = 3.5",
+        ),
+        (
+            "threshold_low = 1.5\nthreshold_high = 3.5\nmin_peak_to_peak = 1",
+            "min_peak_to_peak: goes with automatic thresholds only",
+        ),
+        ("min_peak_to_peak = -1", "min_peak_to_peak: must be >= 0"),
+        ('threshold_low = "automatic"\nthreshold_high = 2', "threshold_low: must be a number"),
+    ],
+)
+def test_tacho_level_keys(tmp_path, keys, expected):
+    text = f'[[sensor]]\nname = "kp"\nkind = "tacho"\nppr = 1\nfs = 1000.0\n{keys}\n'
+    if isinstance(expected, str):
+        with pytest.raises(ConfigError) as info:
+            parse_bench_config(text, path=tmp_path / "bench.toml")
+        field, _, what = expected.partition(": ")
+        assert what in info.value.message
+        assert (info.value.where or "").endswith(f"sensor 'kp'.{field}")
+        return
+    sensor = parse_bench_config(text, path=tmp_path / "bench.toml").sensor("kp")
+    assert (sensor.threshold_low, sensor.threshold_high, sensor.min_peak_to_peak) == expected

@@ -9,11 +9,14 @@ from torsionlab.acquisition.blocks import make_frames
 from torsionlab.acquisition.candecode import CanDecoder
 from torsionlab.errors import ConfigError
 
+from support.paths import DBC as BENCH_DBC
+
 DBC = """VERSION ""
 BO_ 256 BENCH_SPEED: 8 Bench
  SG_ InputSpeed : 0|16@1+ (0.25,0) [0|16383.75] "rpm" Logger
  SG_ InputTorque : 16|16@1- (0.1,0) [-3276.8|3276.7] "N m" Logger
 """
+
 
 J1939 = """VERSION ""
 BU_: Engine
@@ -128,3 +131,10 @@ def test_vectorized_decoding_equals_cantools_frame_by_frame():
         np.testing.assert_allclose(got, want)
 
     check()
+
+
+def test_blocks_without_data_frames_decode_to_nothing():
+    decoder = CanDecoder(BENCH_DBC.read_text(), "v.dbc")
+    remote = make_frames([0.0], [0x100], [b""], is_remote=True)
+    assert decoder.decode(remote).series == {}
+    assert decoder.decode(remote[:0]).series == {}

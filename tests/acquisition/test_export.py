@@ -4,7 +4,6 @@ that name the file and list the extensions, atomic output and --force for every 
 from __future__ import annotations
 
 import os
-from importlib.metadata import EntryPoint
 from pathlib import Path
 
 import pytest
@@ -14,12 +13,10 @@ from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import parse_bench_config
 from torsionlab.acquisition.export import export_mdf, export_run
 from torsionlab.acquisition.replay import CAN_LOG_WRITERS, CHANNEL_WRITERS, open_replay
-from torsionlab.acquisition.replay import registry as registry_module
-from torsionlab.acquisition.replay.registry import SuffixRegistry
 from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.errors import ConfigError, RunFileError
 
-DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"
+from support.paths import DBC
 
 
 @pytest.fixture(scope="module")
@@ -208,29 +205,3 @@ class TestPlugins:
                 export_run(run, tmp_path / "run.zzm")
         finally:
             CHANNEL_WRITERS.unregister(".zzm")
-
-
-class TestSuffixRegistry:
-    def test_entry_points_of_its_group_are_plug_ins(self, monkeypatch):
-        points = [
-            EntryPoint("zzp", "os.path:basename", "torsionlab.test"),
-            EntryPoint(".ZZQ", "os.path:dirname", "torsionlab.test"),
-            EntryPoint("txt", "os.path:join", "torsionlab.test"),  # a built-in wins
-        ]
-        asked = []
-
-        def entry_points(*, group):
-            asked.append(group)
-            return points
-
-        monkeypatch.setattr(registry_module, "entry_points", entry_points)
-        registry = SuffixRegistry("torsionlab.test", {".txt": "os.path:exists"})
-        assert registry.get(".txt") is os.path.exists and asked == []
-        assert registry.get(".zzp") is os.path.basename
-        assert registry.get(".zzq") is os.path.dirname
-        assert registry.suffixes() == [".txt", ".zzp", ".zzq"]
-        assert asked == ["torsionlab.test"]  # looked up once
-
-    def test_a_suffix_must_start_with_a_dot(self):
-        with pytest.raises(ValueError, match="suffix"):
-            SuffixRegistry("torsionlab.test", {"txt": "os.path:exists"})

@@ -5,7 +5,6 @@ spacing errors and missing teeth, and the speed frame through ``examples/virtual
 from __future__ import annotations
 
 import itertools
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,7 +26,8 @@ from torsionlab.acquisition.kinematics import (
 from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.acquisition.synthetic import SyntheticRunUp, write_synthetic_run
 
-DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"
+from support.paths import DBC
+
 TO_RAD = 2 * np.pi / 60.0
 
 

@@ -10,9 +10,9 @@ import pytest
 
 from torsionlab.cli import main
 
-rr = pytest.importorskip("rerun", reason="the view extra (rerun-sdk) is not installed")
+from support.paths import DBC
 
-DBC = Path(__file__).resolve().parents[2] / "examples" / "virtual-bench.dbc"
+rr = pytest.importorskip("rerun", reason="the view extra (rerun-sdk) is not installed")
 
 
 def rrd_rows(path: Path) -> Counter:

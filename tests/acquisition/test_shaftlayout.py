@@ -3,8 +3,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from torsionlab.acquisition.benchconfig import load_bench_config, parse_shaft_layout
@@ -19,7 +17,7 @@ from torsionlab.acquisition.shaftlayout import (
 from torsionlab.errors import ConfigError
 from torsionlab.model.description import load_driveline, parse_driveline
 
-EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+from support.paths import EXAMPLES
 
 # the [[gear]] array of tables written inline (top-level keys come first in a TOML file)
 TWO_STAGES = """gear = [

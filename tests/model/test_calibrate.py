@@ -1,25 +1,22 @@
-"""Calibration: known answers, identifiability, shape pairing, the command."""
+"""Calibration: known answers, identifiability, shape pairing."""
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from torsionlab.cli import app, main
 from torsionlab.errors import ConfigError, ModelError
 from torsionlab.model.calibrate import MAX_CONDITION, calibrate, mac
-from torsionlab.model.description import load_driveline, parse_driveline
-from torsionlab.model.output import write_sweep
+from torsionlab.model.description import parse_driveline
 from torsionlab.model.response import harmonic_response, response_order
-from torsionlab.model.simulate import stepped_sweep
 from torsionlab.processing.peaks import find_resonances
 from torsionlab.processing.results import ResultsFile, StationCurve, read_results
+
+from support.drivelines import TRUE
 
 #: Speed bins of a measured RMS curve, as ``process`` makes them (25 rpm).
 BIN_RPM = 25.0
@@ -188,28 +185,6 @@ def test_bad_arguments_name_what_is_wrong():
         calibrate(chain, elsewhere, ["k1"])
 
 
-# -- the paper's model: a nonlinear sweep as the measurement ------------------------------
-
-TRUE = {"k1": 1.2, "k11": 0.85}
-
-
-@pytest.fixture(scope="module")
-def measured(tmp_path_factory):
-    """A 'measurement': the full nonlinear stepped sweep of the paper's torsional model (gear
-    bodies left out for speed) with k1 x 1.2 and k11 x 0.85, written as a results file."""
-    paper = replace(load_driveline("paper-2020"), bodies=())
-    truth = replace(
-        paper,
-        shafts=tuple(
-            replace(s, stiffness=s.stiffness * TRUE.get(s.name, 1.0)) for s in paper.shafts
-        ),
-    )
-    sweep = stepped_sweep(truth, np.arange(1000.0, 3500.0 + 1, 10.0))
-    path = tmp_path_factory.mktemp("calibrate") / "measured.h5"
-    write_sweep(sweep, truth, path)
-    return paper, path
-
-
 def test_two_stiffness_factors_are_recovered(measured):
     paper, path = measured
     result = calibrate(paper, read_results(path), ["k1", "k11"])
@@ -233,84 +208,3 @@ def test_the_paper_model_fits_what_its_two_resonances_determine(measured):
     assert "moves no paired resonance" in result.fixed["k5"]
     assert all(result.factors[n] == 1.0 for n in result.fixed)
     assert result.factors["k11"] == pytest.approx(TRUE["k11"], rel=0.01)
-
-
-def test_calibrate_command(measured, tmp_path):
-    _, path = measured
-    out = tmp_path / "calibrated.toml"
-    runner = CliRunner()
-    args = ["calibrate", str(path), "--params", "k1,k5,k11", "--out", str(out)]
-    shown = runner.invoke(app, args)
-    assert shown.exit_code == 0, shown.output
-    assert "fixed at x1: k5: moves no paired resonance" in shown.stdout
-    assert "condition number" in shown.stdout and "singular values" in shown.stdout
-    assert "sensitivity d ln f / d ln k" in shown.stdout
-    text = out.read_text()
-    assert text.startswith("# Calibrated by torsionlab calibrate")
-    assert "# fixed at x1: k5" in text and "# conditioning of the fitted subset" in text
-
-    as_json = runner.invoke(app, [*args, "--json", "--force"])
-    assert as_json.exit_code == 0, as_json.output
-    summary = json.loads(as_json.stdout)
-    assert summary["fitted"] == ["k1", "k11"] and list(summary["fixed"]) == ["k5"]
-    assert summary["conditioning"]["condition_number"] < 10
-    assert len(summary["sensitivity"]["d_ln_f_d_ln_k"]) == len(summary["pairs"]) == 2
-    fitted = load_driveline(out)
-    stiffness = {s.name: s.stiffness for s in fitted.shafts}
-    assert stiffness["k1"] == pytest.approx(10023.75 * summary["factors"]["k1"], rel=1e-6)
-    assert stiffness["k5"] == 479e3
-
-
-def test_calibrate_command_errors(measured, tmp_path, capsys):
-    _, path = measured
-    base = ["calibrate", str(path), "--out", str(tmp_path / "x.toml")]
-    for extra, message in (
-        (["--params", "k99"], "no shaft called 'k99'"),
-        (["--params", "k1", "--min-mac", "2"], "must be in [0, 1], got 2.0 (--min-mac)"),
-        (["--params", "k1", "--tolerance", "0"], "(--tolerance)"),
-    ):
-        assert main([*base, *extra]) == 2
-        err = capsys.readouterr().err
-        assert err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
-        assert message in err
-    assert not (tmp_path / "x.toml").exists()
-
-
-# -- the demo's measurement ---------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def demo_results(tmp_path_factory):
-    """The demo's results file (the model sweep coarse: calibration reads only the
-    measurement)."""
-    out = tmp_path_factory.mktemp("demo")
-    assert main(["demo", "--out", str(out), "--sweep-step", "2500"]) == 0
-    return out / "results.h5"
-
-
-DEMO_PARAMS = "k1,k2,k3,k5,k7,k8,k9,k11"
-
-
-def test_demo_measurement_keeps_what_it_cannot_determine(demo_results, tmp_path, capsys):
-    """One resonance (55.4 Hz) pairs with the model's 58.6 Hz mode: k1 is fitted, the seven
-    others stay x1 and their stiffnesses are written unchanged. The demo's stand-in bench
-    gives every station the same amplitude, unlike the model's mode (MAC 0.27), so this
-    takes --min-mac 0; by default the command refuses and says why."""
-    out = tmp_path / "calibrated.toml"
-    args = ["calibrate", str(demo_results), "--params", DEMO_PARAMS]
-    assert main([*args, "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert "has another shape (MAC 0.27 < 0.8)" in err and not out.exists()
-
-    assert main([*args, "--out", str(out), "--min-mac", "0"]) == 0
-    shown = capsys.readouterr().out
-    assert shown.count("fixed at x1: ") == 7
-    # the 34.5 Hz peak sits at the sweep's start (the curve does not fall to half power
-    # below it): an edge resonance, left out of the fit, like the paper's first one
-    assert "unpaired measured 88." in shown and "34." not in shown.split("paired resonances")[1]
-    paper = {s.name: s.stiffness for s in load_driveline("paper-2020").shafts}
-    written = {s.name: s.stiffness for s in load_driveline(out).shafts}
-    for name in DEMO_PARAMS.split(",")[1:]:
-        assert written[name] == paper[name], name
-    assert written["k1"] == pytest.approx(paper["k1"] * (55.4 / 58.56) ** 2, rel=0.01)
-    assert "x0.8" in out.read_text().splitlines()[0]

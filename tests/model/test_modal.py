@@ -3,22 +3,13 @@ paper's chain (docs/model.md)."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
-from torsionlab.cli import main
 from torsionlab.model.description import load_driveline, parse_driveline
 from torsionlab.model.modal import campbell, excitation_orders, modes
 
-
-def chain(inertias, stiffnesses):
-    text = "".join(f'[[inertia]]\nname = "n{i}"\ninertia = {j!r}\n' for i, j in enumerate(inertias))
-    text += "".join(
-        f'[[shaft]]\nbetween = ["n{i}", "n{i + 1}"]\nk = {k!r}\n' for i, k in enumerate(stiffnesses)
-    )
-    return parse_driveline(text)
+from support.drivelines import chain
 
 
 @pytest.mark.parametrize(
@@ -139,80 +130,6 @@ def test_campbell_lines_of_the_paper():
     ]
 
 
-def test_modal_command(capsys):
-    assert main(["modal", "--rigid-mesh", "--json"]) == 0
-    summary = json.loads(capsys.readouterr().out)
-    assert summary["model"] == "paper-2020"
-    first = summary["modes"][1]
-    assert set(first) == {"frequency_hz", "damping_ratio", "dominant_stations", "shape"}
-    assert first["frequency_hz"] == pytest.approx(5.55, rel=5e-3)
-    assert main(["modal", "--model", "no-such-model"]) == 2
-    assert "no such model" in capsys.readouterr().err
-    assert main(["modal", "--fix", "bogus"]) == 2
-    assert "bogus" in capsys.readouterr().err
-
-
-@pytest.mark.parametrize(
-    ("text", "message"),
-    [
-        (
-            "[[inertia]]\nname = 'a'\ninertia = -1\n",
-            "must be positive, got -1 (<model>: inertia 'a'.inertia)",
-        ),
-        (
-            "[[inertia]]\nname = 'a'\ninertia = 1\n[[shaft]]\nbetween = ['a', 'b']\nk = 1\n",
-            "'b' is not a declared",
-        ),
-        (
-            "[[inertia]]\nname = 'a'\ninertia = 1\n[[inertia]]\nname = 'b'\ninertia = 1\n[[shaft]]\nbetween = ['a', 'b']\n",
-            "needs k, or shear_modulus",
-        ),
-        ("[[inertia]]\nname = 'a'\ninertia = 1\nspeed = 3\n", "unknown key 'speed'"),
-        ("[model]\nname = 1\n[[inertia]]\nname = 'a'\ninertia = 1\n", "must be a string"),
-        ("", "at least one [[inertia]]"),
-        ("x = [", "invalid TOML"),
-    ],
-)
-def test_bad_descriptions_name_the_field(text, message):
-    from torsionlab.errors import ConfigError
-
-    with pytest.raises(ConfigError) as info:
-        parse_driveline(text)
-    assert message in str(info.value)
-
-
-def test_shaft_from_geometry_and_eq12_damping():
-    """Eq. (12): k = G pi (D^4 - d^4) / (32 L) and c = 2 zeta sqrt(k Ja Jb / (Ja + Jb))."""
-    d = parse_driveline(
-        "[[inertia]]\nname = 'a'\ninertia = 0.002\n[[inertia]]\nname = 'b'\ninertia = 0.003\n"
-        "[[shaft]]\nbetween = ['a', 'b']\nshear_modulus = 79e9\nouter_diameter = 0.073\n"
-        "inner_diameter = 0.065\nlength = 0.6\ndamping_ratio = 0.05\n"
-    )
-    k = 79e9 * np.pi * (0.073**4 - 0.065**4) / (32 * 0.6)
-    assert d.shafts[0].stiffness == pytest.approx(k)
-    assert d.shafts[0].damping == pytest.approx(2 * 0.05 * np.sqrt(k * 0.002 * 0.003 / 0.005))
-
-
-def test_a_mesh_must_roll_without_slip():
-    """Speed ratios given against the teeth are refused; not given, they follow the teeth."""
-    from torsionlab.errors import ConfigError
-
-    text = (
-        "[[inertia]]\nname = 'p'\ninertia = 1\nspeed_ratio = 1\n"
-        "[[inertia]]\nname = 'g'\ninertia = 1\nspeed_ratio = 1\n"
-        "[[mesh]]\npinion = 'p'\ngear = 'g'\npinion_teeth = 10\ngear_teeth = 41\n"
-        "stiffness = 1e8\nlever = 0.02\n"
-    )
-    with pytest.raises(ConfigError, match="roll without slip"):
-        parse_driveline(text)
-    ok = parse_driveline(
-        text.replace("ratio = 1\n[[mesh]]", "ratio = 0.24390243902439024\n[[mesh]]")
-    )
-    assert ok.meshes[0].gear_teeth == 41
-    derived = parse_driveline(text.replace("speed_ratio = 1\n", ""))
-    assert derived.node("g").speed_ratio == pytest.approx(10 / 41)
-
-
 def test_gear_bodies_move_the_torsional_modes_little():
     """The pinion and gear translations and rocking on 5e8 N/m bearings: 21 coordinates (the
     paper's 26 less the three rigid couplings and the uncoupled intermediate support); the
@@ -228,134 +145,3 @@ def test_gear_bodies_move_the_torsional_modes_little():
         assert with_bodies[k].frequency_hz == pytest.approx(without[k].frequency_hz, rel=0.04)
     assert 106.8 < with_bodies[4].frequency_hz < 110.73
     assert any(s.startswith("pinion_body.") for m in with_bodies for s in m.dominant_stations)
-
-
-TWO = "[[inertia]]\nname = 'a'\ninertia = 1\n[[inertia]]\nname = 'b'\ninertia = 1\n"
-
-
-@pytest.mark.parametrize(
-    ("text", "message"),
-    [
-        (TWO + "[[shaft]]\nbetween = ['a', 'a']\nk = 1\n", "two different inertias"),
-        (
-            TWO + "[[gear]]\ninput = 'a'\noutput = 'c'\nratio = 2\n",
-            "'c' is not a declared [[inertia]] (<model>: gear[0].output)",
-        ),
-        (TWO + "[[u_joint]]\ninput = 'a'\noutput = 'a'\nangle_deg = 1\n", "input and output"),
-        (TWO + "[damping]\nmodel = 'modal'\nratio = -0.1\n", "must not be negative"),
-        (TWO + "[[inertia]]\nname = 'c'\ninertia = 1\nstation = 'x/y'\n", "must be letters"),
-        (
-            TWO.replace("name = 'b'", "name = 'b'\nstation = 's'").replace(
-                "name = 'a'", "name = 'a'\nstation = 's'"
-            ),
-            "already another",
-        ),
-        (TWO + "[excitation]\nnode = 'a'\ntorque_mean = 10\n", "run away"),
-        (
-            TWO + "[excitation]\nnode = 'a'\ntorque_mean = 10\n[[load]]\nnode = 'b'\nshare = 0.5\n",
-            "run away",
-        ),
-        (
-            TWO + "[[mesh]]\npinion = 'a'\ngear = 'b'\npinion_teeth = 10\ngear_teeth = 10\n"
-            "stiffness = 1e8\npressure_angle_deg = 95\nspiral_angle_deg = 10\npinion_radius = 0.04\n",
-            "[0, 90) degrees",
-        ),
-        (
-            TWO + "[[mesh]]\npinion = 'a'\ngear = 'b'\npinion_teeth = 10\ngear_teeth = 10\n"
-            "stiffness = 1e8\nstiffness_amplitude = 2e8\nlever = 0.02\n",
-            "below the mean stiffness",
-        ),
-        (
-            TWO + "[[mesh]]\npinion = 'a'\ngear = 'b'\npinion_teeth = 10\ngear_teeth = 10\n"
-            "stiffness = 1e8\nbacklash = -1e-4\nlever = 0.02\n",
-            "must not be negative",
-        ),
-    ],
-)
-def test_more_bad_descriptions(text, message):
-    """Review findings: inputs the parser let through before."""
-    from torsionlab.errors import ConfigError
-
-    with pytest.raises(ConfigError) as info:
-        parse_driveline(text)
-    assert message in str(info.value)
-
-
-def test_loops_are_refused():
-    from torsionlab.errors import ConfigError
-
-    loop = (
-        TWO
-        + "[[u_joint]]\ninput = 'a'\noutput = 'b'\nangle_deg = 2\n[[shaft]]\nbetween = ['a', 'b']\nk = 100\n"
-    )
-    with pytest.raises(ConfigError, match="move together"):
-        modes(parse_driveline(loop))
-    joints = (
-        TWO
-        + "[[u_joint]]\ninput = 'a'\noutput = 'b'\nangle_deg = 2\n[[u_joint]]\ninput = 'b'\noutput = 'a'\nangle_deg = 3\n"
-    )
-    with pytest.raises(ConfigError, match="closes a loop"):
-        modes(parse_driveline(joints))
-
-
-def test_u_joint_behind_a_speed_change_uses_its_own_shafts_ratio():
-    """A -rigid(referred gear)- B -U-joint- C with B, C at twice A's speed: C's angle is the
-    Cardan function of B's physical angle (review finding: the node's own ratio was used)."""
-    import math
-
-    from torsionlab.model.equations import compile_equations, node_state
-
-    text = (
-        "[[inertia]]\nname = 'a'\ninertia = 1\n"
-        "[[inertia]]\nname = 'b'\ninertia = 1\nspeed_ratio = 2\n"
-        "[[inertia]]\nname = 'c'\ninertia = 1\nspeed_ratio = 2\n"
-        "[[shaft]]\nbetween = ['a', 'b']\nk = 1e12\n"
-        "[[u_joint]]\ninput = 'b'\noutput = 'c'\nangle_deg = 30\n"
-    )
-    e = compile_equations(parse_driveline(text))
-    y = np.array([0.4, 0.0])
-    nodes = 3
-    theta, rate, d1, d2 = (np.empty(nodes) for _ in range(4))
-    node_state(y, e.params[0], e.params[2], e.params[3], theta, rate, d1, d2)
-    physical_b = 2 * 0.4
-    expected = math.atan2(math.tan(physical_b), math.cos(math.radians(30))) / 2
-    assert theta[2] == pytest.approx(expected, rel=1e-12)
-
-
-def test_physical_values_through_a_gear_stage_are_referred():
-    """Eqs. (4)-(8): a chain given in physical values with a rigid gear stage (ratio 1.35) has
-    the modes of its chain referred to the input shaft (J / i^2, k / i^2 behind the stage)."""
-    physical = parse_driveline(
-        "[model]\ninput = 'a'\nvalues = 'physical'\n"
-        "[[inertia]]\nname = 'a'\ninertia = 0.05\n[[inertia]]\nname = 'b'\ninertia = 0.2086\n"
-        "[[inertia]]\nname = 'c'\ninertia = 0.01\n[[inertia]]\nname = 'd'\ninertia = 0.5\n"
-        "[[shaft]]\nbetween = ['a', 'b']\nk = 5500\n"
-        "[[gear]]\ninput = 'b'\noutput = 'c'\nratio = 1.35\n"
-        "[[shaft]]\nbetween = ['c', 'd']\nk = 2000\n"
-    )
-    assert physical.node("d").speed_ratio == pytest.approx(1 / 1.35)
-    i2 = 1.35**2
-    referred = chain((0.05, 0.2086 + 0.01 / i2, 0.5 / i2), (5500, 2000 / i2))
-    np.testing.assert_allclose(
-        [m.frequency_hz for m in modes(physical)][1:],
-        [m.frequency_hz for m in modes(referred)][1:],
-        rtol=1e-9,
-    )
-
-
-def test_speed_ratios_that_disagree_are_refused():
-    from torsionlab.errors import ConfigError
-
-    text = (
-        "[[inertia]]\nname = 'a'\ninertia = 1\nspeed_ratio = 1\n"
-        "[[inertia]]\nname = 'b'\ninertia = 1\nspeed_ratio = 1\n"
-        "[[gear]]\ninput = 'a'\noutput = 'b'\nratio = 2\n"
-    )
-    with pytest.raises(ConfigError, match="speeds it links disagree"):
-        parse_driveline(text)
-    with pytest.raises(ConfigError, match="speeds it links disagree"):
-        parse_driveline(
-            "[[inertia]]\nname = 'a'\ninertia = 1\nspeed_ratio = 1\n"
-            "[[inertia]]\nname = 'b'\ninertia = 1\nspeed_ratio = 2\n"
-            "[[shaft]]\nbetween = ['a', 'b']\nk = 10\n"
-        )

@@ -1,17 +1,15 @@
 """Time integration of the driveline model: linear case against the harmonic solution and the
-modes, fast path against scipy's adaptive RK45, the 1500 rpm lines, and the simulate command."""
+modes, fast path against scipy's adaptive RK45, the 1500 rpm lines; the angle, angular
+velocity and acceleration of a two-DOF chain against its analytic steady state."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 
-import h5py
 import numpy as np
 import pytest
 
-from torsionlab.cli import main
-from torsionlab.model.description import Damping, load_driveline
+from torsionlab.model.description import Damping
 from torsionlab.model.equations import compile_equations
 from torsionlab.model.modal import modes
 from torsionlab.model.response import harmonic_response
@@ -24,10 +22,7 @@ from torsionlab.model.simulate import (
 from torsionlab.processing.peaks import find_resonances
 from torsionlab.processing.spectra import amplitude_spectrum
 
-
-@pytest.fixture(scope="module")
-def paper():
-    return load_driveline("paper-2020")
+from support.drivelines import J_A, J_B, RPM, TORQUE_AMPLITUDE, ZETA, K
 
 
 @pytest.fixture(scope="module")
@@ -130,70 +125,33 @@ def test_lines_at_1500_rpm(paper):
         assert amplitude[k] > 10 * neighbours.max(), line
 
 
-def test_simulate_command_stepped_and_runup(tmp_path, capsys):
-    out = tmp_path / "sweep.h5"
-    assert main(["simulate", "--rpm", "1600:1900:20", "--out", str(out), "--json"]) == 0
-    summary = json.loads(capsys.readouterr().out)
-    assert summary["mode"] == "stepped" and summary["cost"]["rhs_evaluations"] > 0
-    peaks = [p for p in summary["peaks"] if p["channel"] == "input" and not p["at_edge"]]
-    assert len(peaks) == 1 and peaks[0]["frequency_hz"] == pytest.approx(58.9, rel=0.01)
-    with h5py.File(out) as f:
-        assert f.attrs["model"] == "paper-2020" and len(f.attrs["model_sha256"]) == 64
-        assert f["stations/input/rms_vs_rpm/rms"].attrs["unit"] == "rad"
-    assert main(["simulate", "--rpm", "1600:1900:20", "--out", str(out)]) == 2
-    assert "exists" in capsys.readouterr().err
-
-    run = tmp_path / "runup.h5"
-    code = main(
-        ["simulate", "--mode", "runup", "--rpm", "1500:2000:10", "--duration", "6",
-         "--out", str(run), "--json"]
-    )  # fmt: skip
-    captured = capsys.readouterr()
-    assert code == 0, captured.err
-    summary = json.loads(captured.out)
-    low, high = summary["rpm_range"]
-    assert 1490 < low < 1560 and 1940 < high < 2010
-    # the run file is processed like a measurement: the 58.9 Hz resonance near 1767 rpm
-    peaks = [p for p in summary["peaks"] if p["channel"] == "enc_input" and not p["at_edge"]]
-    assert peaks and min(abs(p["frequency_hz"] - 58.9) for p in peaks) < 0.03 * 58.9
+# -- a two-DOF chain's quantities (tests/support/drivelines.py) --------------------------------
 
 
-@pytest.mark.parametrize(
-    ("args", "message"),
-    [
-        (["--rpm", "3500:1000:10"], "--rpm"),
-        (["--mode", "sideways"], "--mode"),
-        (["--td2", "-1"], "--td2"),
-        (["--model", "nope"], "no such model"),
-    ],
-)
-def test_simulate_refuses_bad_input(tmp_path, capsys, args, message):
-    assert main(["simulate", "--out", str(tmp_path / "x.h5"), *args]) == 2
-    assert message in capsys.readouterr().err
-    assert not (tmp_path / "x.h5").exists()
+def analytic(rpm: float) -> dict[str, complex]:
+    """Complex angle amplitude of each station at the 2nd order: (K - w^2 M + i w C) X = F,
+    C the shaft's damper (eq. 12: 2 zeta sqrt(k Ja Jb / (Ja + Jb))) and the load's speed
+    regulator (sum J / 2 s, the equations' SPEED_CONTROL_S) on b."""
+    w = 2 * rpm / 60 * 2 * np.pi
+    c = 2 * ZETA * np.sqrt(K * J_A * J_B / (J_A + J_B))
+    regulator = (J_A + J_B) / 2.0
+    stiffness = np.array([[K, -K], [-K, K]])
+    damping = np.array([[c, -c], [-c, c + regulator]])
+    x = np.linalg.solve(stiffness - w**2 * np.diag([J_A, J_B]) + 1j * w * damping,
+                        np.array([TORQUE_AMPLITUDE, 0.0]))  # fmt: skip
+    return {"input": x[0], "output": x[1]}
 
 
-@pytest.mark.parametrize("torque", [150.0, -150.0])
-def test_static_windup_is_an_equilibrium_on_either_flank(paper, torque):
-    """At the static wind-up, turning at the nominal speed with the harmonics off, nothing
-    accelerates; a negative mean torque closes the mesh on its coast flank (review finding)."""
-    from torsionlab.model.equations import rhs
-
-    driveline = replace(paper, excitation=replace(paper.excitation, torque_mean=torque))
-    equations = compile_equations(driveline)
-    omega = 150.0
-    y = np.concatenate([equations.static_q, np.zeros(equations.n)])
-    y[equations.n : equations.n + equations.torsional] = omega
-    out = np.empty_like(y)
-    run = equations.run_vector(omega, 0.0, 0.0, scale=0.0)
-    rhs(1.0, y, out, np.empty(equations.work_size()), *equations.params, run)
-    assert np.abs(out[equations.n :]).max() < 1e-3  # rad/s^2, m/s^2
-
-
-def test_runup_that_cannot_be_processed_leaves_no_file(tmp_path, capsys):
-    out = tmp_path / "short.h5"
-    code = main(["simulate", "--mode", "runup", "--rpm", "1500:1600:10", "--duration", "0.3",
-                 "--out", str(out)])  # fmt: skip
-    assert code == 2
-    assert "revolutions" in capsys.readouterr().err
-    assert not out.exists() and not list(tmp_path.iterdir())
+def test_velocity_and_acceleration_match_the_analytic_steady_state(two_dof):
+    """RMS angular velocity |X| w / sqrt(2) and acceleration |X| w^2 / sqrt(2) within 0.1 %;
+    the angle |X| / sqrt(2) within 1 % (its linear trend removal takes a little of it)."""
+    _, sweep = two_dof
+    assert sweep.settled.all()
+    for i, rpm in enumerate(RPM):
+        w = 2 * rpm / 60 * 2 * np.pi
+        for k, station in enumerate(sweep.stations):
+            rms = abs(analytic(rpm)[station]) / np.sqrt(2)
+            assert sweep.velocity_rms[i, k] == pytest.approx(w * rms, rel=1e-3), (rpm, station)
+            assert sweep.acceleration_rms[i, k] == pytest.approx(w**2 * rms, rel=1e-3)
+            assert sweep.rms[i, k] == pytest.approx(rms, rel=0.01)
+    assert sweep.body_translations == [] and sweep.body_acceleration_rms.shape == (RPM.size, 0)

@@ -1,7 +1,9 @@
-"""The HTML report: self-contained, opens in headless Chromium with no console errors."""
+"""The HTML report: self-contained, opens in headless Chromium with no console errors, shows
+what compare found on mixed stations."""
 
 from __future__ import annotations
 
+import html
 import re
 import shutil
 import subprocess
@@ -10,8 +12,11 @@ from pathlib import Path
 import pytest
 
 from torsionlab.cli import main
+from torsionlab.model.description import load_driveline
+from torsionlab.processing.results import read_results
+from torsionlab.reports.compare import compare
 
-from .test_compare import MEASURED_HZ, results_file
+from support.resonances import MEASURED_HZ, results_file
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -77,3 +82,17 @@ def test_report_renders_in_headless_chromium(report, tmp_path):
                     report.as_uri()], capture_output=True, timeout=180)  # fmt: skip
     assert shot.stat().st_size > 10_000
     Path(report.parent / "screenshot.png").write_bytes(shot.read_bytes())
+
+
+def test_report_shows_the_same(mixed, tmp_path):
+    from torsionlab.reports.report import write_report
+
+    measured, simulated = (read_results(p) for p in mixed)
+    result = compare(measured, simulated, tolerance=0.1)
+    path, _ = write_report(measured, simulated, result, load_driveline("paper-2020"),
+                           tmp_path / "report.html")  # fmt: skip
+    text = html.unescape(path.read_text())
+    assert "Not comparable" in text and "Curves compared" in text
+    for lone in result.not_comparable:
+        assert lone.reason in text
+    assert "acc_gearbox: acceleration (m\\u002fs^2) model" in text  # the overlay's trace

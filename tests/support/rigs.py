@@ -95,3 +95,8 @@ def sine_tacho(rig: Rig, fs: float, *, amplitude: float = 2.0, noise: float = 0.
     t = np.arange(round(rig.duration * fs)) / fs
     x = amplitude * np.sin(rig.angle(t))
     return x + np.random.default_rng(rig.seed + 7).normal(0.0, noise, t.size)
+
+
+def peak_frequency(f_n: float, zeta: float) -> float:
+    """Where |H| of one mode peaks, Hz."""
+    return f_n * np.sqrt(1 - 2 * zeta**2)

@@ -1,0 +1,60 @@
+"""Channel declarations refuse bad arguments with messages naming them."""
+
+from __future__ import annotations
+
+import hashlib
+
+import pytest
+
+from torsionlab.acquisition.channels import CanBus, CanSignal, EncoderChannel, SampledChannel
+
+
+class TestDeclarations:
+    @pytest.mark.parametrize(
+        ("kwargs", "message"),
+        [
+            ({"fs": 0}, "fs=0 must be a positive finite number"),
+            ({"fs": float("nan")}, "fs=nan"),
+            ({"name": "a/b"}, "name='a/b'"),
+            ({"name": ""}, "name=''"),
+            ({"quantity": "speed"}, "quantity='speed' must be one of"),
+            ({"dtype": "uint8"}, "dtype='uint8'"),
+            ({"sensitivity": float("inf")}, "sensitivity=inf"),
+        ],
+    )
+    def test_sampled_channel(self, kwargs, message):
+        args = {"name": "acc", "fs": 1000.0, "unit": "g", **kwargs}
+        with pytest.raises(ValueError, match=message):
+            SampledChannel(**args)
+
+    @pytest.mark.parametrize(
+        ("kwargs", "message"),
+        [
+            ({"ppr": 0}, "ppr=0 must be a positive integer"),
+            ({"ppr": 60.0}, "ppr=60.0"),
+            ({"speed_ratio": -1}, "speed_ratio=-1"),
+            ({"missing_teeth": (60,)}, "below ppr=60"),
+            ({"missing_teeth": (3, 3)}, "distinct"),
+            ({"timebase_hz": 0}, "timebase_hz=0"),
+            ({"edge": "up"}, "edge='up'"),
+            ({"tick_offset": 1.5}, "tick_offset=1.5"),
+        ],
+    )
+    def test_encoder_channel(self, kwargs, message):
+        with pytest.raises(ValueError, match=message):
+            EncoderChannel(**{"name": "enc", "ppr": 60, **kwargs})
+
+    def test_pulses_per_rev(self):
+        assert EncoderChannel(name="w", ppr=60, missing_teeth=(59, 58)).missing_teeth == (58, 59)
+        assert EncoderChannel(name="w", ppr=36, missing_teeth=(34, 35)).pulses_per_rev == 34
+        assert EncoderChannel(name="w", ppr=60, edge="both").pulses_per_rev == 120
+
+    def test_can_bus(self):
+        text = "BO_ 1 X: 8 Y\n"
+        bus = CanBus(name="can0", database_text=text)
+        assert bus.database_sha256 == hashlib.sha256(text.encode()).hexdigest()
+        assert bus.data_width == 8 and CanBus(name="fd", fd=True).data_width == 64
+        with pytest.raises(ValueError, match="more than once"):
+            CanBus(name="c", signals=(CanSignal(name="A.b"), CanSignal(name="A.b")))
+        with pytest.raises(ValueError, match="bitrate=0"):
+            CanBus(name="c", bitrate=0)

@@ -1,0 +1,83 @@
+"""The command line as a whole: help, version, the console script, shell completion, usage
+errors in one line, --debug for the traceback, -o/-f on every writing command."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import torsionlab
+from torsionlab.cli import main
+
+from support.cli import assert_one_line_error, run_cli
+
+
+def test_help_lists_every_command(capsys):
+    code, out, _ = run_cli(capsys, "--help")
+    assert code == 0
+    for name in ("inspect", "demo", "process", "modal", "simulate", "compare", "report", "view"):
+        assert name in out
+
+
+def test_no_arguments_shows_help(capsys):
+    code, out, _ = run_cli(capsys)
+    assert code == 0 and "inspect" in out
+
+
+def test_version(capsys):
+    code, out, _ = run_cli(capsys, "--version")
+    assert code == 0 and out.strip() == f"torsionlab {torsionlab.__version__}"
+
+
+def test_console_script_is_installed():
+    exe = shutil.which("torsionlab", path=str(Path(sys.executable).parent))
+    assert exe is not None
+    result = subprocess.run([exe, "--version"], capture_output=True, text=True, check=False)
+    assert result.returncode == 0 and result.stdout.startswith("torsionlab ")
+
+
+def test_inspect_missing_file_and_usage_errors(capsys, tmp_path):
+    code, _, err = run_cli(capsys, "inspect", str(tmp_path / "none.h5"))
+    assert_one_line_error(code, err, "file not found")
+    code, _, err = run_cli(capsys, "inspect")
+    assert_one_line_error(code, err, "Missing argument")
+    code, _, err = run_cli(capsys, "inspect", "x.h5", "--colour")
+    assert_one_line_error(code, err, "No such option")
+    code, _, err = run_cli(capsys, "frobnicate")
+    assert_one_line_error(code, err, "frobnicate")
+
+
+def test_debug_shows_the_traceback(capsys, tmp_path):
+    path = tmp_path / "notes.h5"
+    path.write_text("hello")
+    with pytest.raises(torsionlab.RunFileError):
+        main(["--debug", "inspect", str(path)])
+
+
+def test_every_writing_command_takes_out_and_force_short_forms(capsys):
+    for command in (
+        "acquire",
+        "import",
+        "process",
+        "simulate",
+        "compare",
+        "report",
+        "calibrate",
+        "demo",
+    ):
+        code, out, _ = run_cli(capsys, command, "--help")
+        assert code == 0
+        for short, long in (("-o", "--out"), ("-f", "--force")):
+            assert re.search(rf"{long}\s+{short}\s", out), (command, long)
+
+
+def test_shell_completion(capsys):
+    code, out, _ = run_cli(capsys, "--help")
+    assert "--install-completion" in out and "--show-completion" in out
+    code, out, _ = run_cli(capsys, "--show-completion", "bash")
+    assert code == 0 and "_TORSIONLAB_COMPLETE" in out

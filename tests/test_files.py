@@ -1,0 +1,169 @@
+"""Outputs (_files.py): every output command writes through one atomic helper, with the umask's
+mode, and on failure leaves neither a temporary file nor a half-written output
+(docs/architecture.md)."""
+
+from __future__ import annotations
+
+import errno
+import os
+import stat
+from pathlib import Path
+
+import pytest
+
+import torsionlab._files as files
+from torsionlab.errors import RunFileError
+
+from support.cli import assert_one_line_error, run_cli
+
+UMASK = 0o027  # not the usual 0o022: the modes below come from it, not from a default
+
+
+@pytest.fixture
+def umask():
+    old = os.umask(UMASK)
+    yield
+    os.umask(old)
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory, synthetic_run):
+    """A results file of the synthetic run and a short simulated sweep, written once."""
+    from torsionlab.cli import main
+
+    folder = tmp_path_factory.mktemp("inputs")
+    measured, simulated = folder / "measured.h5", folder / "simulated.h5"
+    assert main(["process", str(synthetic_run), "-o", str(measured)]) == 0
+    assert main(["simulate", "-o", str(simulated), "--rpm", "1000:2000:250"]) == 0
+    return synthetic_run, measured, simulated
+
+
+def _commands(inputs, out: Path) -> dict[str, tuple[list[str], list[Path]]]:
+    """Each output command: its arguments and the files it writes into ``out``."""
+    run, measured, simulated = (str(p) for p in inputs)
+    return {
+        "process": (["process", run, "-o", str(out / "r.h5")], [out / "r.h5"]),
+        "simulate": (
+            ["simulate", "-o", str(out / "s.h5"), "--rpm", "1000:1500:250"],
+            [out / "s.h5"],
+        ),
+        "compare": (
+            ["compare", measured, simulated, "-o", str(out / "cmp")],
+            [out / "cmp" / "compare.json"],
+        ),
+        "report": (
+            ["report", measured, simulated, "-o", str(out / "rep.html")],
+            [out / "rep.html", out / "rep_figures"],
+        ),
+    }
+
+
+def _mode(path: Path) -> int:
+    return stat.S_IMODE(path.stat().st_mode)
+
+
+@pytest.mark.parametrize("command", ["process", "simulate", "compare", "report"])
+def test_outputs_get_the_umasks_mode(tmp_path, capsys, inputs, umask, command):
+    args, written = _commands(inputs, tmp_path)[command]
+    code, _, err = run_cli(capsys, *args)
+    assert code == 0, err
+    for path in written:
+        assert path.exists(), path
+        for item in [path, *path.rglob("*")]:
+            expected = (0o777 if item.is_dir() else 0o666) & ~UMASK
+            assert _mode(item) == expected, (item, oct(_mode(item)))
+    leftovers = [p for p in tmp_path.rglob(".*") if p.name.endswith(".tmp") or ".tmp." in p.name]
+    assert leftovers == []
+
+
+def test_run_files_get_the_umasks_mode_too(tmp_path, umask):
+    from torsionlab.acquisition.synthetic import SyntheticRunUp, write_synthetic_run
+
+    path = write_synthetic_run(tmp_path / "run.h5", params=SyntheticRunUp(duration=1.0))
+    assert _mode(path) == 0o666 & ~UMASK
+
+
+class _DiskFull:
+    """``os`` as the atomic helper sees it, with a rename that fails as on a full disk."""
+
+    def __getattr__(self, name: str):
+        return getattr(os, name)
+
+    @staticmethod
+    def replace(source, target):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+
+@pytest.mark.parametrize("command", ["process", "simulate", "compare", "report"])
+def test_a_failed_output_leaves_nothing_behind(tmp_path, capsys, inputs, monkeypatch, command):
+    args, written = _commands(inputs, tmp_path)[command]
+    monkeypatch.setattr(files, "os", _DiskFull())
+    code, _, err = run_cli(capsys, *args)
+    assert_one_line_error(code, err, "No space left on device")
+    assert any(str(p) in err for p in written), err  # names the output
+    assert [p for p in tmp_path.rglob("*") if p.is_file()] == []
+
+
+def test_an_existing_output_is_kept_when_a_forced_rewrite_fails(
+    tmp_path, capsys, inputs, monkeypatch
+):
+    args, (target,) = _commands(inputs, tmp_path)["process"]
+    target.write_bytes(b"the earlier results")
+    monkeypatch.setattr(files, "os", _DiskFull())
+    code, _, err = run_cli(capsys, *args, "--force")
+    assert code == 2, err
+    assert target.read_bytes() == b"the earlier results"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5"]
+
+
+@pytest.mark.parametrize("where", ["/dev/null", "folder"])
+def test_a_device_or_folder_is_never_replaced(tmp_path, capsys, inputs, where):
+    target = Path(where) if where.startswith("/") else tmp_path
+    args = ["process", str(inputs[0]), "-o", str(target), "--force"]
+    code, _, err = run_cli(capsys, *args)
+    assert_one_line_error(code, err, str(target))
+    assert target.exists() and not target.is_file()
+
+
+def test_a_folder_appears_whole_or_not_at_all(tmp_path):
+    target = tmp_path / "figures"
+    with pytest.raises(RuntimeError), files.atomic_folder(target) as folder:
+        (folder / "a.png").write_bytes(b"half")
+        raise RuntimeError("killed while drawing")
+    assert list(tmp_path.iterdir()) == []
+    with files.atomic_folder(target) as folder:
+        (folder / "a.png").write_bytes(b"whole")
+    assert [p.name for p in target.iterdir()] == ["a.png"]
+
+
+def test_a_users_folder_is_replaced_only_with_force(tmp_path):
+    target = tmp_path / "figures"
+    target.mkdir()
+    (target / "mine.png").write_bytes(b"the user's")
+    with pytest.raises(RunFileError, match="use --force"), files.atomic_folder(target):
+        pass
+    assert (target / "mine.png").read_bytes() == b"the user's"
+    with files.atomic_folder(target, force=True) as folder:
+        (folder / "new.png").write_bytes(b"ours")
+    assert [p.name for p in target.iterdir()] == ["new.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["figures"]
+
+
+def test_a_failed_forced_folder_keeps_the_earlier_one(tmp_path):
+    target = tmp_path / "figures"
+    target.mkdir()
+    (target / "old.png").write_bytes(b"earlier")
+    with pytest.raises(RuntimeError), files.atomic_folder(target, force=True) as folder:
+        (folder / "new.png").write_bytes(b"half")
+        raise RuntimeError("disk full")
+    assert [p.name for p in target.iterdir()] == ["old.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["figures"]
+
+
+def test_the_umask_is_read_without_changing_it():
+    old = os.umask(0o077)
+    try:
+        assert files.umask() == 0o077
+        assert files.umask() == 0o077
+    finally:
+        os.umask(old)
