@@ -27,8 +27,13 @@ import shutil
 import stat
 import tempfile
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # Windows: outputs are not locked (docs/architecture.md)
+    fcntl = None  # type: ignore[assignment]
 
 from torsionlab.errors import RunFileError, TorsionlabError, refuse_existing
 
@@ -37,6 +42,9 @@ __all__ = [
     "atomic_output",
     "check_output",
     "check_output_folder",
+    "claim_output",
+    "command_scope",
+    "output_lock",
     "sha256_file",
     "umask",
     "write_text_atomic",
@@ -84,6 +92,103 @@ def check_output(path: str | os.PathLike[str], *, force: bool) -> Path:
     return target
 
 
+#: Locks this process holds: lock file -> (descriptor, depth), so that a command that claims
+#: its output and then writes it through atomic_output takes the lock once.
+_HELD: dict[Path, tuple[int, int]] = {}
+#: The scopes of the commands running (see command_scope); claims last until theirs ends.
+_SCOPES: list[ExitStack] = []
+
+
+def _lock_path(target: Path) -> Path:
+    return target.with_name(f".{target.name}.lock")
+
+
+@contextmanager
+def output_lock(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Hold an exclusive lock on an output while it is made: a second process (torsionlab or
+    a notebook) making the same output fails at once instead of silently replacing the first
+    one's result. The lock is ``.<name>.lock`` beside the output (``flock``; removed when
+    released); re-entrant within a process.
+
+    Raises
+    ------
+    RunFileError
+        If another process holds the lock (naming the output).
+    """
+    target = Path(path).absolute()
+    lock = _lock_path(target)
+    if fcntl is None:
+        yield
+        return
+    if lock in _HELD:
+        fd, depth = _HELD[lock]
+        _HELD[lock] = (fd, depth + 1)
+        try:
+            yield
+        finally:
+            fd, depth = _HELD[lock]
+            _HELD[lock] = (fd, depth - 1)
+        return
+    try:
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        fd = _acquire(lock, target)
+    except OSError as exc:
+        if isinstance(exc, TorsionlabError):
+            raise
+        raise _unwritable(target, exc) from None
+    _HELD[lock] = (fd, 1)
+    try:
+        yield
+    finally:
+        del _HELD[lock]
+        lock.unlink(missing_ok=True)
+        os.close(fd)
+
+
+def _acquire(lock: Path, target: Path) -> int:
+    """An open descriptor of ``lock`` holding its exclusive flock (the file at the path, not
+    one a releasing process has just unlinked)."""
+    assert fcntl is not None
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise RunFileError(
+                "another process is writing this output; wait for it or choose another name",
+                where=target,
+            ) from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)  # locked a file its holder has just removed: try again
+
+
+@contextmanager
+def command_scope() -> Iterator[None]:
+    """The lifetime of one command: outputs claimed within it stay locked until it ends."""
+    with ExitStack() as stack:
+        _SCOPES.append(stack)
+        try:
+            yield
+        finally:
+            _SCOPES.pop()
+
+
+def claim_output(path: str | os.PathLike[str], *, force: bool) -> Path:
+    """Check an output before the work (:func:`check_output`) and, within a
+    :func:`command_scope`, lock it until the command ends: a concurrent command making the
+    same output is refused before it does its work."""
+    target = check_output(path, force=force)
+    if _SCOPES:
+        _SCOPES[-1].enter_context(output_lock(target))
+    return target
+
+
 @contextmanager
 def atomic_output(path: str | os.PathLike[str], *, force: bool = False) -> Iterator[Path]:
     """Reserve a temporary file beside ``path``, yield its path to be written, then rename
@@ -115,6 +220,12 @@ def atomic_output(path: str | os.PathLike[str], *, force: bool = False) -> Itera
     'rpm,rms\\n'
     """
     target = check_output(path, force=force)
+    with output_lock(target):
+        yield from _replace_atomically(target)
+
+
+def _replace_atomically(target: Path) -> Iterator[Path]:
+    """The body of :func:`atomic_output`, with its output locked."""
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         handle, name = tempfile.mkstemp(

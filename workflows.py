@@ -36,7 +36,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from torsionlab._files import check_output
+from torsionlab._files import claim_output
 from torsionlab._validate import one_of, positive_finite
 from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import load_bench_config
@@ -192,7 +192,7 @@ def simulate_sweep(
     duration_s = positive_finite("duration_s", duration_s)
     if spectrum_rpm is not None:
         spectrum_rpm = positive_finite("spectrum_rpm", spectrum_rpm)
-    check_output(out, force=force)  # before the work, not after it
+    claim_output(out, force=force)  # before the work, not after it
     if torque_amplitude is not None:
         model = _with_torque_amplitude(model, torque_amplitude)
     out = Path(out)

@@ -26,6 +26,7 @@ from typing import Annotated
 import typer
 
 import torsionlab
+from torsionlab._files import command_scope
 from torsionlab.cli import analysis, demo, model, run
 from torsionlab.cli._common import CommandGroup, Settings, set_debug
 from torsionlab.errors import TorsionlabError
@@ -96,9 +97,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     settings = Settings()  # --debug sets it, wherever it stands
     command = typer.main.get_command(app)
     try:
-        result = command.main(
-            args=args, prog_name="torsionlab", standalone_mode=False, obj=settings
-        )
+        with command_scope():  # the outputs a command claims stay locked until it ends
+            result = command.main(
+                args=args, prog_name="torsionlab", standalone_mode=False, obj=settings
+            )
     except typer.Exit as exit_:
         return int(exit_.exit_code)
     except SystemExit as exit_:  # shell completion and its scripts end this way

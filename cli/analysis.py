@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 from rich.markup import escape
 
-from torsionlab._files import check_output
+from torsionlab._files import claim_output
 from torsionlab.cli._common import (
     Force,
     MeasuredResults,
@@ -85,7 +85,7 @@ def process(
         )
     except ValueError as exc:
         raise TorsionlabError(str(exc), where="--order") from None
-    check_output(out, force=force)  # before the work, not after it
+    claim_output(out, force=force)  # before the work, not after it
     layout = load_bench_config(config).shaft_layout if config is not None else None
     results = process_run(run, parameters, layout=layout)
     path = write_results(results, out, force=force)
@@ -178,7 +178,7 @@ def report(
     from torsionlab.reports.compare import compare as compare_results
     from torsionlab.reports.report import write_report
 
-    check_output(out, force=force)
+    claim_output(out, force=force)
     m, s = read_results(measured), read_results(simulated)
     driveline = load_driveline(model)
     comparison = compare_results(m, s, tolerance=tolerance / 100)

@@ -10,7 +10,7 @@ from typing import Annotated
 
 import typer
 
-from torsionlab._files import check_output
+from torsionlab._files import claim_output
 from torsionlab.cli._common import (
     Force,
     MeasuredResults,
@@ -180,7 +180,7 @@ def calibrate(
     names = [p.strip() for p in params.split(",") if p.strip()]
     if not names:
         raise TorsionlabError("name at least one shaft", where="--params")
-    check_output(out, force=force)
+    claim_output(out, force=force)
     driveline = load_driveline(model)
     result = fit(
         driveline, read_results(measured), names, tolerance=tolerance / 100, min_mac=min_mac

@@ -7,6 +7,8 @@ from __future__ import annotations
 import errno
 import os
 import stat
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -167,3 +169,77 @@ def test_the_umask_is_read_without_changing_it():
         assert files.umask() == 0o077
     finally:
         os.umask(old)
+
+
+_HOLD = """
+import sys, time
+from torsionlab._files import output_lock
+with output_lock(sys.argv[1]):
+    print("held", flush=True)
+    time.sleep(30)
+"""
+
+
+def test_an_output_another_process_is_making_is_refused_at_once(tmp_path, capsys, inputs):
+    target = tmp_path / "r.h5"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLD, str(target)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        refused = pytest.raises(RunFileError, match="another process is writing this output")
+        with refused, files.output_lock(target):
+            pass
+        code, _, err = run_cli(capsys, "process", str(inputs[0]), "-o", str(target))
+        assert_one_line_error(code, err, "another process is writing this output", str(target))
+        assert not target.exists()
+    finally:
+        holder.kill()
+        holder.wait(timeout=10)
+    with files.output_lock(target):  # free again once its holder is gone
+        pass
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_two_commands_on_one_output_do_not_both_succeed(tmp_path, inputs):
+    target = tmp_path / "r.h5"
+    command = [sys.executable, "-m", "torsionlab.cli", "process", str(inputs[0]), "-o"]
+    runs = [
+        subprocess.Popen([*command, str(target)], stderr=subprocess.PIPE, text=True)
+        for _ in range(2)
+    ]
+    results = sorted((r.wait(timeout=120), r.stderr.read()) for r in runs)
+    (ok, _), (refused, message) = results
+    assert (ok, refused) == (0, 2), results
+    assert message.startswith("error: ") and str(target) in message
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5"]
+
+
+def test_the_lock_is_reentrant_within_a_process(tmp_path):
+    target = tmp_path / "r.h5"
+    with files.output_lock(target), files.atomic_output(target) as temporary:
+        temporary.write_bytes(b"x")
+    assert target.read_bytes() == b"x" and sorted(p.name for p in tmp_path.iterdir()) == ["r.h5"]
+
+
+def _limited(size: int):
+    """A child's file-size limit (``ulimit -f``): writes beyond it fail with EFBIG."""
+    import resource
+
+    return lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+
+
+@pytest.mark.parametrize(
+    ("command", "limit"), [("process", 4096), ("simulate", 4096), ("compare", 16), ("report", 4096)]
+)
+def test_a_full_disk_gives_one_line_and_leaves_nothing(tmp_path, inputs, command, limit):
+    args, written = _commands(inputs, tmp_path)[command]
+    done = subprocess.run(
+        [sys.executable, "-m", "torsionlab.cli", *args],
+        capture_output=True, text=True, timeout=300, preexec_fn=_limited(limit),
+    )  # fmt: skip
+    assert done.returncode == 2, (done.returncode, done.stderr[-2000:])
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "File too large" in lines[0]
+    assert any(str(p) in lines[0] for p in written), lines
+    assert [p for p in tmp_path.rglob("*") if p.is_file()] == []

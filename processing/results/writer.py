@@ -22,6 +22,7 @@ Examples
 
 from __future__ import annotations
 
+import io
 import json
 import os
 from dataclasses import asdict
@@ -52,12 +53,17 @@ def write_results(results: RunResults, out: str | os.PathLike[str], *, force: bo
     """Write a results file through :func:`torsionlab._files.atomic_output` (a temporary
     file, then a rename); refuses to replace an existing file unless ``force``.
 
+    The HDF5 image is built in memory first (a results file holds curves, not samples: a few
+    MB), so a full disk or a file-size limit fails one plain write with a clean error instead
+    of leaving the HDF5 library with a half-extended file.
+
     Raises
     ------
     RunFileError
         If ``out`` exists (without ``force``) or cannot be written, naming it.
     """
-    with atomic_output(out, force=force) as temporary, h5py.File(temporary, "w") as f:
+    image = io.BytesIO()  # built in memory: a full disk then fails one plain write, cleanly
+    with h5py.File(image, "w") as f:
         f.attrs["format"] = lay.FORMAT_NAME
         f.attrs["format_version"] = lay.FORMAT_VERSION
         f.attrs["software_version"] = torsionlab.__version__
@@ -82,6 +88,8 @@ def write_results(results: RunResults, out: str | os.PathLike[str], *, force: bo
         units = {s.name: s.unit for s in results.stations}
         for k, r in enumerate(results.steady):
             _steady(steady.create_group(str(k)), r, units)
+    with atomic_output(out, force=force) as temporary:
+        temporary.write_bytes(image.getbuffer())
     return Path(out)
 
 
