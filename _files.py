@@ -21,6 +21,7 @@ Examples
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import os
 import shutil
@@ -226,6 +227,7 @@ def atomic_output(path: str | os.PathLike[str], *, force: bool = False) -> Itera
 
 def _replace_atomically(target: Path) -> Iterator[Path]:
     """The body of :func:`atomic_output`, with its output locked."""
+    _remove_stale(target)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         handle, name = tempfile.mkstemp(
@@ -246,6 +248,17 @@ def _replace_atomically(target: Path) -> Iterator[Path]:
         if isinstance(exc, OSError) and not isinstance(exc, TorsionlabError):
             raise _unwritable(target, exc) from None
         raise
+
+
+def _remove_stale(target: Path) -> None:
+    """Temporaries of ``target`` that a killed process left (its lock is ours now, so no
+    living process is writing them)."""
+    if target.parent.is_dir():
+        for stale in target.parent.glob(f".{glob.escape(target.name)}.????????.tmp*"):
+            if stale.is_dir():
+                shutil.rmtree(stale, ignore_errors=True)
+            else:
+                stale.unlink(missing_ok=True)
 
 
 def check_output_folder(path: str | os.PathLike[str], *, force: bool) -> Path:
@@ -282,6 +295,13 @@ def atomic_folder(path: str | os.PathLike[str], *, force: bool = False) -> Itera
     ['a.svg']
     """
     target = check_output_folder(path, force=force)
+    with output_lock(target):
+        _remove_stale(target)
+        yield from _swap_folder(target)
+
+
+def _swap_folder(target: Path) -> Iterator[Path]:
+    """The body of :func:`atomic_folder`, with its output locked."""
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         temporary = Path(

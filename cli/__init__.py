@@ -19,8 +19,11 @@ _common
 
 from __future__ import annotations
 
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Annotated
 
 import typer
@@ -91,16 +94,46 @@ def _usage_message(exc: Exception) -> str | None:
     return f"{exc.format_message()}{hint}"
 
 
+class Terminated(BaseException):
+    """A SIGTERM, raised in the main thread (a BaseException: no ``except Exception`` keeps
+    a command running)."""
+
+
+@contextmanager
+def _terminate_cleanly() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` while a command runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminated(signum: int, frame: object) -> None:
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``torsionlab`` console script; returns the exit code."""
     args = list(sys.argv[1:] if argv is None else argv)
     settings = Settings()  # --debug sets it, wherever it stands
     command = typer.main.get_command(app)
     try:
-        with command_scope():  # the outputs a command claims stay locked until it ends
+        # the outputs a command claims stay locked until it ends; a SIGTERM unwinds it like
+        # an error, so that its temporary files are removed
+        with command_scope(), _terminate_cleanly():
             result = command.main(
                 args=args, prog_name="torsionlab", standalone_mode=False, obj=settings
             )
+    except Terminated:
+        _error("terminated")
+        return 143
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
     except typer.Exit as exit_:
         return int(exit_.exit_code)
     except SystemExit as exit_:  # shell completion and its scripts end this way

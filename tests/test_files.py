@@ -243,3 +243,56 @@ def test_a_full_disk_gives_one_line_and_leaves_nothing(tmp_path, inputs, command
     assert len(lines) == 1 and lines[0].startswith("error: ") and "File too large" in lines[0]
     assert any(str(p) in lines[0] for p in written), lines
     assert [p for p in tmp_path.rglob("*") if p.is_file()] == []
+
+
+def test_a_killed_commands_temporary_is_cleaned_by_the_rerun(tmp_path, capsys, inputs):
+    stale = tmp_path / ".r.h5.k3j2h1g0.tmp.h5"  # what a SIGKILL between write and rename leaves
+    stale.write_bytes(b"half a results file")
+    (tmp_path / ".r.h5.lock").write_bytes(b"")  # and its lock file, no longer held
+    other = tmp_path / ".r.h5.x.k3j2h1g0.tmp"  # another output's: kept
+    other.write_bytes(b"not ours")
+    code, _, err = run_cli(capsys, "process", str(inputs[0]), "-o", str(tmp_path / "r.h5"))
+    assert code == 0, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [other.name, "r.h5"]
+
+
+_SLOW_WRITER = """
+import sys, time
+from contextlib import contextmanager
+import torsionlab.processing.results.writer as writer
+
+made = writer.atomic_output
+
+
+@contextmanager
+def slow(*args, **kwargs):
+    with made(*args, **kwargs) as temporary:
+        temporary.write_bytes(b"half")
+        print("writing", flush=True)
+        time.sleep(60)
+        yield temporary
+
+
+writer.atomic_output = slow
+from torsionlab.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_sigterm_unwinds_a_command_and_leaves_nothing(tmp_path, inputs):
+    import signal
+
+    target = tmp_path / "r.h5"
+    child = subprocess.Popen(
+        [sys.executable, "-c", _SLOW_WRITER, "process", str(inputs[0]), "-o", str(target)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert child.stdout.readline().strip() == "writing"  # the temporary file exists now
+        assert any(p.name.endswith(".tmp.h5") for p in tmp_path.iterdir())
+        child.send_signal(signal.SIGTERM)
+        assert child.wait(timeout=30) == 143
+    finally:
+        child.kill()
+    assert child.stderr.read().strip() == "error: terminated"
+    assert list(tmp_path.iterdir()) == []
