@@ -40,13 +40,15 @@ from torsionlab._files import claim_output
 from torsionlab._validate import one_of, positive_finite
 from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import load_bench_config
+from torsionlab.acquisition.kinematics import MAX_DURATION_S, MAX_RPM, MAX_TORQUE_NM
 from torsionlab.acquisition.recorder import RecordingStats
 from torsionlab.acquisition.runfile.inspection import RunSummary, inspect_run
-from torsionlab.errors import ModelError, RunFileError
+from torsionlab.errors import ModelError, ProcessingError, RunFileError
 from torsionlab.model.description import Driveline, load_driveline
 from torsionlab.model.output import write_runup, write_sweep
-from torsionlab.model.simulate import runup, steady_spectra, stepped_sweep
+from torsionlab.model.simulate import MAX_SWEEP_POINTS, runup, steady_spectra, stepped_sweep
 from torsionlab.processing.results import RunResults, read_results, write_results
+from torsionlab.processing.rpmbins import bin_width
 from torsionlab.processing.runprocess import process_run
 from torsionlab.reports.compare import Comparison, compare, write_comparison
 from torsionlab.reports.report import write_report
@@ -126,8 +128,11 @@ class SimulationResult:
 
 
 def _with_torque_amplitude(driveline: Driveline, amplitude: float) -> Driveline:
-    if not (np.isfinite(amplitude) and amplitude >= 0):
-        raise ValueError(f"torque_amplitude={amplitude!r} must be a finite number >= 0")
+    if not 0 <= amplitude <= MAX_TORQUE_NM:  # NaN fails too
+        raise ModelError(
+            f"torque_amplitude={amplitude!r} must be 0 ... {MAX_TORQUE_NM:g} N m",
+            where="torque_amplitude",
+        )
     if driveline.excitation is None:
         raise ModelError(
             "has no [excitation] whose torque amplitude could be set",
@@ -176,32 +181,38 @@ def simulate_sweep(
 
     Raises
     ------
-    ValueError
-        A bad argument (named); ``ModelError`` if the model cannot be simulated or a
-        run-up cannot be processed (its file is then removed).
+    ModelError
+        A bad argument, ``where`` naming it (``rpm_grid``, ``duration_s``,
+        ``spectrum_rpm``, ``torque_amplitude``; a sweep too large for the limits of
+        :mod:`~torsionlab.model.simulate`: ``rpm``); the model cannot be simulated; or a
+        run-up cannot be processed (its file is then removed). All before anything is
+        integrated or written, but the last.
     """
     one_of("mode", mode, ("stepped", "runup"))
-    grid = np.asarray(rpm_grid, dtype=float)
-    if grid.ndim != 1 or grid.size == 0:
-        raise ValueError(f"rpm_grid must be a non-empty list of speeds, got shape {grid.shape}")
-    bad = grid[~(np.isfinite(grid) & (grid > 0))]
-    if bad.size:
-        raise ValueError(f"rpm_grid must hold positive finite speeds (rpm), holds {bad[0]:g}")
-    if np.any(np.diff(grid) < 0):
-        raise ValueError("rpm_grid must increase")
-    duration_s = positive_finite("duration_s", duration_s)
-    if spectrum_rpm is not None:
-        spectrum_rpm = positive_finite("spectrum_rpm", spectrum_rpm)
+    grid = _speed_grid(rpm_grid, stepped=mode == "stepped")
+    if not 0 < duration_s <= MAX_DURATION_S:  # NaN fails too
+        raise ModelError(
+            f"duration_s={duration_s!r} must be in (0, {MAX_DURATION_S:g}] s", where="duration_s"
+        )
+    if spectrum_rpm is not None and not 0 < spectrum_rpm <= MAX_RPM:
+        raise ModelError(
+            f"spectrum_rpm={spectrum_rpm!r} must be in (0, {MAX_RPM:g}] rpm", where="spectrum_rpm"
+        )
     claim_output(out, force=force)  # before the work, not after it
     if torque_amplitude is not None:
         model = _with_torque_amplitude(model, torque_amplitude)
     out = Path(out)
     if mode == "stepped":
-        sweep = stepped_sweep(model, grid)
         spectra = None
-        if spectrum_rpm is not None:
-            found, window = steady_spectra(model, spectrum_rpm)
+        if spectrum_rpm is not None:  # first: the shorter job, refused before the sweep
+            try:
+                found, window = steady_spectra(model, spectrum_rpm)
+            except ModelError as exc:  # its limits: those of a run-up at that speed
+                if exc.where in ("rpm", "duration_s"):
+                    raise ModelError(exc.message, where="spectrum_rpm") from None
+                raise
             spectra = (spectrum_rpm, window, found)
+        sweep = stepped_sweep(model, grid)
         path, results = write_sweep(sweep, model, out, spectra=spectra, force=force)
         return SimulationResult(
             path, "stepped", model.name, results, sweep.wall_s, sweep.rhs_evaluations,
@@ -219,6 +230,34 @@ def simulate_sweep(
     return SimulationResult(
         path, "runup", model.name, results, simulated.wall_s, simulated.rhs_evaluations
     )
+
+
+def _speed_grid(rpm_grid: Sequence[float] | np.ndarray, *, stepped: bool) -> np.ndarray:
+    """The speeds of a sweep (rpm), checked: increasing, each within (0, MAX_RPM]; a
+    stepped sweep's at most MAX_SWEEP_POINTS, their step a valid speed bin of its results."""
+    grid = np.asarray(rpm_grid, dtype=float)
+    if grid.ndim != 1 or grid.size == 0:
+        raise ModelError(
+            f"must be a non-empty list of speeds, got shape {grid.shape}", where="rpm_grid"
+        )
+    bad = grid[~(np.isfinite(grid) & (grid > 0) & (grid <= MAX_RPM))]
+    if bad.size:
+        raise ModelError(
+            f"must hold speeds in (0, {MAX_RPM:g}] rpm, holds {bad[0]:g}", where="rpm_grid"
+        )
+    if np.any(np.diff(grid) < 0):
+        raise ModelError("must increase", where="rpm_grid")
+    if stepped and grid.size > MAX_SWEEP_POINTS:
+        raise ModelError(
+            f"holds {grid.size} speeds, more than {MAX_SWEEP_POINTS} for a stepped sweep",
+            where="rpm_grid",
+        )
+    if stepped and grid.size > 1:  # the results' speed bins are the grid's step
+        try:
+            bin_width(float(np.median(np.diff(grid))))
+        except ProcessingError as exc:
+            raise ModelError(f"its step {exc.message}", where="rpm_grid") from None
+    return grid
 
 
 @dataclass(frozen=True)

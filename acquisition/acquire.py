@@ -4,6 +4,13 @@
 :class:`~torsionlab.acquisition.recorder.Recorder` into a crash-safe
 :class:`~torsionlab.acquisition.runfile.writer.RunWriter` and finalizes the file when
 the duration ends, every source is finished, or the recording is stopped.
+
+On a full disk (or at the file size limit, ``ulimit -f``) the recording stops while
+:data:`MARGIN_FLUSHES` flush intervals of data still fit, the run file is finalized
+with everything up to that flush and a
+:class:`~torsionlab.acquisition.runfile.writer.DiskFullError` says what it keeps:
+``disk full: recording stopped at 3.5 s; the run keeps 0.0-3.5 s (c.h5)``. A recording
+is refused at the start when the room left cannot hold :data:`MIN_RECORD_S` of its data.
 """
 
 from __future__ import annotations
@@ -17,11 +24,16 @@ from pathlib import Path
 from torsionlab._attrs import utc_text
 from torsionlab.acquisition.benchconfig import BenchConfig
 from torsionlab.acquisition.recorder import Recorder, RecordingStats, Sink
-from torsionlab.acquisition.runfile.writer import RunWriter
+from torsionlab.acquisition.runfile.writer import DiskFullError, RunWriter
 from torsionlab.acquisition.sources import Source, open_source
 from torsionlab.errors import ConfigError
 
-__all__ = ["acquire", "live_sources"]
+__all__ = ["MARGIN_FLUSHES", "MIN_RECORD_S", "acquire", "live_sources"]
+
+#: Flush intervals of data kept free on the disk: the recording stops before less is left.
+MARGIN_FLUSHES = 4
+#: Seconds of data the disk must hold for a recording to start.
+MIN_RECORD_S = 10.0
 
 
 def live_sources(config: BenchConfig) -> list[Source]:
@@ -83,26 +95,70 @@ def acquire(
     -------
     (Path, RecordingStats)
         The finished run file and the recording's totals.
+
+    Raises
+    ------
+    DiskFullError
+        If the room left cannot hold :data:`MIN_RECORD_S` of data (nothing is written), or
+        the disk filled up during the recording: the message says when it stopped and what
+        the run file (named) keeps.
     """
     sources = live_sources(config)
     origin = time.time()
     info = dataclasses.replace(config.info, time_origin_utc=utc_text(origin))
     specs = config.channel_specs()
-    writer = RunWriter(out, specs, info=info, force=force, flush_interval=flush_interval)
+    writer = RunWriter(
+        out,
+        specs,
+        info=info,
+        force=force,
+        flush_interval=flush_interval,
+        margin_s=MARGIN_FLUSHES * flush_interval,
+        min_record_s=MIN_RECORD_S,
+    )
     recorder = Recorder(config, sources, [writer, *extra_sinks], origin_epoch=origin)
     if on_start is not None:
         on_start(recorder)
     try:
         stats = recorder.run(duration=duration, on_progress=on_progress)
+    except DiskFullError:
+        stats = recorder.stats
     except BaseException:
         if recorder.stats.samples + recorder.stats.edges + recorder.stats.frames == 0:
             writer.discard()  # nothing was recorded (a source did not open): leave nothing behind
         else:
             writer.close(publish=False)  # flushed and closed, kept as .partial.h5
         raise
-    writer.close()
+    full = writer.out_of_room
+    if full is not None and full.kept is None:  # nothing reached the disk: leave nothing
+        writer.discard()
+        raise _stopped(full, Path(out))
+    path = writer.close()
+    if writer.removed_leftover is not None:
+        stats.warnings.append(
+            f"removed {writer.removed_leftover}, left by an import that did not finish"
+        )
+    full = writer.out_of_room
+    if full is not None:
+        raise _stopped(full, path)
     try:  # checks that need the whole recording; the run file stands either way
         recorder.pipeline.finish()
     except ConfigError as exc:
         stats.warnings.append(str(exc))
-    return Path(out), stats
+    return path, stats
+
+
+def _stopped(full: DiskFullError, path: Path) -> DiskFullError:
+    """The one line of a recording the disk stopped: when, and what the file keeps."""
+    if full.kept is None:  # not one flush made it to the disk
+        path.unlink(missing_ok=True)
+        return full.restated(
+            "disk full: recording stopped before anything was written; no run file is left",
+            where=path,
+        )
+    start, end = full.kept
+    stopped = end if full.stopped_at is None else full.stopped_at
+    return full.restated(
+        f"disk full: recording stopped at {stopped:.1f} s; the run keeps {start:.1f}-{end:.1f} s",
+        where=path,
+    )

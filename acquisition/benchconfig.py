@@ -8,8 +8,10 @@ replay files), so a bench keeps one file. The format is documented in
 Everything is validated when the file is loaded: unknown keys, wrong types,
 missing values, unknown sensor kinds, stations absent from the shaft layout
 (the ``[[gear]]`` stages, read by :mod:`torsionlab.acquisition.shaftlayout`),
-sources that are not declared, and a database file that does not exist each
-raise :class:`~torsionlab.errors.ConfigError` naming the file and the field.
+sources that are not declared, a configuration without sensors, values beyond the
+documented limits (docs/bench-config.md, "Limits": ``ppr``, ``fs``, ``timebase_hz``...)
+and a file or database that is missing, not a regular file, too large or not UTF-8 text
+each raise :class:`~torsionlab.errors.ConfigError` naming the file and the field.
 
 Examples
 --------
@@ -38,14 +40,19 @@ from __future__ import annotations
 
 import hashlib
 import os
+import stat
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from torsionlab._tablecheck import TableChecker as _Checker
 from torsionlab.acquisition.channels import (
+    MAX_BITRATE,
+    MAX_FS_HZ,
+    MAX_RADIUS_M,
+    MAX_TIMEBASE_HZ,
     QUANTITIES,
     SAMPLE_DTYPES,
     CanBus,
@@ -53,11 +60,15 @@ from torsionlab.acquisition.channels import (
     EncoderChannel,
     RunInfo,
     SampledChannel,
+    at_most,
+    checked_ppr,
+    checked_speed_ratio,
 )
 from torsionlab.acquisition.shaftlayout import ShaftLayout, gear_stages
 from torsionlab.errors import ConfigError
 
 __all__ = [
+    "MAX_FILE_BYTES",
     "SENSOR_KINDS",
     "BenchConfig",
     "Binding",
@@ -66,7 +77,13 @@ __all__ = [
     "load_bench_config",
     "parse_bench_config",
     "parse_shaft_layout",
+    "read_file",
+    "read_text_file",
 ]
+
+#: Largest bench configuration, CAN database or model description read, bytes (16 MiB): the
+#: largest DBC files of whole vehicles are a few MiB; a file is read whole into memory.
+MAX_FILE_BYTES = 16 * 2**20
 
 #: The kinds of sensor a bench configuration may declare.
 SENSOR_KINDS: tuple[str, ...] = ("encoder", "tacho", "accelerometer", "analog", "can")
@@ -113,6 +130,12 @@ class SourceConfig:
     name: str
     type: str
     options: Mapping[str, Any] = field(default_factory=dict)
+    #: The file it was declared in, for errors (``"<bench config>"`` for text).
+    origin: str = "<bench config>"
+
+    def where(self, key: str = "") -> str:
+        """Where an option is declared, for errors: ``"bench.toml: source 'bench'.rpm_stop"``."""
+        return f"{self.origin}: source {self.name!r}" + (f".{key}" if key else "")
 
 
 @dataclass(frozen=True)
@@ -285,6 +308,40 @@ def _tacho_levels(
     return low, high
 
 
+def _bounded(
+    check: _Checker,
+    where: str,
+    key: str,
+    table: Mapping[str, Any],
+    bound: Callable[[str, float], Any],
+) -> Any:
+    """A number of ``table`` through the limit check ``bound(key, value)`` (None when
+    absent); a value beyond it fails naming the field ``{where}.{key}``."""
+    value = check.number(table, key, where)
+    if value is None:
+        return None
+    try:
+        return bound(key, table[key])
+    except ValueError as exc:
+        raise check.fail(f"{where}.{key}", str(exc)) from None
+
+
+def _sample_rate(key: str, value: float) -> float:
+    return at_most(key, float(value), MAX_FS_HZ, "Hz")
+
+
+def _timebase(key: str, value: float) -> float:
+    return at_most(key, float(value), MAX_TIMEBASE_HZ, "Hz")
+
+
+def _bitrate(key: str, value: float) -> float:
+    return at_most(key, float(value), MAX_BITRATE, "bit/s")
+
+
+def _radius(key: str, value: float) -> float:
+    return at_most(key, float(value), MAX_RADIUS_M, "m")
+
+
 def _build_sensor(
     table: dict[str, Any],
     name: str,
@@ -301,26 +358,30 @@ def _build_sensor(
         if "database" in table:
             database_path = (base / check.string(table, "database", where)).resolve()
             try:
-                raw = database_path.read_bytes()
-            except OSError as exc:
+                raw = read_file(database_path, what="CAN database")
+            except ConfigError as exc:
                 raise check.fail(
-                    f"{where}.database", f"cannot read {database_path}: {exc.strerror}"
+                    f"{where}.database", f"cannot read {database_path}: {exc.message}"
                 ) from None
             text = raw.decode("utf-8", errors="replace")
         fd = table.get("fd", False)
         if not isinstance(fd, bool):
             raise check.fail(f"{where}.fd", f"must be true or false, got {fd!r}")
-        bitrate = check.integer(table, "bitrate", where)
+        bitrate, data_bitrate = (
+            check.integer(table, key, where) for key in ("bitrate", "data_bitrate")
+        )
+        for key in ("bitrate", "data_bitrate"):
+            _bounded(check, where, key, table, _bitrate)
         # imported here: cantools brings python-can's file formats (asammdf, ...) along
         from torsionlab.acquisition.candecode import CanDecoder
 
-        signals = CanDecoder(text, database_path.name).signals if database_path else ()
+        signals = CanDecoder(text, str(database_path)).signals if database_path else ()
         spec: ChannelSpec = CanBus(
             name=name,
             fd=fd,
             signals=signals,
             bitrate=bitrate,
-            data_bitrate=check.integer(table, "data_bitrate", where),
+            data_bitrate=data_bitrate,
             database_name=database_path.name if database_path else "",
             database_text=text,
             database_sha256=hashlib.sha256(raw).hexdigest() if database_path else "",
@@ -328,7 +389,7 @@ def _build_sensor(
         return SensorConfig(name, kind, spec, live, replay, database_path=database_path)
 
     station = check.string(table, "station", where, "")
-    ratio = check.number(table, "speed_ratio", where)
+    ratio = _bounded(check, where, "speed_ratio", table, checked_speed_ratio)
     if ratio is None:
         if station and station not in ratios and kind in ("encoder", "tacho"):
             known = ", ".join(sorted(ratios))
@@ -340,10 +401,11 @@ def _build_sensor(
         ppr = check.integer(table, "ppr", where)
         if ppr is None:
             raise check.fail(f"{where}.ppr", "is required")
+        _bounded(check, where, "ppr", table, lambda _, value: checked_ppr(value))
         missing = _missing_teeth(
             table.get("missing_teeth", 0), ppr, check, f"{where}.missing_teeth"
         )
-        timebase = check.number(table, "timebase_hz", where)
+        timebase = _bounded(check, where, "timebase_hz", table, _timebase)
         spec = EncoderChannel(
             name=name,
             ppr=ppr,
@@ -355,7 +417,7 @@ def _build_sensor(
         )
         if kind == "encoder":
             return SensorConfig(name, kind, spec, live, replay)
-        fs = check.number(table, "fs", where)
+        fs = _bounded(check, where, "fs", table, _sample_rate)
         if fs is None:
             raise check.fail(f"{where}.fs", "is required for a tacho")
         low, high = _tacho_levels(table, check, where)
@@ -379,7 +441,7 @@ def _build_sensor(
             min_peak_to_peak=swing or 0.0,
         )
 
-    fs = check.number(table, "fs", where)
+    fs = _bounded(check, where, "fs", table, _sample_rate)
     if fs is None:
         raise check.fail(f"{where}.fs", "is required")
     if kind == "accelerometer":
@@ -407,7 +469,7 @@ def _build_sensor(
         sensitivity_unit=check.string(table, "sensitivity_unit", where, ""),
         serial=check.string(table, "serial", where, ""),
         dtype=dtype,
-        radius=check.number(table, "radius", where),
+        radius=_bounded(check, where, "radius", table, _radius),
         axis=check.string(table, "axis", where, ""),
     )
     return SensorConfig(name, kind, spec, live, replay, fs=fs)
@@ -451,11 +513,14 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
         if name in sources:
             raise check.fail(f"source {name!r}", "is declared twice")
         options = {k: v for k, v in table.items() if k not in _SOURCE_KEYS}
-        sources[name] = SourceConfig(name, check.string(table, "type", f"source {name!r}"), options)
+        kind = check.string(table, "type", f"source {name!r}")
+        sources[name] = SourceConfig(name, kind, options, origin=check.where)
 
     raw_sensors = document.get("sensor", [])
     if not isinstance(raw_sensors, list):
         raise check.fail("sensor", "must be an array of tables ([[sensor]])")
+    if not raw_sensors:
+        raise check.fail("sensor", "a bench configuration needs at least one [[sensor]]")
     base = file.parent if file else Path.cwd()
     sensors: list[SensorConfig] = []
     for i, raw in enumerate(raw_sensors):
@@ -480,13 +545,63 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
     )
 
 
+def read_file(path: str | os.PathLike[str], *, what: str, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes (:data:`MAX_FILE_BYTES`).
+
+    A FIFO, device or folder is refused without waiting on it (it is opened
+    non-blocking and checked before it is read).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file: missing, not a regular file, larger than ``limit``, unreadable.
+
+    Examples
+    --------
+    >>> read_file("/dev/null", what="CAN database")
+    Traceback (most recent call last):
+    ...
+    torsionlab.errors.ConfigError: CAN database is not a regular file (/dev/null)
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise ConfigError(f"{what} not found", where=path) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read the {what}: {exc.strerror}", where=path) from None
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode):
+        os.close(fd)
+        raise ConfigError(f"{what} is not a regular file", where=path)
+    with os.fdopen(fd, "rb") as file:
+        too_large = ConfigError(
+            f"{what} is larger than {limit // 2**20} MiB (docs/bench-config.md, Limits)",
+            where=path,
+        )
+        if info.st_size > limit:
+            raise too_large
+        try:
+            data = file.read(limit + 1)
+        except OSError as exc:
+            raise ConfigError(f"cannot read the {what}: {exc.strerror}", where=path) from None
+    if len(data) > limit:
+        raise too_large
+    return data
+
+
+def read_text_file(path: str | os.PathLike[str], *, what: str) -> str:
+    """The UTF-8 text of a regular file (see :func:`read_file`); other bytes are refused
+    as ``not UTF-8 text``, naming the file."""
+    data = read_file(path, what=what)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{what} is not UTF-8 text (byte {exc.start} is {data[exc.start]:#04x})", where=path
+        ) from None
+
+
 def load_bench_config(path: str | os.PathLike[str]) -> BenchConfig:
     """Read and validate a bench configuration file (see :func:`parse_bench_config`)."""
     file = Path(path)
-    try:
-        text = file.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("bench configuration not found", where=file) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read the bench configuration: {exc}", where=file) from None
-    return parse_bench_config(text, path=file)
+    return parse_bench_config(read_text_file(file, what="bench configuration"), path=file)

@@ -45,6 +45,23 @@ _FORMATS = {".dbc": "dbc", ".kcd": "kcd", ".sym": "sym", ".arxml": "arxml", ".xm
 _MIN_FRAMES_FOR_MISMATCH = 10
 
 
+def _parse_failure(exc: Exception, database_format: str) -> str:
+    """Why cantools could not read a database, without quoting the file: a syntax error
+    by its line and column only (cantools quotes the offending line, which may be any
+    file's content); other errors (a signal that does not fit its message) by cantools'
+    message, cut to 120 characters."""
+    cause = getattr(exc, f"e_{database_format}", None) or exc
+    line = getattr(cause, "line", None)
+    column = getattr(cause, "column", None)
+    position = getattr(cause, "position", None)  # XML parse errors: (line, column)
+    if line is None and isinstance(position, tuple) and len(position) == 2:
+        line, column = position
+    if line is not None:
+        return f"syntax error at line {line}, column {column}"
+    text = " ".join(str(cause).split())
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
 def _vectorizable(message: Any) -> bool:
     """Messages whose signals numpy can decode for all frames at once: up to 8 bytes,
     not multiplexed, integer signals with a linear scaling."""
@@ -115,7 +132,14 @@ class CanDecoder:
     text : str
         The database file's text.
     name : str
-        Its file name; the extension picks the format (DBC, KCD, SYM, ARXML).
+        Its file name or path (named in errors); the extension picks the format (DBC,
+        KCD, SYM, ARXML).
+
+    Raises
+    ------
+    ConfigError
+        If the text is not a database of that format: ``not a DBC database: syntax error
+        at line 1, column 6`` (the position only: the file's text is never quoted).
     """
 
     def __init__(self, text: str, name: str) -> None:
@@ -124,7 +148,9 @@ class CanDecoder:
         try:
             database = cantools.database.load_string(text, database_format=database_format)
         except Exception as exc:  # cantools raises many kinds of parse errors
-            raise ConfigError(f"cannot read the signal database: {exc}", where=name) from None
+            reason = _parse_failure(exc, database_format)
+            kind = f"{'an' if database_format == 'arxml' else 'a'} {database_format.upper()}"
+            raise ConfigError(f"not {kind} database: {reason}", where=name) from None
         if not isinstance(database, cantools.database.can.Database):
             raise ConfigError("is a diagnostics database, not a CAN signal database", where=name)
         self.database = database

@@ -8,6 +8,11 @@ Units are SI inside torsionlab: sample rates in Hz, times in s. The ``unit`` of 
 sampled channel is the unit of its stored samples (``"m/s^2"``, ``"V"``, ``"Pa"``,
 ``"rad"``...), written as text and never inferred from a name.
 
+Every declaration refuses values beyond the documented limits (docs/bench-config.md,
+"Limits"): :data:`MAX_PPR`, :data:`MAX_FS_HZ`, :data:`MAX_TIMEBASE_HZ`,
+:data:`SPEED_RATIO_RANGE`, :data:`MAX_RADIUS_M`, :data:`MAX_BITRATE`, whoever makes it (a
+bench configuration, an import, a run file's reader).
+
 Examples
 --------
 >>> from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
@@ -39,14 +44,23 @@ from torsionlab._validate import (
 
 __all__ = [
     "ACCELERATION_AXES",
+    "MAX_BITRATE",
+    "MAX_FS_HZ",
+    "MAX_PPR",
+    "MAX_RADIUS_M",
+    "MAX_TIMEBASE_HZ",
     "QUANTITIES",
     "SAMPLE_DTYPES",
+    "SPEED_RATIO_RANGE",
     "CanBus",
     "CanSignal",
     "ChannelSpec",
     "EncoderChannel",
     "RunInfo",
     "SampledChannel",
+    "at_most",
+    "checked_ppr",
+    "checked_speed_ratio",
 ]
 
 #: Sample types a sampled channel can store.
@@ -77,6 +91,75 @@ ACCELERATION_AXES: tuple[str, ...] = ("tangential", "x", "y", "z")
 #: Which encoder edges are time-stamped.
 EDGE_POLARITIES: tuple[str, ...] = ("rising", "falling", "both")
 
+# -- limits (docs/bench-config.md, "Limits") ------------------------------------------------
+
+#: Most pulses per revolution of a wheel or tape: 2**20, the finest optical encoders' line
+#: count; a wheel's tooth geometry (one value per position) is allocated from it.
+MAX_PPR = 2**20
+#: Highest sample rate of a sampled channel, Hz: 10 MHz, above any vibration DAQ; a block's
+#: samples are allocated from it.
+MAX_FS_HZ = 10e6
+#: Fastest counter timebase of an encoder, Hz: 10 GHz, above any counter card (80 MHz is
+#: usual); keeps a day of ticks far inside int64.
+MAX_TIMEBASE_HZ = 10e9
+#: Largest radius of an accelerometer from its shaft axis, m.
+MAX_RADIUS_M = 10.0
+#: Fastest CAN bit rate, bit/s: 20 Mbit/s, above any CAN FD or CAN XL data phase.
+MAX_BITRATE = 20_000_000
+#: The speed ratio of a shaft to the input shaft (and of a model's node to its frame), from
+#: 1/1000 to 1000: gear trains of every driveline lie well inside.
+SPEED_RATIO_RANGE = (1e-3, 1e3)
+
+
+def at_most(name: str, value: float, bound: float, unit: str) -> float:
+    """``value`` if it is at most ``bound``, else ``ValueError`` naming ``name``.
+
+    Examples
+    --------
+    >>> at_most("fs", 51200.0, MAX_FS_HZ, "Hz")
+    51200.0
+    >>> at_most("fs", 1e15, MAX_FS_HZ, "Hz")
+    Traceback (most recent call last):
+    ...
+    ValueError: fs=1e+15 must be at most 1e+07 Hz
+    """
+    if value > bound:
+        raise ValueError(f"{name}={value:g} must be at most {bound:g} {unit}".rstrip())
+    return value
+
+
+def checked_ppr(value: object) -> int:
+    """``value`` as pulses per revolution: an integer 1 ... :data:`MAX_PPR`.
+
+    Examples
+    --------
+    >>> checked_ppr(60)
+    60
+    >>> checked_ppr(10**12)
+    Traceback (most recent call last):
+    ...
+    ValueError: ppr=1000000000000 must be at most 1048576 (2**20)
+    """
+    ppr = positive_int("ppr", value)
+    if ppr > MAX_PPR:
+        raise ValueError(f"ppr={ppr!r} must be at most {MAX_PPR} (2**20)")
+    return ppr
+
+
+def checked_speed_ratio(name: str, value: object) -> float:
+    """``value`` as a speed ratio: finite, within :data:`SPEED_RATIO_RANGE`.
+
+    Examples
+    --------
+    >>> checked_speed_ratio("speed_ratio", 1 / 1.35) == 1 / 1.35
+    True
+    """
+    ratio = positive_finite(name, value)
+    low, high = SPEED_RATIO_RANGE
+    if not low <= ratio <= high:
+        raise ValueError(f"{name}={value!r} must be in [{low:g}, {high:g}]")
+    return ratio
+
 
 @dataclass(frozen=True, kw_only=True)
 class SampledChannel:
@@ -87,7 +170,7 @@ class SampledChannel:
     name : str
         Unique name of the sensor in the run.
     fs : float
-        Sample rate in Hz.
+        Sample rate in Hz, at most :data:`MAX_FS_HZ`.
     unit : str
         Unit of the stored samples (after the sensitivity is applied), e.g. ``"m/s^2"``.
     quantity : str
@@ -126,7 +209,8 @@ class SampledChannel:
 
     def __post_init__(self) -> None:
         identifier("name", self.name)
-        object.__setattr__(self, "fs", positive_finite("fs", self.fs))
+        fs = at_most("fs", positive_finite("fs", self.fs), MAX_FS_HZ, "Hz")
+        object.__setattr__(self, "fs", fs)
         one_of("quantity", self.quantity, QUANTITIES)
         one_of("dtype", self.dtype, SAMPLE_DTYPES)
         if self.radius is not None or self.axis:
@@ -137,7 +221,8 @@ class SampledChannel:
             if self.axis:
                 one_of("axis", self.axis, ACCELERATION_AXES)
         if self.radius is not None:
-            object.__setattr__(self, "radius", positive_finite("radius", self.radius))
+            radius = at_most("radius", positive_finite("radius", self.radius), MAX_RADIUS_M, "m")
+            object.__setattr__(self, "radius", radius)
             if self.axis not in ("", "tangential"):
                 raise ValueError(
                     f"radius={self.radius!r} is for the tangential axis, not axis={self.axis!r}"
@@ -159,7 +244,8 @@ class EncoderChannel:
         Unique name of the sensor in the run.
     ppr : int
         Pulses per revolution of the full wheel: the number of equally spaced
-        tooth (or tape stripe) positions, missing ones included (60 for a 60-2 wheel).
+        tooth (or tape stripe) positions, missing ones included (60 for a 60-2 wheel);
+        at most :data:`MAX_PPR`.
     station : str
         Where on the powertrain the sensor sits.
     speed_ratio : float
@@ -189,8 +275,10 @@ class EncoderChannel:
 
     def __post_init__(self) -> None:
         identifier("name", self.name)
-        positive_int("ppr", self.ppr)
-        object.__setattr__(self, "speed_ratio", positive_finite("speed_ratio", self.speed_ratio))
+        checked_ppr(self.ppr)
+        object.__setattr__(
+            self, "speed_ratio", checked_speed_ratio("speed_ratio", self.speed_ratio)
+        )
         teeth = tuple(nonnegative_int("missing_teeth", int(t)) for t in self.missing_teeth)
         if len(set(teeth)) != len(teeth) or any(t >= self.ppr for t in teeth):
             raise ValueError(
@@ -200,8 +288,9 @@ class EncoderChannel:
             raise ValueError(f"missing_teeth={teeth!r} leaves no tooth of ppr={self.ppr}")
         object.__setattr__(self, "missing_teeth", tuple(sorted(teeth)))
         if self.timebase_hz is not None:
+            timebase = positive_finite("timebase_hz", self.timebase_hz)
             object.__setattr__(
-                self, "timebase_hz", positive_finite("timebase_hz", self.timebase_hz)
+                self, "timebase_hz", at_most("timebase_hz", timebase, MAX_TIMEBASE_HZ, "Hz")
             )
         if isinstance(self.tick_offset, bool) or not isinstance(self.tick_offset, int | np.integer):
             raise ValueError(f"tick_offset={self.tick_offset!r} must be an integer")
@@ -303,7 +392,7 @@ class CanBus:
         for rate_name in ("bitrate", "data_bitrate"):
             rate = getattr(self, rate_name)
             if rate is not None:
-                positive_int(rate_name, rate)
+                at_most(rate_name, positive_int(rate_name, rate), MAX_BITRATE, "bit/s")
         object.__setattr__(self, "signals", tuple(self.signals))
         names = [s.name for s in self.signals]
         duplicates = sorted({n for n in names if names.count(n) > 1})

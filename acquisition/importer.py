@@ -10,7 +10,10 @@ earliest start among them; files without one start at run time 0.
 Sampled channels must have the sample rate the configuration declares; tacho
 pulse trains become edges, CAN frames are decoded with the bus's database, all
 through the same pipeline as live recording. Any error removes the unfinished
-output: an import can always be repeated, and no half-written run file is left.
+output: an import can always be repeated, and no half-written run file is left. A disk
+that fills up (or the file size limit, ``ulimit -f``) is one such error. The run file is
+marked as an import's (root attribute ``origin = "import"``), so the ``.partial.h5`` of
+an import that was killed is removed by the next one (unless a process still writes it).
 
 A binding names a channel (``replay.channel``), a 1-based column (``replay.column``:
 text columns, WAV channels, UFF records), or both (a column of a MATLAB matrix). Files
@@ -51,22 +54,24 @@ from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
 from torsionlab.acquisition.pipeline import SensorPipeline
 from torsionlab.acquisition.replay import ReplayFile, edge_problem, open_replay
 from torsionlab.acquisition.runfile.appendtable import first_unfit
-from torsionlab.acquisition.runfile.writer import RunWriter
-from torsionlab.errors import ConfigError, SourceError
+from torsionlab.acquisition.runfile.writer import DiskFullError, RunWriter
+from torsionlab.errors import ConfigError, RunFileError, SourceError
 
 __all__ = ["ImportSummary", "import_files"]
 
 
 @dataclass
 class ImportSummary:
-    """What an import did: the run file, for every sensor its file(s) and count, and the
-    readers' notes (what was imported although it is not as it should be, file named)."""
+    """What an import did: the run file, for every sensor its file(s) and count, the
+    readers' notes (what was imported although it is not as it should be, file named), and
+    the unfinished file of an earlier import it removed, if any."""
 
     path: Path
     sources: dict[str, list[str]] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
     time_origin_utc: str = ""
     notes: list[str] = field(default_factory=list)
+    removed_leftover: Path | None = None
 
 
 def _candidates(sensor: SensorConfig, files: list[ReplayFile], *, frames: bool) -> list[ReplayFile]:
@@ -221,6 +226,13 @@ def _stored(
     return samples.astype(dtype) if np.dtype(dtype).kind in "iu" else samples
 
 
+def _too_little_room(exc: DiskFullError, out: str | os.PathLike[str]) -> DiskFullError:
+    """The one line of an import the disk cannot hold."""
+    return exc.restated(
+        f"disk full: {exc.left}, too little for this import; no run file is written", where=out
+    )
+
+
 def import_files(
     sources: Sequence[str | os.PathLike[str]],
     config: BenchConfig,
@@ -243,6 +255,9 @@ def import_files(
     ------
     SourceError, ConfigError, RunFileError
         With the file and sensor named; no output file is left behind.
+    DiskFullError
+        If the run file does not fit in the room left (the disk, or the file size limit);
+        no output file is left behind.
     """
     if not sources:
         raise ConfigError("no source files given")
@@ -258,7 +273,11 @@ def import_files(
         if origin is not None:
             summary.time_origin_utc = utc_text(origin)
             info = dataclasses.replace(info, time_origin_utc=summary.time_origin_utc)
-        writer = RunWriter(out, config.channel_specs(), info=info, force=force)
+        try:
+            writer = RunWriter(out, config.channel_specs(), info=info, force=force, origin="import")
+        except DiskFullError as exc:
+            raise _too_little_room(exc, out) from None
+        summary.removed_leftover = writer.removed_leftover
         try:
             pipeline = SensorPipeline(config)
             for sensor in config.sensors:
@@ -281,10 +300,15 @@ def import_files(
                 summary.counts[sensor.name] = count
             pipeline.finish()
             summary.notes = [note for file in files for note in file.notes]
+            writer.flush()  # raises DiskFullError if the rest does not fit with the close
+            if writer.close() != summary.path:  # let go after a failed write: not whole
+                raise writer.out_of_room or RunFileError("the run file was not closed", where=out)
+        except DiskFullError as exc:
+            writer.discard()
+            raise _too_little_room(exc, out) from None
         except BaseException:
             writer.discard()
             raise
-        writer.close()
         return summary
     finally:
         for file in files:

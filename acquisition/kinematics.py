@@ -5,6 +5,8 @@ run files (:mod:`~torsionlab.acquisition.synthetic`), the virtual bench
 (:mod:`~torsionlab.acquisition.sources.virtual`) and the run files of simulated
 run-ups (:mod:`~torsionlab.model.output`):
 
+* :func:`checked_rpm` and :func:`checked_duration`: the bounds of every speed and length of
+  a run a user gives (:data:`MAX_RPM`, :data:`MAX_DURATION_S`; docs/bench-config.md, "Limits");
 * :class:`SpeedRamp`: the input speed over time (a linear run-up or coast-down that
   holds its end speed afterwards, or a steady speed) and its integral, the mean
   rotation angle of the input shaft;
@@ -44,16 +46,21 @@ from typing import Any
 
 import numpy as np
 
-from torsionlab._validate import finite, positive_int
+from torsionlab._validate import finite, positive_finite, positive_int
 from torsionlab.acquisition.blocks import make_frames
 
 __all__ = [
     "FINE_DT_S",
+    "MAX_DURATION_S",
+    "MAX_RPM",
+    "MAX_TORQUE_NM",
     "SPEED_FRAME_ID",
     "SPEED_SIGNAL",
     "TORQUE_SIGNAL",
     "SpeedRamp",
     "WheelEdges",
+    "checked_duration",
+    "checked_rpm",
     "decode_speed_frames",
     "edge_times",
     "spacing_errors",
@@ -76,11 +83,53 @@ _TORQUE_SCALE = 0.1  # N m per bit
 _RPM_TO_RAD_S = 2 * np.pi / 60.0
 
 
-def _nonnegative_rpm(name: str, value: object) -> float:
+#: Fastest shaft speed anywhere in torsionlab, rpm: a bench's input, a model's sweep, a speed
+#: bin's range. Above any powertrain (turbochargers reach some 300 000 rpm but are not
+#: drivelines); it bounds the edges, samples and bins that speeds turn into.
+MAX_RPM = 100_000.0
+#: Largest torque of a bench or a model, N m (10 MN m, above the largest marine propulsion
+#: shafts); the speed frame carries +-3276.7 N m.
+MAX_TORQUE_NM = 1e7
+#: Longest run or ramp a user may ask for, s (11.6 days): bounds the samples of synthetic
+#: and simulated runs.
+MAX_DURATION_S = 1e6
+
+
+def checked_rpm(name: str, value: object, *, zero: bool = True) -> float:
+    """``value`` as a speed in rpm: finite, not above :data:`MAX_RPM`, not negative (and
+    not 0 unless ``zero``), else ``ValueError`` naming ``name``.
+
+    Examples
+    --------
+    >>> checked_rpm("rpm_stop", 3500)
+    3500.0
+    >>> checked_rpm("rpm_stop", 1e12)
+    Traceback (most recent call last):
+    ...
+    ValueError: rpm_stop=1000000000000.0 must be at most 100000 rpm
+    """
     rpm = finite(name, value)
-    if rpm < 0:
-        raise ValueError(f"{name}={value!r} must not be negative")
+    if rpm < 0 or (rpm == 0 and not zero):
+        relation = "must not be negative" if rpm < 0 else "must be positive"
+        raise ValueError(f"{name}={value!r} {relation}")
+    if rpm > MAX_RPM:
+        raise ValueError(f"{name}={value!r} must be at most {MAX_RPM:g} rpm")
     return rpm
+
+
+def checked_duration(name: str, value: object) -> float:
+    """``value`` as a length of time in s: positive, finite and at most
+    :data:`MAX_DURATION_S`, else ``ValueError`` naming ``name``.
+
+    Examples
+    --------
+    >>> checked_duration("duration", 60)
+    60.0
+    """
+    duration = positive_finite(name, value)
+    if duration > MAX_DURATION_S:
+        raise ValueError(f"{name}={value!r} must be at most {MAX_DURATION_S:g} s")
+    return duration
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -94,14 +143,16 @@ class SpeedRamp:
     Parameters
     ----------
     rpm_start, rpm_stop : float
-        Speed at the start and at the end of the ramp, rpm (finite, not negative).
+        Speed at the start and at the end of the ramp, rpm (0 ... :data:`MAX_RPM`).
     duration : float
-        Length of the ramp, s (positive; infinite only for a steady run).
+        Length of the ramp, s (positive, at most :data:`MAX_DURATION_S`; infinite only for
+        a steady run).
 
     Raises
     ------
     ValueError
-        A speed negative or not finite, or a duration that is not positive.
+        A speed negative, not finite or above :data:`MAX_RPM`, or a duration that is not
+        positive or too long.
 
     Examples
     --------
@@ -116,13 +167,15 @@ class SpeedRamp:
     duration: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "rpm_start", _nonnegative_rpm("rpm_start", self.rpm_start))
-        object.__setattr__(self, "rpm_stop", _nonnegative_rpm("rpm_stop", self.rpm_stop))
+        object.__setattr__(self, "rpm_start", checked_rpm("rpm_start", self.rpm_start))
+        object.__setattr__(self, "rpm_stop", checked_rpm("rpm_stop", self.rpm_stop))
         duration = self.duration
         if isinstance(duration, bool) or not isinstance(duration, int | float) or not duration > 0:
             raise ValueError(f"duration={duration!r} must be a positive number of seconds")
         if math.isinf(duration) and not self.is_steady:
             raise ValueError(f"duration={duration!r} must be finite for a ramp")
+        if not math.isinf(duration):
+            checked_duration("duration", duration)
         object.__setattr__(self, "duration", float(duration))
 
     @classmethod
@@ -135,7 +188,7 @@ class SpeedRamp:
         >>> ramp.is_steady, float(ramp.rpm(1e6))
         (True, 1500.0)
         """
-        rpm = _nonnegative_rpm("rpm", rpm)
+        rpm = checked_rpm("rpm", rpm)
         return cls(rpm_start=rpm, rpm_stop=rpm, duration=math.inf)
 
     @property

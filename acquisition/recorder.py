@@ -9,8 +9,10 @@ counted drops, never as silent loss or unbounded memory.
 
 The recording ends when its duration has passed, when every finite source
 (a timed virtual run, a replay) is finished (live buses then get a short grace
-period to deliver what is in flight), or when :meth:`Recorder.stop` is called
-(Ctrl-C in ``torsionlab acquire``).
+period to deliver what is in flight), when :meth:`Recorder.stop` is called
+(Ctrl-C in ``torsionlab acquire``), or when a sink refuses a block (the run
+writer on a full disk): nothing more is handed to any sink, the sources are
+stopped and the sink's error is raised.
 """
 
 from __future__ import annotations
@@ -130,6 +132,7 @@ class Recorder:
         self._queue: queue.Queue[Block] = queue.Queue(maxsize=queue_blocks)
         self._stop = threading.Event()
         self._errors: list[BaseException] = []
+        self._sink_error: Exception | None = None
         self._drops: dict[tuple[str, str], int] = {}
         self._drops_lock = threading.Lock()
         self._encoders = {
@@ -161,12 +164,20 @@ class Recorder:
             self._drops[key] = self._drops.get(key, 0) + block_size(block)
 
     def _dispatch(self, block: Block) -> None:
-        self._deliver(self.pipeline.process(block))
+        if self._sink_error is None:
+            self._deliver(self.pipeline.process(block))
 
     def _deliver(self, blocks: list[Block]) -> None:
         for out in blocks:
-            for sink in self.sinks:
-                sink.write(out)
+            if self._sink_error is not None:
+                return
+            try:
+                for sink in self.sinks:
+                    sink.write(out)
+            except Exception as exc:  # raised by run() once the sources have stopped
+                self._sink_error = exc
+                self._stop.set()
+                return
             self.stats.add(out, self._encoders)
 
     def _flush_drops(self) -> None:
@@ -174,8 +185,7 @@ class Recorder:
             drops, self._drops = self._drops, {}
         for (channel, counter), n in drops.items():
             self.stats.dropped += n
-            for sink in self.sinks:
-                sink.write(CountBlock(channel, counter, n))
+            self._deliver([CountBlock(channel, counter, n)])
 
     def run(
         self,
@@ -190,6 +200,10 @@ class Recorder:
         ------
         SourceError
             If a source failed; everything received until then has reached the sinks.
+        Exception
+            What a sink raised when it refused a block (the run writer's
+            :class:`~torsionlab.acquisition.runfile.writer.DiskFullError`); nothing
+            was handed to the sinks after it.
         """
         self.stats = RecordingStats()
         threads = []
@@ -237,8 +251,11 @@ class Recorder:
                 source.stop()
             while not self._queue.empty():  # what the readers delivered before they stopped
                 self._dispatch(self._queue.get_nowait())
-            self._deliver(self.pipeline.flush())  # edges a tacho held back
+            if self._sink_error is None:
+                self._deliver(self.pipeline.flush())  # edges a tacho held back
             self._flush_drops()
+        if self._sink_error is not None:
+            raise self._sink_error
         if self._errors:
             error = self._errors[0]
             if isinstance(error, SourceError):

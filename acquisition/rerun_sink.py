@@ -9,16 +9,39 @@ time, s).
 The stream goes to a spawned viewer, an existing viewer at a URL
 (``rerun+http://127.0.0.1:9876/proxy``), and/or an ``.rrd`` file. torsionlab
 itself opens no listening socket; a spawned viewer listens on 127.0.0.1.
+
+Nothing here waits on Rerun without a bound:
+
+* before anything is streamed, :func:`viewer_target` finds out whether a viewer
+  can be reached: a URL must accept a TCP connection within
+  :data:`CONNECT_TIMEOUT_S`; spawning needs the viewer program and a display and
+  the spawned viewer must listen within :data:`VIEWER_START_S`. Otherwise one
+  :class:`~torsionlab.errors.SourceError` says why, at once;
+* every call into Rerun runs in a sender thread per destination
+  (:class:`RerunStream`), behind a bounded queue: a viewer that stops taking data
+  never holds up the recording (its blocks are skipped and counted) nor a Ctrl-C;
+* closing waits at most :data:`CLOSE_TIMEOUT_S` for the end of the stream;
+* Rerun's own (Rust) log lines are silenced (:func:`import_rerun`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import queue
+import shutil
+import socket
 import subprocess
 import sys
-from collections.abc import Mapping
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Mapping
+from functools import partial
+from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import numpy as np
 
@@ -26,56 +49,466 @@ from torsionlab.acquisition.blocks import Block, CountBlock, EdgeBlock, SampledB
 from torsionlab.acquisition.channels import EncoderChannel
 from torsionlab.errors import SourceError
 
-__all__ = ["TIMELINE", "RerunSink", "open_stream", "spawn_viewer"]
+__all__ = [
+    "CLOSE_TIMEOUT_S",
+    "CONNECT_TIMEOUT_S",
+    "NO_VIEWER_HINT",
+    "STALL_TIMEOUT_S",
+    "TIMELINE",
+    "VIEWER_PORT",
+    "VIEWER_START_S",
+    "RerunSink",
+    "RerunStream",
+    "check_viewer",
+    "check_viewer_url",
+    "import_rerun",
+    "spawn_viewer",
+    "viewer_target",
+]
 
 TIMELINE = "time"
 
-
+#: Port of a spawned viewer (Rerun's default), on 127.0.0.1.
 VIEWER_PORT = 9876
+#: Seconds a viewer's host and port get to accept a TCP connection.
+CONNECT_TIMEOUT_S = 1.5
+#: Seconds a spawned viewer gets to listen on its port.
+VIEWER_START_S = 5.0
+#: Seconds a bulk stream may wait for a destination to take anything before it fails.
+STALL_TIMEOUT_S = 10.0
+#: Seconds closing a stream waits for the end of it to reach every destination.
+CLOSE_TIMEOUT_S = 3.0
+#: What to do instead when no viewer can be reached (the options of ``acquire`` and ``view``).
+NO_VIEWER_HINT = "use --rrd FILE to record, or --viewer-url URL for a running viewer"
+
+_SCHEMES = ("rerun", "rerun+http", "rerun+https")
 
 
-def spawn_viewer(port: int = VIEWER_PORT) -> str:
-    """Start a Rerun viewer that listens on 127.0.0.1 only; returns the URL to stream to.
+def import_rerun() -> Any:
+    """The ``rerun`` module (rerun-sdk), its Rust log lines silenced.
 
-    (``rerun.spawn`` would bind the viewer's server to every interface.)
+    The SDK's log level is read from ``RUST_LOG`` once, when it is first imported:
+    it is imported with ``RUST_LOG=off`` (the variable is restored afterwards). Its
+    exit hook, which flushes every stream without a bound, is removed: the streams
+    of this module are closed with a timeout.
+
+    Raises
+    ------
+    SourceError
+        If rerun-sdk is not installed.
     """
-    subprocess.Popen(
-        [sys.executable, "-m", "rerun", "--port", str(port), "--bind", "127.0.0.1"],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,  # the viewer stays open after the recording ends
-    )
-    return f"rerun+http://127.0.0.1:{port}/proxy"
+    previous = os.environ.get("RUST_LOG")
+    os.environ["RUST_LOG"] = "off"
+    try:
+        import rerun as rr
+    except ImportError:
+        raise SourceError(
+            "the Rerun view needs rerun-sdk: pip install 'torsionlab[view]'"
+        ) from None
+    finally:
+        if previous is None:
+            os.environ.pop("RUST_LOG", None)
+        else:
+            os.environ["RUST_LOG"] = previous
+    rr.unregister_shutdown()
+    return rr
 
 
-def open_stream(
-    rr: Any,
-    application_id: str,
-    *,
-    spawn: bool = False,
-    url: str | None = None,
-    rrd: str | os.PathLike[str] | None = None,
-    recording_id: str | None = None,
-) -> Any:
-    """A Rerun recording stream to an ``.rrd`` file and/or a viewer (at ``url``, or one
-    spawned on 127.0.0.1)."""
-    recording = rr.RecordingStream(application_id, recording_id=recording_id)
-    sinks: list[Any] = []
-    if rrd is not None:
-        sinks.append(rr.FileSink(str(Path(rrd))))
+# -- reaching a viewer ----------------------------------------------------------------------
+
+
+def _connect_problem(host: str, port: int, timeout_s: float) -> str | None:
+    """None when ``host:port`` accepts a TCP connection within ``timeout_s``, else why not.
+
+    The name look-up runs in the same bounded thread, so a dead DNS cannot hold it up.
+    """
+    outcome: list[str | None] = []
+
+    def connect() -> None:
+        try:
+            with socket.create_connection((host, port), timeout=timeout_s):
+                outcome.append(None)
+        except ConnectionRefusedError:
+            outcome.append("connection refused")
+        except TimeoutError:
+            outcome.append(f"no answer within {timeout_s:g} s")
+        except socket.gaierror:
+            outcome.append(f"unknown host {host!r}")
+        except OSError as exc:
+            outcome.append(exc.strerror or type(exc).__name__)
+
+    thread = threading.Thread(target=connect, name="rerun viewer check", daemon=True)
+    thread.start()
+    thread.join(timeout_s + 0.1)
+    return outcome[0] if outcome else f"no answer within {timeout_s:g} s"
+
+
+def check_viewer_url(url: str, *, where: str | None = None) -> str:
+    """Check that a Rerun viewer URL is well formed and its host accepts a connection.
+
+    Parameters
+    ----------
+    url : str
+        ``rerun+http://HOST:PORT/proxy`` (or ``rerun://``, ``rerun+https://``; the
+        port is 9876 when omitted).
+    where : str, optional
+        What the error names (the option that gave the URL).
+
+    Returns
+    -------
+    str
+        ``url``.
+
+    Raises
+    ------
+    SourceError
+        If the URL is not a viewer's, or nothing accepts a TCP connection at its
+        host and port within :data:`CONNECT_TIMEOUT_S`.
+
+    Examples
+    --------
+    >>> check_viewer_url("http://127.0.0.1:9876/proxy", where="--viewer-url")
+    Traceback (most recent call last):
+    ...
+    torsionlab.errors.SourceError: not a Rerun viewer URL, expected ... (--viewer-url)
+    """
+    expected = "rerun+http://HOST:PORT/proxy"
+    try:
+        parts = urlsplit(url)
+        port = parts.port or VIEWER_PORT
+    except ValueError as exc:
+        raise SourceError(
+            f"not a Rerun viewer URL ({exc}), expected {expected}, got {url!r}", where=where
+        ) from None
+    if parts.scheme not in _SCHEMES or not parts.hostname or parts.path.rstrip("/") != "/proxy":
+        raise SourceError(f"not a Rerun viewer URL, expected {expected}, got {url!r}", where=where)
+    problem = _connect_problem(parts.hostname, port, CONNECT_TIMEOUT_S)
+    if problem is not None:
+        raise SourceError(f"no Rerun viewer answers at {url!r}: {problem}", where=where)
+    return url
+
+
+def _viewer_program() -> str | None:
+    """The Rerun viewer program: ``RERUN_CLI_PATH``, rerun-sdk's own, or ``rerun`` on PATH."""
+    if os.environ.get("RERUN_CLI_PATH"):  # the override rerun-sdk's launcher honours too
+        program = os.environ["RERUN_CLI_PATH"]
+        return program if os.path.isfile(program) else None
+    suffix = ".exe" if sys.platform.startswith("win") else ""
+    spec = find_spec("rerun_cli")
+    for folder in (spec.submodule_search_locations or []) if spec else []:
+        bundled = Path(folder, "rerun" + suffix)
+        if bundled.is_file():
+            return str(bundled)
+    return shutil.which("rerun")
+
+
+def _no_display() -> bool:
+    """True on a Linux (or other X11/Wayland) system without a display to open a window on."""
+    if sys.platform.startswith(("win", "darwin")):
+        return False
+    return not any(os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"))
+
+
+def _exit_reason(log: Any) -> str:
+    """The last ``Error:`` line a viewer printed, without its source location."""
+    log.seek(0)
+    lines = log.read().decode("utf-8", "replace").splitlines()
+    errors = [line for line in lines if line.startswith("Error:")]
+    if not errors:
+        return "no message"
+    return errors[-1].rsplit(": ", 1)[-1].strip()[:200]
+
+
+def _spawn_problem() -> str | None:
+    """Why no viewer can be spawned here (no display, no viewer program), or None."""
+    if _no_display():
+        return "no display"
+    if _viewer_program() is None:
+        return "no Rerun viewer program (rerun-sdk's rerun)"
+    return None
+
+
+def _listening(port: int) -> bool:
+    """True when something (a viewer) accepts connections on 127.0.0.1:``port``."""
+    return _connect_problem("127.0.0.1", port, 0.2) is None
+
+
+def check_viewer(*, spawn: bool = False, url: str | None = None, where: str | None = None) -> None:
+    """Refuse, at once and before any work, a viewer that cannot be reached.
+
+    A ``url`` is checked by :func:`check_viewer_url`; spawning needs a display and
+    the viewer program, unless a viewer listens on :data:`VIEWER_PORT` already.
+    Nothing is started.
+
+    Raises
+    ------
+    SourceError
+        Within about two seconds, saying why and what to do instead.
+
+    Examples
+    --------
+    >>> check_viewer()  # nothing asked for, nothing to check
+    """
     if url is not None:
-        sinks.append(rr.GrpcSink(url))
-    elif spawn:
-        sinks.append(rr.GrpcSink(spawn_viewer()))
-    if not sinks:
-        raise ValueError("give spawn=True, a url or an rrd file")
-    recording.set_sinks(*sinks)
-    return recording
+        check_viewer_url(url, where=where)
+    elif spawn and not _listening(VIEWER_PORT):
+        problem = _spawn_problem()
+        if problem is not None:
+            raise SourceError(
+                f"no Rerun viewer can start here ({problem}); {NO_VIEWER_HINT}", where=where
+            )
+
+
+def spawn_viewer(*, where: str | None = None) -> str:
+    """A Rerun viewer on 127.0.0.1 (:data:`VIEWER_PORT`), started unless one listens there.
+
+    The viewer listens on 127.0.0.1 only (``rerun.spawn`` would bind it to every
+    interface) and stays open after the stream ends.
+
+    Returns
+    -------
+    str
+        The URL to stream to.
+
+    Raises
+    ------
+    SourceError
+        At once if there is no display or no viewer program (:func:`check_viewer`);
+        if the viewer exits at start (its reason given), or does not listen within
+        :data:`VIEWER_START_S` (it is stopped).
+    """
+    port = VIEWER_PORT
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    if _listening(port):
+        return url  # a viewer is open already: stream to it
+    check_viewer(spawn=True, where=where)
+    program = _viewer_program()
+    assert program is not None  # checked above
+    with tempfile.TemporaryFile() as log:  # the viewer's messages, read only if it fails
+        process = subprocess.Popen(
+            [program, "--port", str(port), "--bind", "127.0.0.1"],
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=log,
+            start_new_session=True,  # the viewer stays open after the recording ends
+        )
+        deadline = time.monotonic() + VIEWER_START_S
+        while not _listening(port):
+            code = process.poll()
+            if code is not None:
+                raise SourceError(
+                    f"the Rerun viewer stopped at start (exit {code}: {_exit_reason(log)}); "
+                    f"{NO_VIEWER_HINT}",
+                    where=where,
+                )
+            if time.monotonic() > deadline:
+                process.kill()
+                process.wait(timeout=5.0)
+                raise SourceError(
+                    f"the Rerun viewer did not start within {VIEWER_START_S:g} s; {NO_VIEWER_HINT}",
+                    where=where,
+                )
+            time.sleep(0.05)
+    return url
+
+
+def viewer_target(*, spawn: bool = False, url: str | None = None, where: str | None = None) -> str:
+    """The URL of a viewer that can be reached: ``url`` checked, or a spawned one.
+
+    Raises
+    ------
+    SourceError
+        Within about two seconds when no viewer can be reached (see
+        :func:`check_viewer_url` and :func:`spawn_viewer`); a spawned viewer gets
+        :data:`VIEWER_START_S` to start.
+    ValueError
+        If neither ``spawn`` nor ``url`` is given.
+    """
+    if url is not None:
+        return check_viewer_url(url, where=where)
+    if spawn:
+        return spawn_viewer(where=where)
+    raise ValueError("give spawn=True or a url")
+
+
+# -- streaming ------------------------------------------------------------------------------
+
+#: A call into Rerun, made in a sender thread with the destination's recording.
+Call = Callable[..., object]
+
+_NEVER = threading.Event()  # never set: what a sender thread with an undelivered stream waits on
+
+
+class _Destination:
+    """One destination (a viewer or an ``.rrd`` file): its own recording and sender thread.
+
+    A destination that fails or stalls does not hold up the others: a viewer that
+    dies mid-run leaves the ``.rrd`` file complete.
+    """
+
+    def __init__(self, sink: Any, name: str, recording: Any, capacity: int) -> None:
+        self.name = name
+        self.recording = recording
+        self.skipped = 0
+        self.error: str | None = None
+        self._queue: queue.Queue[Call | float] = queue.Queue(maxsize=capacity)
+        self._queue.put(partial(_set_sinks, sink))  # may wait on the network: in the thread
+        self._thread = threading.Thread(target=self._run, name=f"rerun {name}", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            item = self._queue.get()
+            if isinstance(item, float):  # the end, with its deadline (monotonic s)
+                break
+            if self.error is None:
+                try:
+                    item(recording=self.recording)
+                except Exception as exc:  # reported when the stream is closed
+                    self.error = _one_line(exc)
+        remaining = item - time.monotonic()
+        if self.error is None and remaining > 0:
+            try:
+                self.recording.flush(timeout_sec=remaining)
+                self.recording.disconnect()  # only after a flush that got through
+            except Exception as exc:
+                self.error = _one_line(exc)
+            else:
+                return
+        # Releasing a recording Rerun could not deliver waits for ever (rerun-sdk's
+        # RecordingStream.__del__ disconnects every orphaned recording): this daemon thread
+        # keeps it, idle, until the process ends, when daemon threads are not cleaned up.
+        _NEVER.wait()
+
+    def offer(self, call: Call) -> None:
+        try:
+            self._queue.put_nowait(call)
+        except queue.Full:
+            self.skipped += 1
+
+    def send(self, call: Call, stall_s: float) -> None:
+        if self.error is not None:
+            raise SourceError(f"the Rerun stream failed: {self.error}", where=self.name)
+        try:
+            self._queue.put(call, timeout=stall_s)
+        except queue.Full:
+            raise SourceError(
+                f"the Rerun stream took nothing for {stall_s:g} s", where=self.name
+            ) from None
+
+    def close(self, deadline: float) -> str | None:
+        """Send the end and wait for it until ``deadline`` (monotonic s); None or what failed."""
+        with contextlib.suppress(queue.Full):  # a stuck sender gets no end: the wait times out
+            self._queue.put(deadline, timeout=max(0.0, deadline - time.monotonic()))
+        self._thread.join(max(0.0, deadline - time.monotonic()))
+        if self._thread.is_alive():
+            return "the end of the Rerun stream did not get through in time (viewer not responding)"
+        if self.error is not None:
+            return f"the Rerun stream failed: {self.error}"
+        return None
+
+
+def _set_sinks(sink: Any, *, recording: Any) -> None:
+    recording.set_sinks(sink)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0][:200] if text else type(exc).__name__
+
+
+class RerunStream:
+    """A Rerun stream to a viewer and/or an ``.rrd`` file whose calls never wait unbounded.
+
+    Every destination gets its own recording (same application and recording id)
+    and a sender thread that makes the calls into Rerun, behind a queue of
+    ``capacity`` calls. :meth:`offer` (live data) never waits: a call a destination
+    cannot take is skipped and counted; :meth:`send` (bulk data) waits up to
+    ``stall_s`` for room and fails when a destination takes nothing for that long.
+
+    Parameters
+    ----------
+    rr : module
+        ``rerun`` (see :func:`import_rerun`).
+    application_id : str
+        Rerun application id.
+    url : str, optional
+        A viewer's URL (checked first: :func:`viewer_target`).
+    rrd : path, optional
+        An ``.rrd`` file to save the stream to.
+    recording_id : str, optional
+        Rerun recording id (random when omitted).
+    capacity : int
+        Calls waiting per destination.
+    stall_s : float
+        Seconds :meth:`send` waits for room.
+    """
+
+    def __init__(
+        self,
+        rr: Any,
+        application_id: str,
+        *,
+        url: str | None = None,
+        rrd: str | os.PathLike[str] | None = None,
+        recording_id: str | None = None,
+        capacity: int = 4096,
+        stall_s: float = STALL_TIMEOUT_S,
+    ) -> None:
+        if url is None and rrd is None:
+            raise ValueError("give a url or an rrd file")
+        self.stall_s = stall_s
+        targets = [(rr.FileSink(str(Path(rrd))), str(rrd))] if rrd is not None else []
+        if url is not None:
+            targets.append((rr.GrpcSink(url), url))
+        self._destinations = [
+            _Destination(
+                sink, name, rr.RecordingStream(application_id, recording_id=recording_id), capacity
+            )
+            for sink, name in targets
+        ]
+
+    def offer(self, call: Call) -> None:
+        """Queue ``call(recording=...)`` for every destination without waiting."""
+        for destination in self._destinations:
+            destination.offer(call)
+
+    def send(self, call: Call) -> None:
+        """Queue ``call(recording=...)`` for every destination, waiting up to ``stall_s``.
+
+        Raises
+        ------
+        SourceError
+            If a destination took nothing for ``stall_s`` or failed (named).
+        """
+        for destination in self._destinations:
+            destination.send(call, self.stall_s)
+
+    def close(self, *, timeout_s: float = CLOSE_TIMEOUT_S) -> list[str]:
+        """Flush and close every destination, waiting at most ``timeout_s`` in all.
+
+        Returns
+        -------
+        list of str
+            One line per destination that did not take everything (skipped calls, a
+            failure, an end that did not get through), each naming the destination.
+        """
+        deadline = time.monotonic() + timeout_s
+        problems = []
+        for destination in self._destinations:
+            problem = destination.close(deadline)
+            if destination.skipped:
+                problems.append(
+                    f"the live view skipped {destination.skipped} blocks it could not take "
+                    f"in time ({destination.name})"
+                )
+            if problem is not None:
+                problems.append(f"{problem} ({destination.name})")
+        return problems
 
 
 class RerunSink:
-    """Send recorded blocks to Rerun.
+    """Send recorded blocks to Rerun, never holding up the recording.
 
     Parameters
     ----------
@@ -90,6 +523,16 @@ class RerunSink:
     max_rate_hz : float
         Highest rate at which a sampled channel is sent (samples are decimated by
         keeping every k-th one).
+    application_id : str
+        Rerun application id.
+    where : str, optional
+        What an error about the viewer names (the option that asked for it).
+
+    Raises
+    ------
+    SourceError
+        At once when no viewer can be reached (:func:`viewer_target`) or rerun-sdk
+        is missing.
     """
 
     def __init__(
@@ -101,24 +544,20 @@ class RerunSink:
         rrd: str | os.PathLike[str] | None = None,
         max_rate_hz: float = 2000.0,
         application_id: str = "torsionlab",
+        where: str | None = None,
     ) -> None:
-        try:
-            import rerun as rr
-        except ImportError:
-            raise SourceError(
-                "the live view needs rerun-sdk: pip install 'torsionlab[view]'"
-            ) from None
+        target = viewer_target(spawn=spawn, url=url, where=where) if spawn or url else None
+        rr = import_rerun()
         self.rr = rr
         self.encoders = dict(encoders)
         self.max_rate_hz = max_rate_hz
-        self.recording = open_stream(rr, application_id, spawn=spawn, url=url, rrd=rrd)
+        self.stream = RerunStream(rr, application_id, url=target, rrd=rrd)
         self._drops: dict[str, int] = {}
         self._last_t = 0.0
         self._edge_tail: dict[str, np.ndarray] = {}
 
     def write(self, block: Block) -> None:
-        """Send one block."""
-        rr = self.rr
+        """Send one block (skipped, and counted, when the view cannot take it now)."""
         if isinstance(block, SampledBlock):
             step = max(1, int(np.ceil(block.fs / self.max_rate_hz)))
             values = np.asarray(block.samples[::step], dtype=np.float64)
@@ -143,22 +582,38 @@ class RerunSink:
         elif isinstance(block, CountBlock):  # live data: set_time + log at the latest time seen
             key = f"{block.channel}/{block.counter}"
             self._drops[key] = self._drops.get(key, 0) + block.n
-            self.recording.set_time(TIMELINE, duration=self._last_t)
-            rr.log(f"counters/{key}", rr.Scalars(float(self._drops[key])), recording=self.recording)
+            self.stream.offer(
+                partial(_log_count, self.rr, f"counters/{key}", self._last_t, self._drops[key])
+            )
 
     def _columns(self, entity: str, times: np.ndarray, values: np.ndarray) -> None:
         if values.size == 0:
             return
         self._last_t = max(self._last_t, float(times[-1]))
-        rr = self.rr
-        rr.send_columns(
-            entity,
-            indexes=[rr.TimeColumn(TIMELINE, duration=times)],
-            columns=rr.Scalars.columns(scalars=values),
-            recording=self.recording,
-        )
+        self.stream.offer(partial(_send_scalars, self.rr, entity, times, values))
 
-    def close(self) -> None:
-        """Flush the stream and close it."""
-        self.recording.flush()
-        self.recording.disconnect()
+    def close(self) -> list[str]:
+        """Flush the stream and close it within :data:`CLOSE_TIMEOUT_S`.
+
+        Returns
+        -------
+        list of str
+            What the view did not get, one line each (see :meth:`RerunStream.close`).
+        """
+        return self.stream.close()
+
+
+def _send_scalars(
+    rr: Any, entity: str, times: np.ndarray, values: np.ndarray, *, recording: Any
+) -> None:
+    rr.send_columns(
+        entity,
+        indexes=[rr.TimeColumn(TIMELINE, duration=times)],
+        columns=rr.Scalars.columns(scalars=values),
+        recording=recording,
+    )
+
+
+def _log_count(rr: Any, entity: str, t: float, count: int, *, recording: Any) -> None:
+    recording.set_time(TIMELINE, duration=t)  # the time is per thread: set in the sender's
+    rr.log(entity, rr.Scalars(float(count)), recording=recording)

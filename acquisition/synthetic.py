@@ -211,7 +211,8 @@ def write_synthetic_run(
         cuts = np.searchsorted(times, bounds)
         return list(zip(cuts[:-1].tolist(), cuts[1:].tolist(), strict=True))
 
-    with RunWriter(path, channels, info=info, force=force) as writer:
+    writer = RunWriter(path, channels, info=info, force=force)
+    try:
         writer.add_event(0.0, "run-up start")
         pieces = zip(split(t_acc), split(edges_in), split(edges_out), split(t_can), strict=True)
         for (i0, i1), (j0, j1), (k0, k1), (m0, m1) in pieces:
@@ -223,4 +224,8 @@ def write_synthetic_run(
                 writer.append_frames("can0", frames[m0:m1])
                 writer.append_signal("can0", SPEED_SIGNAL, t_can[m0:m1], rpm_can[m0:m1])
         writer.add_event(p.duration, "run-up end")
+    except BaseException:
+        writer.discard()  # synthetic content can be made again: no partial file is kept
+        raise
+    writer.close()
     return Path(path)

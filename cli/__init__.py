@@ -31,7 +31,7 @@ import typer
 import torsionlab
 from torsionlab._files import command_scope
 from torsionlab.cli import analysis, demo, model, run
-from torsionlab.cli._common import CommandGroup, Settings, set_debug
+from torsionlab.cli._common import CommandGroup, Settings, print_line, set_debug
 from torsionlab.errors import TorsionlabError
 
 __all__ = ["app", "main"]
@@ -78,7 +78,9 @@ for _commands in (demo, run, analysis, model):
 
 
 def _error(message: str) -> None:
-    print(f"error: {message}", file=sys.stderr)
+    """The one line of an error on stderr; the message may quote stored text (names, a
+    file's line), so its control characters are escaped and it stays one line."""
+    print_line(f"error: {message}", err=True)
 
 
 def _usage_message(exc: Exception) -> str | None:

@@ -17,6 +17,8 @@ Traceback (most recent call last):
 torsionlab.errors.TorsionlabError: must be LOW:HIGH ..., got '1000:nan': HIGH must be a ... (--rpm)
 >>> order_list("1, 2,4").values
 (1.0, 2.0, 4.0)
+>>> print(shown("m/s^2[/] \\x1b[2J"), shown("line\\nbreak", markup=False))
+m/s^2\\[/] \\x1b[2J line\\nbreak
 """
 
 from __future__ import annotations
@@ -24,7 +26,9 @@ from __future__ import annotations
 import copy
 import json
 import math
-from collections.abc import Callable, Sequence
+import sys
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -32,9 +36,11 @@ from typing import TYPE_CHECKING, Annotated, Any
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 from typer.core import TyperGroup
 
+from torsionlab.acquisition.kinematics import MAX_RPM
 from torsionlab.errors import TorsionlabError
 
 if TYPE_CHECKING:
@@ -52,17 +58,20 @@ __all__ = [
     "console",
     "fmt",
     "fraction",
+    "naming_options",
     "order_list",
     "orders",
     "parse_rpm",
     "percent",
     "positive",
     "print_json",
+    "print_line",
     "print_peaks",
     "print_run_summary",
     "rpm_grid",
     "rpm_range",
     "settings",
+    "shown",
     "within",
 ]
 
@@ -192,8 +201,10 @@ class RpmGrid:
 def parse_rpm(text: str, fields: Sequence[str], *, option: str = "--rpm") -> tuple[float, ...]:
     """The one syntax of speeds on the command line: ``LOW:HIGH`` or ``START:STOP:STEP``.
 
-    Every field a positive finite number, the first below the second (a grid's may
-    equal it). Anything else is refused in one line naming ``option`` and what is wrong.
+    Every field a positive finite number of at most
+    :data:`~torsionlab.acquisition.kinematics.MAX_RPM` (100 000 rpm), the first below the
+    second (a grid's may equal it). Anything else is refused in one line naming ``option``
+    and what is wrong.
     """
     form = ":".join(fields)
 
@@ -211,12 +222,27 @@ def parse_rpm(text: str, fields: Sequence[str], *, option: str = "--rpm") -> tup
             raise refused(f"{name} {part.strip()!r} is not a number") from None
         if not 0 < value < math.inf:
             raise refused(f"{name} must be a positive finite number")
+        if value > MAX_RPM:
+            raise refused(f"{name} must be at most {MAX_RPM:g} rpm")
         values.append(value)
     first, second = values[0], values[1]
     if second < first or (second == first and len(fields) == 2):
         relation = "below" if len(fields) == 2 else "at most"
         raise refused(f"{fields[0]} must be {relation} {fields[1]}")
     return tuple(values)
+
+
+@contextmanager
+def naming_options(options: Mapping[str, str]) -> Iterator[None]:
+    """Name the option behind a library error: an error whose ``where`` is an argument of
+    ``options`` (``"bin_rpm"``) is raised again with the option instead (``--bin-rpm``)."""
+    try:
+        yield
+    except TorsionlabError as exc:
+        option = options.get(exc.where or "")
+        if option is None:
+            raise
+        raise TorsionlabError(exc.message, where=option) from None
 
 
 def rpm_range(text: str | RpmRange) -> RpmRange:
@@ -231,7 +257,16 @@ def rpm_grid(text: str | RpmGrid) -> RpmGrid:
     """Parser of ``--rpm START:STOP:STEP`` (see :func:`parse_rpm`)."""
     if isinstance(text, RpmGrid):
         return text
+    from torsionlab.model.simulate import MAX_SWEEP_POINTS
+
     start, stop, step = parse_rpm(text, ("START", "STOP", "STEP"))
+    points = math.floor((stop - start) / step + 0.5) + 1  # RpmGrid.speeds' count
+    if points > MAX_SWEEP_POINTS:
+        raise TorsionlabError(
+            f"must be START:STOP:STEP in rpm, got {text!r}: {points:.3g} speeds, more than "
+            f"{MAX_SWEEP_POINTS}",
+            where="--rpm",
+        )
     return RpmGrid(start, stop, step)
 
 
@@ -285,6 +320,34 @@ SimulatedResults = Annotated[
 
 # -- printing -------------------------------------------------------------------------
 
+#: Characters that would act on a terminal rather than show, with what shows instead:
+#: C0 and C1 controls and DEL as ``\\xNN`` (``\\n``, ``\\r``, ``\\t`` by their names), and
+#: the bidirectional overrides and isolates that reorder what follows them as ``\\uNNNN``.
+_VISIBLE = {
+    **{c: f"\\x{c:02x}" for c in (*range(0x20), *range(0x7F, 0xA0))},
+    **{ord(c): e for c, e in (("\n", "\\n"), ("\r", "\\r"), ("\t", "\\t"))},
+    **{c: f"\\u{c:04x}" for c in (*range(0x202A, 0x202F), *range(0x2066, 0x206A))},
+}
+
+
+def shown(text: object, *, markup: bool = True) -> str:
+    """Stored text (a name, unit, operator, note, path, message) as it may be printed:
+    every control character as a visible escape (``\\x1b``, ``\\n``) so it cannot move
+    the cursor, retitle or clear the terminal, or break a line; with ``markup`` (for a
+    rich console) also escaped for rich, so ``[/bold]`` in a name shows as written.
+
+    ``markup=False`` is for :func:`print`, which reads no markup.
+    """
+    visible = str(text).translate(_VISIBLE)
+    return escape(visible) if markup else visible
+
+
+def print_line(line: str, *, err: bool = False) -> None:
+    """Print a line that holds stored text (names, units, notes, messages) with
+    :func:`print`, on stderr with ``err``: control characters escaped (see :func:`shown`),
+    so that it stays one line and cannot act on the terminal."""
+    print(shown(line, markup=False), file=sys.stderr if err else sys.stdout)
+
 
 def console() -> Console:
     """A console that does not squeeze tables into 80 columns when output is piped."""
@@ -306,17 +369,22 @@ def _span(low: float | None, high: float | None) -> str:
     return "-" if low is None or high is None else f"{low:.0f}-{high:.0f}"
 
 
-def print_run_summary(summary: RunSummary, shown: Console) -> None:
-    """The table of :func:`~torsionlab.acquisition.runfile.inspection.inspect_run`."""
+def print_run_summary(summary: RunSummary, out: Console) -> None:
+    """The table of :func:`~torsionlab.acquisition.runfile.inspection.inspect_run` (every
+    stored text through :func:`shown`)."""
     meta = summary.metadata
     status = f"finished {meta.finished_utc}" if meta.finalized else "NOT FINALIZED"
-    shown.print(f"[bold]{summary.path}[/bold]  ({summary.size_bytes / 1e6:.3g} MB)")
-    shown.print(
-        f"torsionlab run format v{meta.format_version}, run {meta.run_id}, "
-        f"created {meta.created_utc}, {status}, software {meta.software_version}"
+    out.print(f"[bold]{shown(summary.path)}[/bold]  ({summary.size_bytes / 1e6:.3g} MB)")
+    out.print(
+        shown(
+            f"torsionlab run format v{meta.format_version}, run {meta.run_id}, "
+            f"created {meta.created_utc}, {status}, software {meta.software_version}"
+        )
     )
     if meta.info.operator or meta.info.notes:
-        shown.print(f"operator: {meta.info.operator or '-'}; notes: {meta.info.notes or '-'}")
+        out.print(
+            f"operator: {shown(meta.info.operator or '-')}; notes: {shown(meta.info.notes or '-')}"
+        )
     table = Table(show_header=True, header_style="bold")
     for column in (
         "channel",
@@ -334,27 +402,27 @@ def print_run_summary(summary: RunSummary, shown: Console) -> None:
         table.add_column(column)
     for c in summary.channels:
         table.add_row(
-            c.name,
-            c.kind,
-            c.station or "-",
-            c.unit or "-",
+            shown(c.name),
+            shown(c.kind),
+            shown(c.station or "-"),
+            shown(c.unit or "-"),
             str(c.count),
             fmt(c.rate_hz),
             fmt(c.t_start),
             fmt(c.duration),
             _span(c.rpm_min, c.rpm_max),
             _span(c.input_rpm_min, c.input_rpm_max),
-            c.detail,
+            shown(c.detail),
         )
-    shown.print(table)
-    shown.print(f"events: {summary.n_events}")
+    out.print(table)
+    out.print(f"events: {summary.n_events}")
     problems = summary.all_problems
     if problems:
-        shown.print(f"[bold red]integrity problems ({len(problems)}):[/bold red]")
+        out.print(f"[bold red]integrity problems ({len(problems)}):[/bold red]")
         for problem in problems:
-            shown.print(f"  - {problem}", markup=False)
+            out.print(f"  - {shown(problem)}")
     else:
-        shown.print("integrity: no problems found")
+        out.print("integrity: no problems found")
 
 
 def print_peaks(summary: dict[str, Any], run: Path) -> None:
@@ -362,19 +430,19 @@ def print_peaks(summary: dict[str, Any], run: Path) -> None:
     (``RunResults.summary()``)."""
     low, high = summary["rpm_range"] or (float("nan"), float("nan"))
     order = summary["parameters"]["order"]
-    print(
+    print_line(
         f"{run}: input speed {low:.0f} - {high:.0f} rpm from {summary['reference']}; "
         f"order {order:g}"
     )
     for peak in summary["peaks"]:
         damping = "-" if peak["damping_ratio"] is None else f"{peak['damping_ratio']:.3f}"
         edge = " (sweep edge)" if peak["at_edge"] else ""
-        print(
+        print_line(
             f"  {peak['channel']:<28} {peak['rpm']:7.0f} rpm {peak['frequency_hz']:7.2f} Hz  "
             f"{peak['amplitude']:.4g} {peak['unit']}  zeta {damping}{edge}"
         )
     for sweep in summary.get("sweeps", []):
-        print(
+        print_line(
             f"  sweep {sweep['index'] + 1}: {sweep['direction']:<4} "
             f"{sweep['rpm_start']:.0f} -> {sweep['rpm_stop']:.0f} rpm "
             f"({sweep['t_start']:.1f} - {sweep['t_stop']:.1f} s, "
@@ -383,17 +451,17 @@ def print_peaks(summary: dict[str, Any], run: Path) -> None:
         for peak in sweep["resonances"]:
             if peak["curve"] != "order_cut" or peak["at_edge"]:
                 continue
-            print(
+            print_line(
                 f"    {peak['channel']:<26} order {peak['order']:<5g} {peak['rpm']:7.0f} rpm "
                 f"{peak['frequency_hz']:7.2f} Hz  {peak['amplitude']:.4g} {peak['unit']}"
             )
     for note in summary.get("notes", []):
-        print(f"  note: {note}")
+        print_line(f"  note: {note}")
     for steady in summary["steady"]:
         lines = ", ".join(
             f"{line['label']} {line['frequency_hz']:.2f} Hz" for line in steady["lines"]
         )
-        print(
+        print_line(
             f"  steady {steady['rpm']:.0f} rpm "
             f"({steady['t_start']:.1f} - {steady['t_stop']:.1f} s): lines {lines}"
         )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -17,15 +16,24 @@ from torsionlab.cli._common import (
     OrderList,
     SimulatedResults,
     Tolerance,
+    naming_options,
     order_list,
     orders,
     positive,
     print_json,
+    print_line,
     print_peaks,
 )
-from torsionlab.errors import TorsionlabError
 
 PANEL = "Analysis"
+
+#: The options of ``process`` that give each field of the processing parameters.
+PROCESS_OPTIONS = {
+    "order": "--order",
+    "more_orders": "--order",
+    "bin_rpm": "--bin-rpm",
+    "sweep_min_rpm": "--sweep-min-rpm",
+}
 
 app = typer.Typer()
 
@@ -79,24 +87,23 @@ def process(
     from torsionlab.processing.runprocess import process_run
 
     cut = orders(order) or (2.0,)
-    try:  # the parameters' own checks (the order resolution of the blocks)
+    # the parameters' own checks (limits, the order resolution of the blocks)
+    with naming_options(PROCESS_OPTIONS):
         parameters = ProcessingParameters(
             order=cut[0], more_orders=cut[1:], bin_rpm=bin_rpm, sweep_min_rpm=sweep_min_rpm
         )
-    except ValueError as exc:
-        raise TorsionlabError(str(exc), where="--order") from None
     claim_output(out, force=force)  # before the work, not after it
     layout = load_bench_config(config).shaft_layout if config is not None else None
     results = process_run(run, parameters, layout=layout)
     path = write_results(results, out, force=force)
     for warning in results.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
+        print_line(f"warning: {warning}", err=True)
     summary = results.summary()
     if as_json:
         print_json(summary)
         return
     print_peaks(summary, run)
-    print(f"results: {path}")
+    print_line(f"results: {path}")
 
 
 @app.command(rich_help_panel=PANEL)
@@ -136,25 +143,27 @@ def compare(
     if as_json:
         print_json(result.summary())
         return
-    print(f"{measured} against {simulated} (like quantities; matches within {tolerance:g} %):")
+    print_line(f"{measured} against {simulated} (like quantities; matches within {tolerance:g} %):")
     for pair in result.pairs:
         shown = "-" if pair.correlation is None else f"{pair.correlation:.3f}"
-        print(
+        print_line(
             f"  compared {pair.measured.name} with {pair.simulated.name}: {pair.quantity} "
             f"({pair.unit}), curve correlation {shown}"
         )
     for lone_curve in result.not_comparable:
         m = lone_curve.measured
-        print(f"  not comparable: {m.name} ({m.quantity}, {m.unit}): {lone_curve.reason}")
-    print(f"  {'channel':<28} {'measured':>12} {'simulated':>12} {'error':>8} {'amplitude':>10}")
+        print_line(f"  not comparable: {m.name} ({m.quantity}, {m.unit}): {lone_curve.reason}")
+    print_line(
+        f"  {'channel':<28} {'measured':>12} {'simulated':>12} {'error':>8} {'amplitude':>10}"
+    )
     for mode in result.modes:
-        print(
+        print_line(
             f"  {mode.channel:<28} {mode.measured.frequency_hz:9.2f} Hz "
             f"{mode.simulated.frequency_hz:9.2f} Hz {mode.error_pct:+7.2f} % "
             f"{mode.amplitude_ratio:9.3g}x"
         )
     for lone in result.unmatched:
-        print(f"  unmatched {lone['side']}: {lone['channel']} {lone['frequency_hz']:.2f} Hz")
+        print_line(f"  unmatched {lone['side']}: {lone['channel']} {lone['frequency_hz']:.2f} Hz")
 
 
 @app.command(rich_help_panel=PANEL)
@@ -184,5 +193,5 @@ def report(
     comparison = compare_results(m, s, tolerance=tolerance / 100)
     others = [read_results(f) for f in family or []]
     path, figures = write_report(m, s, comparison, driveline, out, family=others, force=force)
-    print(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB, {len(figures)} static figures in "
-          f"{figures[0].parent if figures else '-'})")  # fmt: skip
+    print_line(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB, {len(figures)} static "
+               f"figures in {figures[0].parent if figures else '-'})")  # fmt: skip

@@ -19,6 +19,7 @@ from torsionlab.cli._common import (
     RpmRange,
     Tolerance,
     fraction,
+    naming_options,
     positive,
     print_json,
     print_peaks,
@@ -32,6 +33,17 @@ PANEL = "Model"
 #: Defaults of ``--rpm``: the paper's speed range.
 CAMPBELL_RPM = RpmRange(1000.0, 3500.0)
 SWEEP_RPM = RpmGrid(1000.0, 3500.0, 10.0)
+#: The options of ``simulate`` that give each argument of the sweep (its ``rpm``: the
+#: grid's size or step against the model's stiffness, docs/model.md "Limits").
+SIMULATE_OPTIONS = {
+    "rpm_grid": "--rpm",
+    "rpm": "--rpm",
+    "rpm_start": "--rpm",
+    "rpm_stop": "--rpm",
+    "duration_s": "--duration",
+    "spectrum_rpm": "--spectrum-rpm",
+    "torque_amplitude": "--td2",
+}
 
 app = typer.Typer()
 
@@ -139,10 +151,12 @@ def simulate(
     from torsionlab.model.description import load_driveline
     from torsionlab.workflows import simulate_sweep
 
-    result = simulate_sweep(
-        load_driveline(model), rpm.speeds(), out, mode=mode.value, duration_s=duration,
-        spectrum_rpm=spectrum_rpm, torque_amplitude=td2, force=force,
-    )  # fmt: skip
+    driveline = load_driveline(model)
+    with naming_options(SIMULATE_OPTIONS):  # the limits of the sweep, named by their option
+        result = simulate_sweep(
+            driveline, rpm.speeds(), out, mode=mode.value, duration_s=duration,
+            spectrum_rpm=spectrum_rpm, torque_amplitude=td2, force=force,
+        )  # fmt: skip
     if as_json:
         print_json(result.summary())
         return

@@ -14,7 +14,16 @@ from rich.markup import escape
 from rich.table import Table
 
 from torsionlab._files import check_output
-from torsionlab.cli._common import Force, console, fmt, positive, print_json, print_run_summary
+from torsionlab.acquisition.kinematics import MAX_DURATION_S
+from torsionlab.cli._common import (
+    Force,
+    console,
+    fmt,
+    positive,
+    print_json,
+    print_run_summary,
+    within,
+)
 from torsionlab.errors import TorsionlabError
 
 if TYPE_CHECKING:
@@ -34,7 +43,7 @@ def acquire(
         float | None,
         typer.Option(
             "--duration",
-            callback=positive("number of seconds"),
+            callback=within(0.0, MAX_DURATION_S, bounds="(]", unit=" s"),
             help="Seconds to record (default: until Ctrl-C).",
         ),
     ] = None,
@@ -42,12 +51,15 @@ def acquire(
         float,
         typer.Option(
             "--flush-interval",
-            callback=positive("number of seconds"),
+            callback=within(0.0, MAX_DURATION_S, bounds="(]", unit=" s"),
             help="Seconds between flushes to disk.",
         ),
     ] = 1.0,
     force: Force = False,
-    live: Annotated[bool, typer.Option("--live", help="Stream to a spawned Rerun viewer.")] = False,
+    live: Annotated[
+        bool,
+        typer.Option("--live", help="Stream to a spawned Rerun viewer (needs a display)."),
+    ] = False,
     viewer_url: Annotated[
         str | None,
         typer.Option("--viewer-url", help="Stream to a running Rerun viewer at this URL instead."),
@@ -62,6 +74,11 @@ def acquire(
     """
     import signal
 
+    asked_by = "--viewer-url" if viewer_url else "--live"  # what a viewer error names
+    if live or viewer_url:  # refused at once, before the slow imports and any work
+        from torsionlab.acquisition.rerun_sink import check_viewer
+
+        check_viewer(spawn=live, url=viewer_url, where=asked_by)
     from torsionlab.acquisition.acquire import acquire as record
     from torsionlab.acquisition.benchconfig import load_bench_config
 
@@ -75,7 +92,8 @@ def acquire(
         from torsionlab.acquisition.rerun_sink import RerunSink
 
         encoders = {s.name: s.spec for s in bench.sensors if isinstance(s.spec, EncoderChannel)}
-        sinks.append(RerunSink(encoders, spawn=live, url=viewer_url, rrd=rrd))
+        sinks.append(RerunSink(encoders, spawn=live, url=viewer_url, rrd=rrd, where=asked_by))
+    view_problems: list[str] = []
     previous: dict[int, object] = {}
 
     def stop_on_signals(recorder: Recorder) -> None:
@@ -115,13 +133,13 @@ def acquire(
             extra_sinks=sinks,
         )
     finally:
+        for sink in sinks:  # within seconds; a Ctrl-C meanwhile still only stops the recorder
+            view_problems += sink.close()
         for signum, handler in previous.items():
             signal.signal(signum, handler)  # type: ignore[arg-type]
-        for sink in sinks:
-            sink.close()
         if status is not None:
             status.stop()
-    for warning in stats.warnings:
+    for warning in [*stats.warnings, *view_problems]:
         print(f"warning: {warning}", file=sys.stderr)
     per_channel = ", ".join(f"{k} {v}" for k, v in stats.per_channel.items())
     print(f"recorded {stats.elapsed:.1f} s to {path}: {per_channel}; drops {stats.dropped}")
@@ -223,6 +241,11 @@ def import_(
             f"{missing} is required to import (or --list, --starter-config)", where="import"
         )
     summary = import_files(sources, load_bench_config(config), out, force=force)
+    if summary.removed_leftover is not None:
+        print(
+            f"note: removed {summary.removed_leftover}, left by an import that did not finish",
+            file=sys.stderr,
+        )
     for sensor, files in summary.sources.items():
         names = ", ".join(Path(f).name for f in files)
         print(f"{sensor}: {summary.counts[sensor]} from {names}")
@@ -265,12 +288,20 @@ def view(
 ) -> None:
     """Send a run or its results to the Rerun viewer.
 
-    A spawned viewer unless --rrd or --viewer-url is given.
+    A spawned viewer (it needs a display) unless --rrd or --viewer-url is given.
     """
+    from torsionlab._files import atomic_output
+    from torsionlab.acquisition.rerun_sink import check_viewer
+
+    spawn = rrd is None and viewer_url is None
+    asked_by = "--viewer-url" if viewer_url else None
+    check_viewer(spawn=spawn, url=viewer_url, where=asked_by)  # at once, before the imports
     from torsionlab.reports.view import view as send
 
-    if rrd is not None:
-        check_output(rrd, force=force)
-    sent = send(file, spawn=rrd is None and viewer_url is None, url=viewer_url, rrd=rrd)
+    if rrd is None:
+        sent = send(file, spawn=spawn, url=viewer_url, where=asked_by)
+    else:
+        with atomic_output(rrd, force=force) as temporary:  # a failed view leaves no .rrd
+            sent = send(file, url=viewer_url, rrd=temporary, where=asked_by)
     where = ", ".join(str(x) for x in (rrd, viewer_url) if x) or "a spawned viewer"
     print(f"{file}: {sent:,} values sent to {where}")

@@ -11,7 +11,10 @@ at some 500 kHz).
 
 :func:`assemble` gives the groups and, for the linearization about a steady
 rotation (U-joints at their mean ratio 1, mesh stiffness at its mean, backlash
-closed), the mass, stiffness and damping matrices in those coordinates.
+closed), the mass, stiffness and damping matrices in those coordinates. It refuses a model
+whose masses are not positive or whose stiffness or damping matrix is not positive
+semi-definite (a description read from TOML cannot have them, a driveline built in code
+can), naming the element.
 
 Examples
 --------
@@ -40,12 +43,13 @@ Examples
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from torsionlab.errors import ConfigError
+from torsionlab.errors import ConfigError, ModelError
 from torsionlab.model.description import Driveline
 
 __all__ = ["BodyBlock", "Coupling", "LinearModel", "assemble", "body_block", "group_nodes"]
@@ -245,7 +249,11 @@ def assemble(
     ------
     ConfigError
         If a fixed node is unknown.
+    ModelError
+        If a mass or inertia is not positive, a stiffness or damping is negative or not
+        finite, or the stiffness or damping matrix is not positive semi-definite.
     """
+    _check_elements(driveline)
     groups, coupling = group_nodes(driveline, rigid_meshes=rigid_meshes)
     inertia = {n.name: n.inertia for n in driveline.inertias}
     for node in fixed:
@@ -296,6 +304,9 @@ def assemble(
         damping = driveline.damping.alpha * mass + driveline.damping.beta * stiffness
     elif driveline.damping.model == "modal":
         damping = _modal_damping(mass, stiffness, driveline.damping.ratio)
+    where = driveline.source or driveline.name
+    _check_semidefinite(stiffness, "stiffness", where)
+    _check_semidefinite(damping, "damping", where)
     return LinearModel(
         group_names=[groups[g][0] for g in keep] + bodies.names,
         groups=[groups[g] for g in keep] + [[name] for name in bodies.names],
@@ -304,6 +315,50 @@ def assemble(
         damping=damping,
         node_inertia=inertia | dict(zip(bodies.names, bodies.mass.tolist(), strict=True)),
     )
+
+
+def _check_elements(driveline: Driveline) -> None:
+    """Masses and inertias positive, stiffnesses and dampings finite and not negative."""
+    where = driveline.source or driveline.name
+    masses = [(f"inertia {n.name!r}", n.inertia) for n in driveline.inertias]
+    springs = []
+    for shaft in driveline.shafts:
+        springs += [(f"shaft {shaft.name!r} stiffness", shaft.stiffness)]
+        springs += [(f"shaft {shaft.name!r} damping", shaft.damping)]
+    for mesh in driveline.meshes:
+        springs += [(f"mesh {mesh.name!r} stiffness", mesh.stiffness)]
+        springs += [(f"mesh {mesh.name!r} damping", mesh.damping)]
+    for body in driveline.bodies:
+        masses += [(f"body {body.name!r} {dof}", body.dof_mass(dof)) for dof in body.dofs]
+        for j, spring in enumerate(body.springs):
+            springs += [(f"body {body.name!r} spring[{j}] k", spring.k)]
+            springs += [(f"body {body.name!r} spring[{j}] c", spring.c)]
+    for what, value in masses:
+        if not (math.isfinite(value) and value > 0):
+            raise ModelError(
+                f"must have a positive finite mass, got {value!r}", where=f"{where}: {what}"
+            )
+    for what, value in springs:
+        if not (math.isfinite(value) and value >= 0):
+            raise ModelError(
+                f"must be finite and not negative, got {value!r}", where=f"{where}: {what}"
+            )
+
+
+def _check_semidefinite(matrix: np.ndarray, name: str, where: str) -> None:
+    """Refuse a matrix that is not finite, symmetric and positive semi-definite (within
+    round-off of its largest eigenvalue)."""
+    if not np.all(np.isfinite(matrix)) or not np.allclose(matrix, matrix.T, rtol=1e-9, atol=0):
+        raise ModelError(f"the {name} matrix is not finite and symmetric", where=f"{where}: {name}")
+    if matrix.size == 0:
+        return
+    eigenvalues = np.linalg.eigvalsh(matrix)
+    if eigenvalues[0] < -1e-9 * max(abs(eigenvalues[-1]), abs(eigenvalues[0])):
+        raise ModelError(
+            f"the {name} matrix is not positive semi-definite (eigenvalue "
+            f"{eigenvalues[0]:.3g}): an element stores energy it does not have",
+            where=f"{where}: {name}",
+        )
 
 
 def _without_bodies(driveline: Driveline) -> Driveline:

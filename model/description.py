@@ -25,6 +25,10 @@ c = 2 zeta sqrt(k Ja Jb / (Ja + Jb)) with the end inertias (eq. 12). A
 ``[damping]`` table may instead give modal damping (one ratio for every mode)
 or Rayleigh damping (C = alpha M + beta K) for the linear part.
 
+Every value must lie within the physically plausible decades of its kind (:data:`LIMITS`,
+docs/model.md "Limits"), and every inertia must be joined to the input node; the file must
+be a regular file of UTF-8 text.
+
 Examples
 --------
 A hollow shaft from its geometry (eq. 12) between a motor and a load:
@@ -59,16 +63,21 @@ from pathlib import Path
 from typing import Any
 
 from torsionlab._tablecheck import TableChecker
+from torsionlab.acquisition.benchconfig import read_text_file
+from torsionlab.acquisition.channels import SPEED_RATIO_RANGE
+from torsionlab.acquisition.kinematics import MAX_TORQUE_NM
 from torsionlab.acquisition.shaftlayout import GearStage, Link, gear_stages, propagate_speed_ratios
 from torsionlab.errors import ConfigError
 
 __all__ = [
     "BUILT_IN",
+    "LIMITS",
     "Body",
     "Damping",
     "Driveline",
     "Excitation",
     "Inertia",
+    "Limit",
     "Load",
     "Mesh",
     "Shaft",
@@ -83,6 +92,43 @@ BUILT_IN = {"paper-2020": Path(__file__).with_name("paper-2020.toml")}
 
 #: Couplings at least this stiff (N m/rad) are rigid unless the description says otherwise.
 RIGID_ABOVE = 1e11
+
+
+@dataclass(frozen=True)
+class Limit:
+    """The physically plausible values of one kind of quantity: ``low`` ... ``high`` in
+    ``unit`` (docs/model.md, "Limits")."""
+
+    low: float
+    high: float
+    unit: str
+
+    def check(self, check: TableChecker, field_name: str, value: float) -> float:
+        """``value`` if it lies within the limit, else a ConfigError naming ``field_name``."""
+        if not self.low <= value <= self.high:
+            raise check.fail(
+                field_name, f"must be {self.low:g} ... {self.high:g} {self.unit}, got {value!r}"
+            )
+        return value
+
+
+#: The limits of the description's quantities, by kind: values outside them are refused
+#: (a typo of a few decades, or a unit mistaken) before any matrix is built.
+LIMITS = {
+    "inertia": Limit(1e-9, 1e6, "kg m^2"),  # a sensor's rotor ... a ship's propeller
+    "mass": Limit(1e-6, 1e6, "kg"),
+    "torsional stiffness": Limit(1e-3, 1e15, "N m/rad"),  # rigid couplings are 1e11 and up
+    "linear stiffness": Limit(1e-3, 1e15, "N/m"),  # meshes and bearings: 1e7 ... 1e10
+    "length": Limit(1e-6, 1e3, "m"),
+    "shear modulus": Limit(1e6, 1e12, "Pa"),  # rubber ... diamond
+    "tooth displacement": Limit(-1e-2, 1e-2, "m"),  # transmission errors and backlash
+    "damping ratio": Limit(0.0, 10.0, ""),
+    "torque": Limit(-MAX_TORQUE_NM, MAX_TORQUE_NM, "N m"),
+    "speed ratio": Limit(*SPEED_RATIO_RANGE, ""),
+    "order": Limit(1e-3, 1e3, "per revolution"),
+    "share": Limit(0.0, 1.0, ""),
+    "teeth": Limit(1, 10_000, "teeth"),
+}
 
 
 @dataclass(frozen=True)
@@ -313,8 +359,18 @@ _LOAD = {"node", "torque", "share", "note"}
 _DAMPING = {"model", "ratio", "alpha", "beta", "note"}
 
 
-def _number(check: TableChecker, table: dict[str, Any], key: str, where: str, **kw: Any) -> float:
-    value = check.number(table, key, where, **kw)
+def _value(
+    check: TableChecker, table: dict[str, Any], key: str, where: str, kind: str
+) -> float | None:
+    """The number ``key`` of ``table`` within ``LIMITS[kind]``, or None when absent."""
+    limit = LIMITS[kind]
+    value = check.number(table, key, where, positive=limit.low > 0)
+    return None if value is None else limit.check(check, f"{where}.{key}", value)
+
+
+def _number(check: TableChecker, table: dict[str, Any], key: str, where: str, kind: str) -> float:
+    """The required number ``key`` of ``table`` within ``LIMITS[kind]``."""
+    value = _value(check, table, key, where, kind)
     if value is None:
         raise check.fail(f"{where}.{key}", "is required")
     return value
@@ -366,11 +422,15 @@ def _declared(check: TableChecker, inertias: Mapping[str, Inertia], node: str, w
     return node
 
 
-def _nonnegative(check: TableChecker, table: dict[str, Any], key: str, where: str) -> float:
+def _nonnegative(
+    check: TableChecker, table: dict[str, Any], key: str, where: str, kind: str | None = None
+) -> float:
+    """The number ``key`` (0 when absent), not negative and, with ``kind``, within
+    ``LIMITS[kind]``."""
     value = check.number(table, key, where, positive=False) or 0.0
     if value < 0:
         raise check.fail(f"{where}.{key}", f"must not be negative, got {value}")
-    return value
+    return value if kind is None else LIMITS[kind].check(check, f"{where}.{key}", value)
 
 
 def _shaft(
@@ -398,17 +458,18 @@ def _shaft(
     if "k" in table and geometric:
         raise check.fail(where, "give k or shear_modulus, outer_diameter, length; not both")
     if "k" in table:
-        k = _number(check, table, "k", where)
+        k = _number(check, table, "k", where, "torsional stiffness")
     elif geometric:
-        g = _number(check, table, "shear_modulus", where)
-        outer = _number(check, table, "outer_diameter", where)
+        g = _number(check, table, "shear_modulus", where, "shear modulus")
+        outer = _number(check, table, "outer_diameter", where, "length")
         inner = check.number(table, "inner_diameter", where, positive=False) or 0.0
         if not 0 <= inner < outer:
             raise check.fail(
                 f"{where}.inner_diameter", f"must be in [0, outer_diameter), got {inner}"
             )
-        length = _number(check, table, "length", where)
+        length = _number(check, table, "length", where, "length")
         k = g * math.pi * (outer**4 - inner**4) / (32 * length)  # eq. (12)
+        LIMITS["torsional stiffness"].check(check, f"{where} (k from its geometry)", k)
     else:
         raise check.fail(where, "needs k, or shear_modulus, outer_diameter and length")
     if physical:  # referred to the frame: k r^2 (a shaft turns at one speed)
@@ -422,9 +483,7 @@ def _shaft(
         if physical:
             c *= inertias[between[0]].speed_ratio ** 2
     else:
-        zeta = check.number(table, "damping_ratio", where, positive=False) or 0.0
-        if zeta < 0:
-            raise check.fail(f"{where}.damping_ratio", f"must not be negative, got {zeta}")
+        zeta = _nonnegative(check, table, "damping_ratio", where, "damping ratio")
         ja, jb = inertias[between[0]].inertia, inertias[between[1]].inertia
         c = 2 * zeta * math.sqrt(k * ja * jb / (ja + jb))  # eq. (12)
     return Shaft(name, between[0], between[1], k, c)
@@ -440,12 +499,12 @@ def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str
         _declared(check, inertias, node, f"{where}.{key}")
     if pinion == gear:
         raise check.fail(where, "pinion and gear must be different inertias")
-    teeth = check.integer(table, "pinion_teeth", where)
-    if teeth is None:
-        raise check.fail(f"{where}.pinion_teeth", "is required")
-    gear_teeth = check.integer(table, "gear_teeth", where)
-    if gear_teeth is None:
-        raise check.fail(f"{where}.gear_teeth", "is required")
+    teeth, gear_teeth = (check.integer(table, key, where) for key in ("pinion_teeth", "gear_teeth"))
+    for key, count in (("pinion_teeth", teeth), ("gear_teeth", gear_teeth)):
+        if count is None:
+            raise check.fail(f"{where}.{key}", "is required")
+        LIMITS["teeth"].check(check, f"{where}.{key}", count)
+    assert teeth is not None and gear_teeth is not None
     rp, rg = inertias[pinion].speed_ratio, inertias[gear].speed_ratio
     if abs(rg * gear_teeth / (rp * teeth) - 1) > 1e-6:
         raise check.fail(
@@ -453,9 +512,9 @@ def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str
             f"the speed ratios of {pinion!r} ({rp:.6g}) and {gear!r} ({rg:.6g}) disagree with "
             f"{teeth}/{gear_teeth} teeth: the teeth could not roll without slip",
         )
-    stiffness = _number(check, table, "stiffness", where)
+    stiffness = _number(check, table, "stiffness", where, "linear stiffness")
     if "lever" in table:
-        lever = _number(check, table, "lever", where)
+        lever = _number(check, table, "lever", where, "length")
     else:  # a hypoid or bevel pair: eps3 * R_p (eq. 26), from the tooth geometry
         angles = {}
         for key in ("pressure_angle_deg", "spiral_angle_deg"):
@@ -464,18 +523,19 @@ def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str
                 raise check.fail(f"{where}.{key}", f"must be in [0, 90) degrees, got {value}")
             angles[key] = math.radians(value)
         alpha, beta = angles["pressure_angle_deg"], angles["spiral_angle_deg"]
-        lever = math.cos(alpha) * math.cos(beta) * _number(check, table, "pinion_radius", where)
+        radius = _number(check, table, "pinion_radius", where, "length")
+        lever = math.cos(alpha) * math.cos(beta) * radius
     if "equivalent_mass" in table:
-        m_e = _number(check, table, "equivalent_mass", where)
+        m_e = _number(check, table, "equivalent_mass", where, "mass")
     elif "pinion_mass" in table and "gear_mass" in table:
         mp, mg = (
-            _number(check, table, "pinion_mass", where),
-            _number(check, table, "gear_mass", where),
+            _number(check, table, "pinion_mass", where, "mass"),
+            _number(check, table, "gear_mass", where, "mass"),
         )
         m_e = mp * mg / (mp + mg)  # eq. (19)
     else:
         m_e = 0.0
-    zeta = _nonnegative(check, table, "damping_ratio", where)
+    zeta = _nonnegative(check, table, "damping_ratio", where, "damping ratio")
     if zeta > 0 and m_e == 0:
         raise check.fail(
             where, "damping_ratio needs equivalent_mass (or pinion_mass and gear_mass)"
@@ -494,9 +554,9 @@ def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str
         stiffness=stiffness,
         stiffness_amplitude=check.number(table, "stiffness_amplitude", where, positive=False)
         or 0.0,
-        error_mean=check.number(table, "error_mean", where, positive=False) or 0.0,
-        error_amplitude=_nonnegative(check, table, "error_amplitude", where),
-        backlash=_nonnegative(check, table, "backlash", where),
+        error_mean=_value(check, table, "error_mean", where, "tooth displacement") or 0.0,
+        error_amplitude=_nonnegative(check, table, "error_amplitude", where, "tooth displacement"),
+        backlash=_nonnegative(check, table, "backlash", where, "tooth displacement"),
         damping_ratio=zeta,
         equivalent_mass=m_e,
         lever=lever,
@@ -505,13 +565,18 @@ def _mesh(table: dict[str, Any], i: int, check: TableChecker, inertias: dict[str
 
 
 def _numbers(
-    check: TableChecker, value: object, where: str, allowed: tuple[str, ...], *, positive: bool
+    check: TableChecker, value: object, where: str, allowed: tuple[str, ...], *, kind: str = ""
 ) -> dict[str, float]:
+    """A table of numbers by dof: within ``LIMITS[kind]``, or any finite numbers."""
     table = check.table(value, where)
     check.keys(table, set(allowed), where)
     numbers = {}
     for key in table:
-        number = check.number(table, key, where, positive=positive)
+        number = (
+            _number(check, table, key, where, kind)
+            if kind
+            else check.number(table, key, where, positive=False)
+        )
         assert number is not None
         numbers[key] = number
     return numbers
@@ -530,14 +595,13 @@ def _body(table: dict[str, Any], i: int, check: TableChecker, meshes: tuple[Mesh
         table.get("rocking_inertia", {}),
         f"{where}.rocking_inertia",
         _DOFS[3:],
-        positive=True,
+        kind="inertia",
     )
     body_dofs = ("x", "y", "z", *rocking)
     coefficients = _numbers(
-        check, table.get("mesh_coefficients", {}), f"{where}.mesh_coefficients", body_dofs,
-        positive=False,
-    )  # fmt: skip
-    mass = _number(check, table, "mass", where)
+        check, table.get("mesh_coefficients", {}), f"{where}.mesh_coefficients", body_dofs
+    )
+    mass = _number(check, table, "mass", where, "mass")
     raw = table.get("spring", [])
     if not isinstance(raw, list) or not raw:
         raise check.fail(f"{where}.spring", "needs at least one [[body.spring]] (its bearings)")
@@ -546,16 +610,14 @@ def _body(table: dict[str, Any], i: int, check: TableChecker, meshes: tuple[Mesh
         at = f"{where}.spring[{j}]"
         spring = check.table(spring_table, at)
         check.keys(spring, _SPRING, at)
-        k = _number(check, spring, "k", at)
-        deflection = _numbers(
-            check, spring.get("deflection", {}), f"{at}.deflection", body_dofs, positive=False
-        )
+        k = _number(check, spring, "k", at, "linear stiffness")
+        deflection = _numbers(check, spring.get("deflection", {}), f"{at}.deflection", body_dofs)
         if not deflection:
             raise check.fail(f"{at}.deflection", "must name at least one of the body's dofs")
         if "c" in spring:
-            c = check.number(spring, "c", at, positive=False) or 0.0
+            c = _nonnegative(check, spring, "c", at)
         else:  # eq. (21)'s form: c = 2 zeta sqrt(k m) with the body's mass
-            zeta = check.number(spring, "damping_ratio", at, positive=False) or 0.0
+            zeta = _nonnegative(check, spring, "damping_ratio", at, "damping ratio")
             c = 2 * zeta * math.sqrt(k * mass)
         springs.append(Spring(k, c, deflection))
     held = {dof for spring in springs for dof in spring.deflection}
@@ -590,9 +652,9 @@ def _inertias(tables: list[dict[str, Any]], check: TableChecker) -> dict[str, In
             raise check.fail(f"{where}.station", f"{station!r} is already another inertia's")
         inertias[node] = Inertia(
             name=node,
-            inertia=_number(check, table, "inertia", where),
-            mass=check.number(table, "mass", where),
-            speed_ratio=check.number(table, "speed_ratio", where) or 0.0,
+            inertia=_number(check, table, "inertia", where, "inertia"),
+            mass=_value(check, table, "mass", where, "mass"),
+            speed_ratio=_value(check, table, "speed_ratio", where, "speed ratio") or 0.0,
             station=station,
         )
     if not inertias:
@@ -655,9 +717,9 @@ def _excitation(
     check.keys(table, _EXCITATION, where)
     return Excitation(
         node=_declared(check, inertias, check.string(table, "node", where), f"{where}.node"),
-        torque_mean=check.number(table, "torque_mean", where, positive=False) or 0.0,
-        torque_amplitude=check.number(table, "torque_amplitude", where, positive=False) or 0.0,
-        order=check.number(table, "order", where) or 2.0,
+        torque_mean=_value(check, table, "torque_mean", where, "torque") or 0.0,
+        torque_amplitude=_value(check, table, "torque_amplitude", where, "torque") or 0.0,
+        order=_value(check, table, "order", where, "order") or 2.0,
         phase=math.radians(check.number(table, "phase_deg", where, positive=False) or 0.0),
     )
 
@@ -672,9 +734,14 @@ def _load(
         raise check.fail(where, "give torque or share (of the balancing torque), one of them")
     return Load(
         node=node,
-        torque=check.number(table, "torque", where, positive=False),
-        share=check.number(table, "share", where),
+        torque=_value(check, table, "torque", where, "torque"),
+        share=_positive_share(check, table, where),
     )
+
+
+def _positive_share(check: TableChecker, table: dict[str, Any], where: str) -> float | None:
+    share = check.number(table, "share", where)  # positive
+    return None if share is None else LIMITS["share"].check(check, f"{where}.share", share)
 
 
 def _damping(document: dict[str, Any], check: TableChecker) -> Damping:
@@ -688,7 +755,7 @@ def _damping(document: dict[str, Any], check: TableChecker) -> Damping:
         raise check.fail("damping.model", f"must be shafts, modal or rayleigh, got {kind!r}")
     return Damping(
         model=kind,
-        ratio=_nonnegative(check, table, "ratio", "damping"),
+        ratio=_nonnegative(check, table, "ratio", "damping", "damping ratio"),
         alpha=_nonnegative(check, table, "alpha", "damping"),
         beta=_nonnegative(check, table, "beta", "damping"),
     )
@@ -772,7 +839,7 @@ def parse_driveline(
     assumptions = model.get("assumptions", [])
     if not isinstance(assumptions, list) or not all(isinstance(a, str) for a in assumptions):
         raise check.fail("model.assumptions", "must be a list of strings")
-    return Driveline(
+    driveline = Driveline(
         name=check.string(model, "name", "model", name or (Path(path).stem if path else "model")),
         inertias=tuple(inertias.values()),
         shafts=shafts,
@@ -783,12 +850,45 @@ def parse_driveline(
         excitation=excitation,
         loads=loads,
         damping=damping,
-        rigid_above=check.number(model, "rigid_above", "model") or RIGID_ABOVE,
+        rigid_above=_value(check, model, "rigid_above", "model", "torsional stiffness")
+        or RIGID_ABOVE,
         input_node=input_node,
         frame=check.string(model, "frame", "model", ""),
         assumptions=tuple(assumptions),
         source=str(path) if path is not None else "",
     )
+    _check_connected(driveline, check)
+    return driveline
+
+
+def _check_connected(driveline: Driveline, check: TableChecker) -> None:
+    """Every inertia must be joined to the input node through shafts, U-joints, gear stages
+    or meshes: a node connected to nothing (or a second, separate chain) is refused."""
+    neighbours: dict[str, set[str]] = {n.name: set() for n in driveline.inertias}
+    pairs = [(s.a, s.b) for s in driveline.shafts]
+    pairs += [(j.input, j.output) for j in driveline.u_joints]
+    pairs += [(g.input, g.output) for g in driveline.gears]
+    pairs += [(m.pinion, m.gear) for m in driveline.meshes]
+    for a, b in pairs:
+        neighbours[a].add(b)
+        neighbours[b].add(a)
+    reached, frontier = {driveline.input_node}, [driveline.input_node]
+    while frontier:
+        for other in neighbours[frontier.pop()] - reached:
+            reached.add(other)
+            frontier.append(other)
+    for node in neighbours:
+        if node in reached:
+            continue
+        if not neighbours[node]:
+            raise check.fail(
+                f"inertia {node!r}", "is connected to nothing (no shaft, U-joint, gear or mesh)"
+            )
+        raise check.fail(
+            f"inertia {node!r}",
+            f"is not connected to the input {driveline.input_node!r}: the description holds "
+            "two separate drivelines",
+        )
 
 
 def load_driveline(model: str | os.PathLike[str]) -> Driveline:
@@ -797,11 +897,12 @@ def load_driveline(model: str | os.PathLike[str]) -> Driveline:
     Raises
     ------
     ConfigError
-        If the file does not exist or is invalid.
+        If the file does not exist, is not a regular file (a folder, a FIFO: never waited
+        on), is larger than 16 MiB, is not UTF-8 text, or is invalid.
     """
     name = os.fspath(model)
     path = BUILT_IN.get(name, Path(name))
-    if not path.is_file():
+    if not os.path.lexists(path):
         known = ", ".join(BUILT_IN)
         raise ConfigError(f"no such model file or built-in model (built-in: {known})", where=name)
-    return parse_driveline(path.read_text(encoding="utf-8"), path=path)
+    return parse_driveline(read_text_file(path, what="model description"), path=path)

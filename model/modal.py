@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import eig, eigh
 
+from torsionlab.acquisition.kinematics import checked_rpm
 from torsionlab.model.assembly import LinearModel, assemble
 from torsionlab.model.description import Driveline
 
@@ -192,8 +193,16 @@ def campbell(
     rpm_range: tuple[float, float] = (1000.0, 3500.0),
 ) -> list[Crossing]:
     """Where each excitation line crosses each (non-zero) natural frequency within
-    ``rpm_range`` (input rpm), sorted by speed."""
-    low, high = rpm_range
+    ``rpm_range`` (input rpm, 0 < low < high <= 100 000), sorted by speed.
+
+    Raises
+    ------
+    ValueError
+        A speed of ``rpm_range`` out of its limits, or the range empty.
+    """
+    low, high = (checked_rpm("rpm_range", speed, zero=False) for speed in rpm_range)
+    if not low < high:
+        raise ValueError(f"rpm_range={rpm_range!r} must run from a lower to a higher speed")
     crossings = []
     for line, order in excitation_orders(driveline).items():
         for mode in found:

@@ -92,11 +92,16 @@ def write_runup(
                 "or the speed is too low for its steps",
                 where=driveline.source or driveline.name,
             )
-    with RunWriter(out, channels, info=info, force=force, background_flush=False) as writer:
+    writer = RunWriter(out, channels, info=info, force=force, background_flush=False)
+    try:
         for station, angle in result.angles.items():
             edges = edge_times(angle - angle[0], result.t, ppr=ppr)
             writer.append_edges(f"enc_{station}", edges)
         writer.append_samples("input_torque", 0.0, result.input_torque.astype(np.float32))
+    except BaseException:
+        writer.discard()  # a simulation can be run again: no partial file blocks the rerun
+        raise
+    writer.close()
     return Path(out)
 
 

@@ -21,6 +21,15 @@ on the same equations (the paper's method), for checks.
 station angles sampled evenly in time (for virtual encoders).
 
 Speeds are input rpm at the edges, rad/s inside.
+
+**Limits** (docs/model.md, "Limits"): every speed is 0 ... 100 000 rpm
+(:data:`~torsionlab.acquisition.kinematics.MAX_RPM`), every duration at most
+:data:`~torsionlab.acquisition.kinematics.MAX_DURATION_S`; a stepped sweep has at most
+:data:`MAX_SWEEP_POINTS` points and may need at most :data:`MAX_SWEEP_STEPS` RK4 steps (its
+worst case: every point integrating all its windows), a run-up :data:`MAX_RUNUP_STEPS` steps
+and :data:`MAX_RUNUP_VALUES` samples. Each is checked before anything is allocated or
+integrated, and refused with a :class:`~torsionlab.errors.ModelError` whose ``where`` names
+the argument (``rpm``, ``duration_s``, ...).
 """
 
 from __future__ import annotations
@@ -33,12 +42,19 @@ from fractions import Fraction
 import numpy as np
 from numba import njit, prange
 
+from torsionlab.acquisition.channels import MAX_FS_HZ
+from torsionlab.acquisition.kinematics import MAX_RPM, checked_duration, checked_rpm
+from torsionlab.errors import ModelError
 from torsionlab.model.assembly import body_block
 from torsionlab.model.description import Driveline
 from torsionlab.model.equations import Equations, compile_equations, node_state, rhs
 from torsionlab.model.modal import excitation_orders
 
 __all__ = [
+    "MAX_RUNUP_STEPS",
+    "MAX_RUNUP_VALUES",
+    "MAX_SWEEP_POINTS",
+    "MAX_SWEEP_STEPS",
     "RunupResult",
     "SweepResult",
     "common_period_revolutions",
@@ -50,6 +66,51 @@ __all__ = [
 
 #: Steps per period of twice the fastest excitation line (its first harmonic resolved).
 STEPS_PER_PERIOD = 20
+
+#: Most speed points of a stepped sweep: the states of all points are held at once.
+MAX_SWEEP_POINTS = 100_000
+#: Most RK4 steps a stepped sweep may need in the worst case (every point integrating all
+#: its windows), all points together: up to an hour on two cores for the paper's
+#: 29-coordinate model, whose default 251-point sweep needs 4e7 at worst (1.7e7 in fact).
+MAX_SWEEP_STEPS = 1e9
+#: Most RK4 steps of a run-up.
+MAX_RUNUP_STEPS = 1e9
+#: Most values (time samples x stations) a run-up returns: 800 MB of float64.
+MAX_RUNUP_VALUES = 1e8
+#: Most windows per point of a stepped sweep, and most periods of a steady spectrum.
+MAX_WINDOWS = 100
+
+
+def _rpm(name: str, value: object, *, zero: bool = False) -> float:
+    """A speed argument (rpm) within the kinematics' limits, else a ModelError naming it."""
+    try:
+        return checked_rpm(name, value, zero=zero)
+    except ValueError as exc:
+        raise ModelError(str(exc), where=name) from None
+
+
+def _duration(name: str, value: object) -> float:
+    """A duration argument (s) within the kinematics' limits, else a ModelError naming it."""
+    try:
+        return checked_duration(name, value)
+    except ValueError as exc:
+        raise ModelError(str(exc), where=name) from None
+
+
+def _count(name: str, value: object, high: int) -> int:
+    """An integer argument 1 ... ``high``, else a ModelError naming it."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or not 1 <= value <= high:
+        raise ModelError(f"{name}={value!r} must be an integer 1 ... {high}", where=name)
+    return int(value)
+
+
+def _refuse_work(what: str, needed: float, bound: float, name: str, hint: str) -> None:
+    """Refuse a simulation that needs more than ``bound`` of ``what``, naming ``name``."""
+    if not needed <= bound:  # NaN too
+        raise ModelError(
+            f"the simulation needs {needed:.3g} {what}, more than {bound:.0e}: {hint}",
+            where=name,
+        )
 
 
 def common_period_revolutions(orders: list[float], *, max_denominator: int = 100) -> int:
@@ -307,9 +368,24 @@ def stepped_sweep(
         back (their values may still carry a trace of the slow transients).
     max_windows : int
         Windows at most per point.
+
+    Raises
+    ------
+    ModelError
+        A speed or duration out of its limits, more than :data:`MAX_SWEEP_POINTS` points,
+        or a sweep that may need more than :data:`MAX_SWEEP_STEPS` steps; ``where`` names
+        the argument.
     """
-    equations = equations or compile_equations(driveline)
     rpm = np.atleast_1d(np.asarray(rpm, dtype=np.float64))
+    if rpm.ndim != 1 or not 1 <= rpm.size <= MAX_SWEEP_POINTS:
+        raise ModelError(f"must be 1 ... {MAX_SWEEP_POINTS} speeds, got {rpm.size}", where="rpm")
+    for speed in rpm[~(np.isfinite(rpm) & (rpm > 0) & (rpm <= MAX_RPM))][:1]:
+        _rpm("rpm", float(speed))
+    ramp_s, settle_s = _duration("ramp_s", ramp_s), _duration("settle_s", settle_s)
+    if not 0 < tolerance < math.inf:
+        raise ModelError(f"tolerance={tolerance!r} must be positive and finite", where="tolerance")
+    max_windows = _count("max_windows", max_windows, MAX_WINDOWS)
+    equations = equations or compile_equations(driveline)
     revolutions = common_period_revolutions(list(excitation_orders(driveline).values()))
     stations = sorted(equations.station_nodes)
     station_nodes = np.array([equations.station_nodes[s] for s in stations], dtype=np.int64)
@@ -319,6 +395,14 @@ def stepped_sweep(
     period = revolutions * 60.0 / rpm
     # a window of whole common periods, at least 0.2 s
     window_s = period * np.maximum(1, np.ceil(0.2 / period))
+    worst = float(np.sum(np.ceil(max(settle_s, ramp_s) / h) + max_windows * (window_s / h + 1)))
+    _refuse_work(
+        "RK4 steps at worst", worst, MAX_SWEEP_STEPS, "rpm",
+        f"{rpm.size} points of up to {max_windows} windows of {window_s.max():.3g} s, "
+        f"steps down to {h.min():.3g} s for the model's highest natural frequency "
+        f"{equations.omega_max / (2 * np.pi):.4g} Hz; sweep fewer or faster speeds, or make "
+        "its stiffest couplings rigid (model.rigid_above)",
+    )  # fmt: skip
     steps_window = np.ceil(window_s / h).astype(np.int64)
     h = window_s / steps_window  # whole periods exactly
     steps_settle = np.ceil(max(settle_s, ramp_s) / h).astype(np.int64)
@@ -473,15 +557,37 @@ def runup(
     equations: Equations | None = None,
 ) -> RunupResult:
     """A continuous run-up (or coast-down) of the nominal input speed from ``rpm_start``
-    to ``rpm_stop`` over ``duration_s``, station angles at ``sample_rate`` Hz."""
+    to ``rpm_stop`` over ``duration_s``, station angles at ``sample_rate`` Hz.
+
+    Raises
+    ------
+    ModelError
+        A speed, duration or rate out of its limits, or a run-up that would need more than
+        :data:`MAX_RUNUP_STEPS` steps or :data:`MAX_RUNUP_VALUES` samples; ``where`` names
+        the argument.
+    """
+    rpm_start = _rpm("rpm_start", rpm_start, zero=True)
+    rpm_stop = _rpm("rpm_stop", rpm_stop, zero=rpm_start > 0)
+    duration_s, ramp_s = _duration("duration_s", duration_s), _duration("ramp_s", ramp_s)
+    if not 0 < sample_rate <= MAX_FS_HZ:
+        raise ModelError(
+            f"sample_rate={sample_rate!r} must be in (0, {MAX_FS_HZ:g}] Hz", where="sample_rate"
+        )
     equations = equations or compile_equations(driveline)
     omega0 = _frame_speed(equations, rpm_start)
     alpha = (_frame_speed(equations, rpm_stop) - omega0) / duration_s
     h_needed = min(_step(equations, driveline, max(rpm_start, rpm_stop)), 1.0 / sample_rate)
     every = max(1, math.ceil(1.0 / sample_rate / h_needed))
     h = 1.0 / sample_rate / every
+    hint = (
+        "a shorter or less finely sampled run-up (for spectra: a faster speed), or a model "
+        "without such stiff couplings"
+    )
+    _refuse_work("RK4 steps", duration_s / h, MAX_RUNUP_STEPS, "duration_s", hint)
     steps = round(duration_s / h)
     stations = sorted(equations.station_nodes)
+    values = (steps // every + 1) * max(len(stations), 1)
+    _refuse_work("samples (times x stations)", values, MAX_RUNUP_VALUES, "duration_s", hint)
     station_nodes = np.array([equations.station_nodes[s] for s in stations], dtype=np.int64)
     run = equations.run_vector(omega0, alpha, ramp_s)
     start = time.perf_counter()
@@ -525,6 +631,8 @@ def steady_spectra(
     length, s."""
     from torsionlab.processing.spectra import amplitude_spectrum
 
+    rpm = _rpm("rpm", rpm)
+    periods = _count("periods", periods, MAX_WINDOWS)
     orders = excitation_orders(driveline)
     period = common_period_revolutions(list(orders.values())) * 60.0 / rpm
     fastest = max(orders.values(), default=2.0) * rpm / 60.0

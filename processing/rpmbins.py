@@ -8,7 +8,9 @@ the time it stands for. Run-up and coast-down are kept apart. Each bin carries
 its sample count and a spread: the standard deviation of the RMS over four
 equal parts of the bin's time.
 
-Speeds are rpm (the edge of the API, named so); signal units pass through.
+Speeds are rpm (the edge of the API, named so); signal units pass through. A curve or map
+has at most :data:`MAX_SPEED_BINS` bins, each :data:`MIN_BIN_RPM` ... :data:`MAX_BIN_RPM`
+wide (docs/cli.md, "Limits"): checked before the bins are allocated.
 
 Examples
 --------
@@ -23,23 +25,60 @@ Examples
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from torsionlab._validate import one_of, positive_finite
+from torsionlab._validate import one_of
+from torsionlab.acquisition.kinematics import MAX_RPM
 from torsionlab.errors import ProcessingError
 
 __all__ = [
+    "MAX_BIN_RPM",
+    "MAX_SPEED_BINS",
+    "MIN_BIN_RPM",
     "RpmBinner",
     "RpmCurve",
     "RpmMap",
     "RpmMapResult",
+    "bin_width",
     "rms_per_rpm",
     "speed_rising",
 ]
 
 _PARTS = 4  # parts of a bin whose RMS values give its spread
+
+#: Most speed bins of one curve or map: 1e6 (each holds a few float64 per part and order),
+#: and one more where the range ends on a bin's edge.
+MAX_SPEED_BINS = 1_000_000
+#: Narrowest speed bin, rpm: the whole speed range (0 ... MAX_RPM) fits in MAX_SPEED_BINS.
+MIN_BIN_RPM = MAX_RPM / MAX_SPEED_BINS
+#: Widest speed bin, rpm: wider bins would blur every curve into a point or two.
+MAX_BIN_RPM = 10_000.0
+
+
+def bin_width(value: object, *, name: str = "bin_rpm") -> float:
+    """``value`` as a speed bin width in rpm, :data:`MIN_BIN_RPM` ... :data:`MAX_BIN_RPM`;
+    else a :class:`~torsionlab.errors.ProcessingError` naming ``name``.
+
+    Examples
+    --------
+    >>> bin_width(25)
+    25.0
+    >>> bin_width(1e-9)
+    Traceback (most recent call last):
+    ...
+    torsionlab.errors.ProcessingError: must be 0.1 ... 10000 rpm, got 1e-09 (bin_rpm)
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float | np.number):
+        raise ProcessingError(f"must be a number of rpm, got {value!r}", where=name)
+    width = float(value)
+    if not MIN_BIN_RPM <= width <= MAX_BIN_RPM:  # NaN fails too
+        raise ProcessingError(
+            f"must be {MIN_BIN_RPM:g} ... {MAX_BIN_RPM:g} rpm, got {width:g}", where=name
+        )
+    return width
 
 
 @dataclass(frozen=True)
@@ -77,6 +116,18 @@ class _SpeedBins:
     holding ``low`` rpm to the one holding ``high``."""
 
     def __init__(self, width: float, low: float, high: float) -> None:
+        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+            raise ProcessingError(
+                f"the speed range {low:g} ... {high:g} rpm must be finite and increasing",
+                where="rpm_min",
+            )
+        bins = math.floor(high / width) - math.floor(low / width) + 1
+        if bins > MAX_SPEED_BINS + 1:  # one more: the bin a range's top edge opens
+            raise ProcessingError(
+                f"{width:g} rpm bins over {low:.6g} ... {high:.6g} rpm would be {bins:.3g} "
+                f"bins, more than {MAX_SPEED_BINS:.0e}: widen them",
+                where="bin_rpm",
+            )
         self.width = width
         self.first = int(np.floor(low / width))
         self.n = int(np.floor(high / width)) - self.first + 1
@@ -154,7 +205,7 @@ class RpmBinner:
             raise ValueError(
                 f"speed_t and speed_rpm must be 1-D of one length >= 2, got {self.t.shape}"
             )
-        width = positive_finite("bin_rpm", bin_rpm)
+        width = bin_width(bin_rpm)
         self.direction = one_of("direction", direction, ("up", "down", "any"))
         if direction == "any":
             self.rising = np.ones(self.t.shape, dtype=bool)
@@ -331,7 +382,7 @@ class RpmMap:
         self, axis: np.ndarray, *, bin_rpm: float = 25.0, rpm_min: float, rpm_max: float
     ) -> None:
         self.axis = np.asarray(axis, dtype=np.float64)
-        width = positive_finite("bin_rpm", bin_rpm)
+        width = bin_width(bin_rpm)
         if not rpm_max >= rpm_min:
             raise ValueError(f"{rpm_max=} must not be below {rpm_min=}")
         self.bins = _SpeedBins(width, rpm_min, rpm_max)

@@ -61,13 +61,26 @@ def process_run(
     Raises
     ------
     RunFileError
-        If the file cannot be read as a run file.
+        If the file cannot be read as a run file, or lacks or breaks part of the run
+        format (a missing group, a dataset shorter than its rows: see
+        :func:`~torsionlab.acquisition.runfile.reader.structure_problems`).
     ProcessingError
         If the run has no speed reference (no encoder, tacho or CAN speed), or too few
-        revolutions to process.
+        revolutions to process; it names the run file (and the channel, where one is
+        concerned).
     """
-    p = parameters or ProcessingParameters()
-    source = Path(path)
+    try:
+        return _process(Path(path), parameters or ProcessingParameters(), layout)
+    except ProcessingError as exc:
+        run = os.fspath(path)
+        if exc.where is not None and run in str(exc.where):
+            raise
+        where = run if exc.where is None else f"{run}: {exc.where}"
+        raise ProcessingError(exc.message, where=where) from exc
+
+
+def _process(source: Path, p: ProcessingParameters, layout: ShaftLayout | None) -> RunResults:
+    """The work of :func:`process_run`."""
     with open_run(source) as run, ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         digest = pool.submit(sha256_file, source)
         # every encoder's geometry at once (the reference's is needed first)

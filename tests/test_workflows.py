@@ -63,18 +63,28 @@ def test_run_demo_refuses_bad_arguments(tmp_path):
     [
         ({"rpm_grid": []}, "rpm_grid"),
         ({"rpm_grid": [1000.0, np.nan]}, "rpm_grid"),
-        ({"rpm_grid": [2000.0, 1000.0]}, "must increase"),
+        ({"rpm_grid": [2000.0, 1000.0]}, "rpm_grid"),
         ({"mode": "sideways"}, "mode"),
         ({"duration_s": 0.0}, "duration_s"),
         ({"spectrum_rpm": -1.0}, "spectrum_rpm"),
         ({"torque_amplitude": -1.0}, "torque_amplitude"),
+        ({"rpm_grid": [1000.0, 1e9]}, "rpm_grid"),
+        ({"rpm_grid": np.linspace(1000, 3500, 100_001)}, "rpm_grid"),
+        ({"rpm_grid": [1000.0, 1000.01]}, "rpm_grid"),
+        ({"duration_s": 1e7}, "duration_s"),
+        ({"spectrum_rpm": 1e6}, "spectrum_rpm"),
+        ({"torque_amplitude": 1e300}, "torque_amplitude"),
     ],
 )
 def test_simulate_sweep_refuses_bad_arguments(tmp_path, kwargs, message):
+    """Each before anything is integrated or written, ``where`` naming the argument."""
     arguments = {"rpm_grid": [1600.0, 1700.0], **kwargs}
     out = tmp_path / "sim.h5"
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError) as info:
         simulate_sweep(load_driveline("paper-2020"), out=out, **arguments)
+    if message != "mode":
+        assert isinstance(info.value, ModelError) and info.value.where == message
+    assert message in str(info.value)
     assert not out.exists()
 
 

@@ -46,7 +46,11 @@ text as ``.csv`` (comma-separated, a ``time`` column first).
 
 from __future__ import annotations
 
+import contextlib
+import io
+import logging
 import os
+import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -75,6 +79,7 @@ __all__ = [
     "TimeAxis",
     "chosen_channels",
     "edge_problem",
+    "library_reports",
     "looks_like_edges",
     "memory_pieces",
     "needs_package",
@@ -86,6 +91,57 @@ __all__ = [
 
 #: Samples (or frames) per piece read from a replay file.
 CHUNK_SAMPLES = 1 << 20
+#: Characters of a library's report quoted in a note.
+_REPORT_CHARS = 160
+
+
+class _Collector(logging.Handler):
+    def __init__(self, reports: list[str]) -> None:
+        super().__init__(logging.WARNING)
+        self.reports = reports
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.reports.append(record.getMessage())
+
+
+@contextlib.contextmanager
+def library_reports(logger: str) -> Iterator[list[str]]:
+    """Keep what a reading library reports off the terminal and collect it instead: the
+    records of its ``logger`` and that logger's children (WARNING and above), Python
+    warnings, and lines it prints. The list fills as they come (printed lines at the end).
+
+    Wrap the library's calls only, never a ``yield`` (the logging state is global).
+
+    Examples
+    --------
+    >>> import logging
+    >>> with library_reports("vendor") as reports:
+    ...     logging.getLogger("vendor.reader").warning("last segment is short")
+    ...     print("block dump")
+    >>> reports
+    ['last segment is short', 'block dump']
+    """
+    reports: list[str] = []
+    base = logging.getLogger(logger)
+    family = [base] + [
+        item
+        for name, item in logging.Logger.manager.loggerDict.items()
+        if name.startswith(f"{logger}.") and isinstance(item, logging.Logger)
+    ]
+    saved = [(item, item.handlers, item.propagate) for item in family]
+    for item in family:  # the children's records reach the base, only the base's handler
+        item.handlers, item.propagate = [], True
+    base.handlers, base.propagate = [_Collector(reports)], False
+    printed = io.StringIO()
+    try:
+        with warnings.catch_warnings(record=True) as caught, contextlib.redirect_stdout(printed):
+            warnings.simplefilter("always")
+            yield reports
+    finally:
+        for item, handlers, propagate in saved:
+            item.handlers, item.propagate = handlers, propagate
+    reports += [str(w.message) for w in caught]
+    reports += [line for line in printed.getvalue().splitlines() if line.strip()]
 
 
 @dataclass(frozen=True)
@@ -195,6 +251,15 @@ class ReplayFile(ABC):
                 f"{axis.label} jumps from t = {before:.9g} s to {after:.9g} s: the samples "
                 "after it are a new segment"
             )
+
+    def note_reports(self, library: str, reports: Sequence[str]) -> None:
+        """A note counting what a library reported while it read the file (see
+        :func:`library_reports`), quoting the first report."""
+        if reports:
+            first = " ".join(reports[0].split())
+            first = first if len(first) <= _REPORT_CHARS else first[: _REPORT_CHARS - 3] + "..."
+            many = f"{len(reports)} problems" if len(reports) > 1 else "a problem"
+            self.note(f"{library} reported {many} reading the file, the first: {first}")
 
     def sample_place(self, name: str, column: int | None, index: int) -> str:
         """Where the 0-based sample ``index`` of a channel is in the file, as errors name it
@@ -425,8 +490,10 @@ def open_replay(path: str | os.PathLike[str]) -> ReplayFile:
         If the extension is not a known format, or its reader's package is missing.
     """
     file = Path(path)
-    if not file.is_file():
+    if not file.exists():
         raise SourceError("replay file not found", where=file)
+    if not file.is_file():  # a folder, FIFO or device: never opened (a FIFO would block)
+        raise SourceError("not a regular file (a folder, FIFO or device)", where=file)
     suffix = file.suffix.lower()
     try:
         reader = READERS.get(suffix)

@@ -4,6 +4,8 @@ Frames are read in pieces as structured arrays; times become relative to the
 first frame's absolute time (python-can gives POSIX times for formats that
 record them). :func:`export_can_log` writes a run's bus with python-can's writer
 of the extension, at absolute times (run time 0 = the run's time origin).
+What python-can logs while it reads (lines it cannot parse, a DLC that does not
+match the data) becomes a counted note, never printed.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from torsionlab.acquisition.replay import (
     CHUNK_SAMPLES,
     ReplayFile,
     chosen_channels,
+    library_reports,
     time_origin_epoch,
 )
 from torsionlab.acquisition.runfile.reader import RunReader
@@ -49,8 +52,9 @@ class CanLogFile(ReplayFile):
         super().__init__(path)
         self._check_complete()
         messages = self._messages()
-        try:
-            first = next(messages, None)
+        try:  # what python-can reports here is read again, and counted, by frames()
+            with library_reports("can"):
+                first = next(messages, None)
         finally:
             messages.close()  # closes the reader's file
         if first is None:
@@ -108,8 +112,15 @@ class CanLogFile(ReplayFile):
         messages: Iterator[can.Message] = self._messages()
         if bus_channel:
             messages = (m for m in messages if str(m.channel) == bus_channel)
-        while batch := list(itertools.islice(messages, _PIECE)):
+        reports: list[str] = []
+        while True:
+            with library_reports("can") as found:  # python-can reads within next() only
+                batch = list(itertools.islice(messages, _PIECE))
+            reports += found
+            if not batch:
+                break
             yield frames_from_messages(batch, self._first)
+        self.note_reports("python-can", reports)
 
     def describe(self) -> str:
         return f"CAN log ({self.path.suffix.lower()[1:]})"

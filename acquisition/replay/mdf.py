@@ -4,6 +4,10 @@ bus logging (``CAN_DataFrame`` groups, as CANedge and Vector loggers write them)
 :func:`export_mdf` writes a run's sampled channels (each segment with its time base) and
 encoder edges (a channel whose values are the edge times, s) to an MDF 4.10 file whose
 start time is the run's time origin.
+
+An MDF 4 file cut short is refused before asammdf reads it: every block reachable from
+the header must lie within the file (its header says how long it is). asammdf's own log
+lines, warnings and printed block dumps become a counted note, never printed.
 """
 
 from __future__ import annotations
@@ -11,9 +15,8 @@ from __future__ import annotations
 import contextlib
 import datetime as dt
 import gc
-import io
-import logging
 import os
+import struct
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -29,6 +32,7 @@ from torsionlab.acquisition.replay import (
     SampledPiece,
     TimeAxis,
     chosen_channels,
+    library_reports,
     time_origin_epoch,
     uniform_rate,
 )
@@ -43,28 +47,65 @@ _FRAME_CHANNELS = (
 )  # fmt: skip
 
 
-def _quietly(call: Callable[[], _T], what: str, path: Path) -> _T:
-    """Run an asammdf call with its own reports of damaged files kept off the terminal
-    (it logs and prints whole block structures, and a half-built reader complains when
-    collected); a failure becomes one SourceError."""
-    logger = logging.getLogger("asammdf")
-    level, hook = logger.level, sys.unraisablehook
-    logger.setLevel(logging.CRITICAL + 1)
+#: Blocks :func:`_cut` visits at most (a huge file's check stops there, unfinished).
+_MAX_BLOCKS = 1_000_000
+
+
+def _cut(path: Path) -> str | None:
+    """Where an MDF 4 file is cut short: the first block reachable from its header (by the
+    links of each block) that lies past the end of the file; None when all lie within it,
+    or the file is not a finalized MDF 4 file (asammdf judges those; an unfinalized one, as
+    loggers write, has a last data block whose length is not known: read to the end)."""
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        ident = f.read(64)
+        if len(ident) < 64 or ident[:8] != b"MDF     " or ident[8:9] != b"4":
+            return None
+        pending, seen = [64], set[int]()
+        while pending and len(seen) < _MAX_BLOCKS:
+            at = pending.pop()
+            if at in seen:
+                continue
+            seen.add(at)
+            f.seek(at)
+            head = f.read(24)
+            if len(head) < 24:
+                return f"a block at byte {at} lies past its end at byte {size}"
+            tag, _, length, links = struct.unpack("<4s4sQQ", head)
+            if tag[:2] != b"##":
+                return None  # not a block: asammdf says what is wrong
+            if at + length > size:
+                name = tag[2:].decode("ascii", "replace")
+                present = size - at
+                return (
+                    f"its {name} block at byte {at} declares {length} bytes, {present} are present"
+                )
+            links = min(links, max(0, (length - 24) // 8))
+            pending += [x for x in struct.unpack(f"<{links}Q", f.read(8 * links)) if x]
+    return None
+
+
+def _quietly(call: Callable[[], _T], what: str, file: MdfFile) -> _T:
+    """Run an asammdf call with its own reports kept off the terminal (on damaged files it
+    logs and prints whole block structures, and a half-built reader complains when
+    collected) and counted in a note of ``file``; a failure becomes one SourceError."""
+    hook = sys.unraisablehook
     sys.unraisablehook = lambda _: None
     failure = ""
     try:
-        with contextlib.redirect_stdout(io.StringIO()):
-            try:
-                return call()
-            except SourceError as exc:  # already says what is wrong
-                failure = exc.message
-            except Exception as exc:  # asammdf raises many kinds on damaged files
-                failure = f"{what}: {type(exc).__name__}: {exc}"
+        try:
+            with library_reports("asammdf") as reports:
+                result = call()
+            file.note_reports("asammdf", reports)
+            return result
+        except SourceError as exc:  # already says what is wrong
+            failure = exc.message
+        except Exception as exc:  # asammdf raises many kinds on damaged files
+            failure = f"{what}: {type(exc).__name__}: {exc}"
     finally:
         gc.collect()  # collect half-built objects while their complaints are muted
-        logger.setLevel(level)
         sys.unraisablehook = hook
-    raise SourceError(failure, where=path)
+    raise SourceError(failure, where=file.path)
 
 
 class MdfFile(ReplayFile):
@@ -74,7 +115,10 @@ class MdfFile(ReplayFile):
         super().__init__(path)
         from asammdf import MDF
 
-        self._mdf = _quietly(lambda: MDF(path), "corrupt or truncated MDF file", path)
+        cut = _cut(path)
+        if cut is not None:
+            raise SourceError(f"truncated MDF file: {cut}", where=path)
+        self._mdf = _quietly(lambda: MDF(path), "corrupt or truncated MDF file", self)
         start = getattr(self._mdf, "start_time", None)
         self.start_epoch = start.timestamp() if start is not None else None
         names = [n for n in self._mdf.channels_db if n not in ("t", "time", "Timestamp")]
@@ -95,10 +139,13 @@ class MdfFile(ReplayFile):
         for name in self._channels:
             group, index = self._mdf.channels_db[name][0]
             fs = None
+            reports: list[str] = []
             with contextlib.suppress(Exception):  # a master that does not say: no rate shown
-                t = np.asarray(self._mdf.get_master(group, record_offset=0, record_count=16))
+                with library_reports("asammdf") as reports:
+                    t = np.asarray(self._mdf.get_master(group, record_offset=0, record_count=16))
                 label = f"time of channel {name!r}"
                 fs = uniform_rate(t, where=self.path, label=label) if t.size > 1 else None
+            self.note_reports("asammdf", reports)
             infos.append(
                 ChannelInfo(
                     name,
@@ -117,7 +164,7 @@ class MdfFile(ReplayFile):
         axis = TimeAxis(where=self.path, label=f"time of channel {name!r}", sensor=sensor)
         try:
             pieces = _quietly(
-                lambda: list(self._mdf.iter_get(name)), f"cannot read channel {name!r}", self.path
+                lambda: list(self._mdf.iter_get(name)), f"cannot read channel {name!r}", self
             )
             for signal in pieces:
                 t = np.asarray(signal.timestamps, dtype=np.float64)
@@ -143,7 +190,7 @@ class MdfFile(ReplayFile):
             raise self.missing(name, sensor, column)
         try:
             signals = _quietly(
-                lambda: list(self._mdf.iter_get(name)), f"cannot read channel {name!r}", self.path
+                lambda: list(self._mdf.iter_get(name)), f"cannot read channel {name!r}", self
             )
             for signal in signals:
                 yield np.asarray(signal.samples, dtype=np.float64)
@@ -159,9 +206,7 @@ class MdfFile(ReplayFile):
             yield frames if not bus_channel else frames[channels == bus_channel]
 
     def _group_frames(self, group: int) -> tuple[np.ndarray, np.ndarray]:
-        return _quietly(
-            lambda: self._read_group_frames(group), "cannot read CAN bus logging", self.path
-        )
+        return _quietly(lambda: self._read_group_frames(group), "cannot read CAN bus logging", self)
 
     def _read_group_frames(self, group: int) -> tuple[np.ndarray, np.ndarray]:
         """Frames of a CAN_DataFrame group, time-sorted, and the bus channel of each."""

@@ -4,11 +4,17 @@ The sample rate comes from the ``wf_increment`` property, the absolute start
 from ``wf_start_time`` where present. Channels are read in pieces (the file is
 opened lazily, not loaded). :func:`export_tdms` writes a run's sampled channels as
 waveforms of the group :data:`TDMS_GROUP`, their start the run's time origin.
+
+A file cut short (a copy that stopped, a full disk) is found from the segments' lead-ins
+(each says how long its segment is): one whose first segment is incomplete is refused,
+one cut later is read as far as it goes with a note giving the bytes declared and
+present. npTDMS's own log lines become a counted note too, never printed.
 """
 
 from __future__ import annotations
 
 import os
+import struct
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -21,6 +27,7 @@ from torsionlab.acquisition.replay import (
     ReplayFile,
     SampledPiece,
     chosen_channels,
+    library_reports,
     snap_rate,
     time_origin_epoch,
 )
@@ -31,6 +38,46 @@ __all__ = ["TDMS_GROUP", "TdmsReplay", "export_tdms"]
 
 #: The group :func:`export_tdms` writes the channels in (read back as ``torsionlab/<name>``).
 TDMS_GROUP = "torsionlab"
+
+_LEAD_IN = 28  # bytes: tag, table of contents, version, next segment offset, raw data offset
+_BIG_ENDIAN = 1 << 6  # kTocBigEndian of the table of contents
+_UNKNOWN_LENGTH = 0xFFFF_FFFF_FFFF_FFFF  # a segment whose writer stopped before its end
+
+
+def _cut(path: Path) -> tuple[str, bool] | None:
+    """How a TDMS file is cut short, from its segments' lead-ins, and whether any of it is
+    readable (its first segment's metadata whole); None when every segment is whole."""
+    size = path.stat().st_size
+    position, k = 0, 0
+    with path.open("rb") as f:
+        while position < size:
+            k += 1
+            f.seek(position)
+            lead = f.read(_LEAD_IN)
+            if len(lead) < _LEAD_IN:
+                return f"truncated TDMS file: it ends inside the lead-in of segment {k}", k > 1
+            if lead[:4] != b"TDSm":
+                return None  # not a segment: npTDMS says what is wrong
+            (toc,) = struct.unpack("<I", lead[4:8])
+            order = ">" if toc & _BIG_ENDIAN else "<"
+            _, following, raw = struct.unpack(f"{order}iQQ", lead[8:28])
+            data = position + _LEAD_IN + raw
+            if data > size:
+                return f"truncated TDMS file: it ends inside the metadata of segment {k}", k > 1
+            if following == _UNKNOWN_LENGTH:
+                what = f"unfinished TDMS file: segment {k} has no length (its writer stopped)"
+                return f"{what}: read to the end of the file", True
+            end = position + _LEAD_IN + following
+            if end > size:
+                declared, present = following - raw, size - data
+                return (
+                    f"truncated TDMS file: segment {k} declares {declared} bytes of data, "
+                    f"{present} are present ({100 * present / max(declared, 1):.3g} %): "
+                    "its channels are read as far as they go",
+                    True,
+                )
+            position = end
+    return None
 
 
 def _epoch(start: object) -> float | None:
@@ -51,15 +98,24 @@ class TdmsReplay(ReplayFile):
         super().__init__(path)
         from nptdms import TdmsFile
 
+        cut = _cut(path)
+        if cut is not None and not cut[1]:
+            raise SourceError(f"{cut[0]}: nothing to read", where=path)
+        self._cut = cut is not None
         try:
-            self._file = TdmsFile.open(path)
-            self._channels = {
-                f"{g.name}/{c.name}": c for g in self._file.groups() for c in g.channels()
-            }
+            with library_reports("nptdms") as reports:
+                self._file = TdmsFile.open(path)
+                self._channels = {
+                    f"{g.name}/{c.name}": c for g in self._file.groups() for c in g.channels()
+                }
         except Exception as exc:
             raise SourceError(
                 f"corrupt or truncated TDMS file: {type(exc).__name__}: {exc}", where=path
             ) from None
+        if cut is not None:
+            self.note(cut[0])  # says what npTDMS's reports of the cut say, with the figures
+        else:
+            self.note_reports("npTDMS", reports)
         starts = [_epoch(c.properties.get("wf_start_time")) for c in self._channels.values()]
         known = [s for s in starts if s is not None]
         if known:
@@ -105,7 +161,10 @@ class TdmsReplay(ReplayFile):
         n = len(channel)
         try:
             for offset in range(0, n, CHUNK_SAMPLES):
-                samples = channel.read_data(offset, min(CHUNK_SAMPLES, n - offset))
+                with library_reports("nptdms") as reports:
+                    samples = channel.read_data(offset, min(CHUNK_SAMPLES, n - offset))
+                if not self._cut:
+                    self.note_reports("npTDMS", reports)
                 yield SampledPiece(t0 + offset / fs, fs, np.asarray(samples, dtype=np.float64))
         except Exception as exc:
             raise SourceError(

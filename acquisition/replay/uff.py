@@ -7,10 +7,15 @@ the channel name (``"0"``, ``"1"``, ...).
 Only evenly spaced time records (function type 1) are read;
 the sample rate is the inverse of ``abscissa_inc``, snapped to a whole Hz within the
 precision UFF stores it with.
+
+A file cut short inside a dataset (its closing ``    -1`` line missing) is refused: pyuff
+would leave that dataset out without a word. A record holding fewer values than its
+header declares is read as far as it goes, with a note giving both counts.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -21,12 +26,26 @@ from torsionlab.acquisition.replay import (
     ChannelInfo,
     ReplayFile,
     SampledPiece,
+    library_reports,
     memory_pieces,
     snap_rate,
 )
 from torsionlab.errors import SourceError
 
 __all__ = ["UffFile"]
+
+#: The line that opens and closes every dataset.
+_DELIMITER = re.compile(rb"^    -1 *\r?$", re.MULTILINE)
+
+
+def _unclosed(path: Path) -> int | None:
+    """The line of the delimiter that opens a dataset never closed (a file cut short), or
+    None (a delimiter with nothing after it is a stray one, not a dataset)."""
+    data = path.read_bytes()
+    delimiters = list(_DELIMITER.finditer(data))
+    if len(delimiters) % 2 == 0 or not data[delimiters[-1].end() :].strip():
+        return None
+    return data.count(b"\n", 0, delimiters[-1].start()) + 1
 
 
 class UffFile(ReplayFile):
@@ -39,16 +58,33 @@ class UffFile(ReplayFile):
         super().__init__(path)
         import pyuff
 
+        line = _unclosed(path)
+        if line is not None:
+            raise SourceError(
+                f"truncated UFF file: the dataset opened at line {line} has no closing "
+                "'    -1' line",
+                where=path,
+            )
         try:
-            uff = pyuff.UFF(str(path))
-            types = list(uff.get_set_types())
-            self._records: list[dict[str, Any]] = [
-                uff.read_sets(i) for i, t in enumerate(types) if t == 58
-            ]
+            with library_reports("pyuff") as reports:
+                uff = pyuff.UFF(str(path))
+                types = list(uff.get_set_types())
+                self._records: list[dict[str, Any]] = [
+                    uff.read_sets(i) for i, t in enumerate(types) if t == 58
+                ]
         except Exception as exc:
             raise SourceError(
                 f"corrupt UFF file: {type(exc).__name__}: {exc}", where=path
             ) from None
+        self.note_reports("pyuff", reports)
+        for k, record in enumerate(self._records):
+            declared, held = record.get("num_pts"), np.asarray(record.get("data", ())).size
+            if isinstance(declared, int | np.integer) and held < declared:
+                name = str(record.get("id1", "")).strip()
+                self.note(
+                    f"record {k + 1} ({name!r}) declares {int(declared)} values, the file holds "
+                    f"{held}: read as far as it goes"
+                )
 
     def _names(self) -> list[str]:
         return [str(r.get("id1", "")).strip() for r in self._records]

@@ -15,6 +15,10 @@ Order of a flush: columns are resized and their chunks written, each column is
 flushed, then ``rows`` is updated and flushed. A reader that trusts ``rows``
 therefore never sees a half-written row, even after the writer was killed in
 the middle of a flush.
+
+What a flush may add to the file is known before it starts
+(:attr:`AppendTable.flush_bytes`: every chunk it writes, at its uncompressed size), so a
+writer can check the room left on the disk first.
 """
 
 from __future__ import annotations
@@ -102,12 +106,15 @@ def first_unfit(values: np.ndarray, dtype: np.dtype | str) -> int | None:
     return int(np.argmax(bad)) if bad.any() else None
 
 
+def _row_bytes(column: Column) -> int:
+    """Bytes of one row of a column."""
+    return column.dtype.itemsize * int(np.prod(column.row_shape, dtype=np.int64))
+
+
 def _chunk_rows(columns: Mapping[str, Column], rate_hint: float) -> int:
     """Rows per chunk: about TARGET_CHUNK_BYTES of the widest column, no more
     than about four seconds of data at ``rate_hint`` rows/s, a power of two."""
-    row_bytes = max(
-        c.dtype.itemsize * int(np.prod(c.row_shape, dtype=np.int64)) for c in columns.values()
-    )
+    row_bytes = max(_row_bytes(c) for c in columns.values())
     by_size = max(1, TARGET_CHUNK_BYTES // row_bytes)
     by_rate = max(64, int(4 * rate_hint))
     rows = min(by_size, by_rate)
@@ -178,7 +185,11 @@ class AppendTable:
     ) -> None:
         self.group = group
         self.columns = dict(columns)
+        self.rate_hint = rate_hint
         self.chunk_rows = _chunk_rows(self.columns, rate_hint)
+        self._chunk_bytes = {
+            name: self.chunk_rows * _row_bytes(column) for name, column in self.columns.items()
+        }
         self.level = compression_level
         self._pool = pool
         self._datasets: dict[str, h5py.Dataset] = {}
@@ -270,6 +281,31 @@ class AppendTable:
     def pending_rows(self) -> int:
         """Rows appended since the last flush."""
         return self.total_rows - self.rows_written
+
+    @property
+    def row_bytes(self) -> int:
+        """Bytes of one row, uncompressed (every column)."""
+        return sum(_row_bytes(column) for column in self.columns.values())
+
+    @property
+    def chunk_bytes(self) -> int:
+        """Bytes of one chunk of every column, uncompressed."""
+        return sum(self._chunk_bytes.values())
+
+    def flush_bytes(self, *, final: bool = False) -> int:
+        """The most a :meth:`flush` with ``final`` adds to the file, bytes: every chunk it
+        writes at its uncompressed size (compressed ones are smaller), as if none reused the
+        space of an earlier version of it."""
+        if self.pending_rows == 0 and not (final and self.close_bytes):
+            return 0
+        full = sum(self._chunk_bytes[write.column] for write in self._full)
+        return full + (self.chunk_bytes if self._fill else 0)
+
+    @property
+    def close_bytes(self) -> int:
+        """What the final flush adds once everything else is flushed, bytes: the open chunk
+        rewritten compressed (0 when it is empty or the table is not compressed)."""
+        return self.chunk_bytes if self.level is not None and self._fill else 0
 
     def _chunk_write(
         self, name: str, index: int, chunk: np.ndarray, *, compress: bool

@@ -5,7 +5,8 @@ single definition in code, shared by the writer and the reader.
 
 Layout::
 
-    /                                  root attributes (FORMAT_NAME, FORMAT_VERSION, run id, ...)
+    /                                  root attributes (FORMAT_NAME, FORMAT_VERSION, run id, ...,
+                                       DECLARED: the path of every channel and bus group)
     /finished_utc                      fixed-length string, written at a clean close
     /channels/<name>                   sampled channel or encoder (attribute ``kind``)
         samples  (sampled)             append table column, unit of the channel
@@ -23,7 +24,7 @@ Layout::
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,39 @@ SIGNALS = "signals"
 SEGMENTS = "segments"
 COUNTERS = "counters"
 FINISHED_UTC = "finished_utc"
+
+#: Root attribute listing the group of every declared channel and bus (``channels/<name>``,
+#: ``can/<bus>``), so that a reader can tell a group that went missing from one never made.
+#: Files written before it existed lack it (nothing to check against then).
+DECLARED = "declared_channels"
+
+#: Root attributes every run file has besides ``format`` and ``format_version``.
+ROOT_ATTRIBUTES: tuple[str, ...] = (
+    "run_id",
+    "created_utc",
+    "software",
+    "software_version",
+    "flush_interval_s",
+    "operator",
+    "notes",
+    "bench_config",
+    "time_origin_utc",
+)
+
+#: Members each kind of group must hold (the append tables' columns and ``rows`` among them).
+MEMBERS: dict[str, tuple[str, ...]] = {
+    "sampled": ("counters", "samples", "rows", "segments/start", "segments/t0", "segments/rows"),
+    "encoder": ("counters", "edges", "rows"),
+    "can": (
+        "counters",
+        *(f"frames/{c}" for c in ("timestamp", "arbitration_id", "flags", "dlc", "data", "rows")),
+        "signals",
+    ),
+}
+#: Members of each decoded signal's group ``signals/<message.signal>`` of a CAN bus.
+SIGNAL_MEMBERS: tuple[str, ...] = ("t", "value", "rows")
+#: Members of the ``events`` group.
+EVENT_MEMBERS: tuple[str, ...] = ("t", "label", "rows")
 
 #: Length of the fixed-length ``finished_utc`` timestamp (ISO 8601 with microseconds and Z).
 TIMESTAMP_BYTES = 27
@@ -73,6 +107,34 @@ SPEC_TYPES: dict[str, type] = {
     "encoder": EncoderChannel,
     "can": CanBus,
 }
+
+
+def declared_paths(specs: Iterable[SampledChannel | EncoderChannel | CanBus]) -> list[str]:
+    """The value of the :data:`DECLARED` attribute for channel declarations ``specs``.
+
+    Examples
+    --------
+    >>> declared_paths([EncoderChannel(name="enc", ppr=60), CanBus(name="can0")])
+    ['channels/enc', 'can/can0']
+    """
+    return [f"{CAN if isinstance(s, CanBus) else CHANNELS}/{s.name}" for s in specs]
+
+
+def required_attributes(kind: str) -> tuple[str, ...]:
+    """The attributes a group of ``kind`` must have: ``kind`` and every field of its
+    declaration without a default (the others read as their default when absent).
+
+    Examples
+    --------
+    >>> required_attributes("encoder")
+    ('kind', 'name', 'ppr')
+    """
+    missing = dataclasses.MISSING
+    fields = dataclasses.fields(SPEC_TYPES[kind])
+    return (
+        "kind",
+        *(f.name for f in fields if f.default is missing and f.default_factory is missing),
+    )
 
 
 def spec_attributes(spec: SampledChannel | EncoderChannel | CanBus) -> dict[str, Any]:

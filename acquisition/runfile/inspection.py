@@ -4,7 +4,10 @@ For every channel: kind, station, unit, rate or count, time span, rpm range
 where derivable (encoders, and CAN signals in rpm), drop counters, and problems:
 gaps and overlaps of sampled channels, NaN samples, non-increasing or
 duplicated timestamps, gaps in edge streams. For the run: whether the writer
-finished it.
+finished it, and what it lacks or breaks of the format (missing groups, datasets
+shorter than their committed rows, missing attributes: see
+:func:`~torsionlab.acquisition.runfile.reader.structure_problems`); a channel such a
+problem leaves unreadable is listed as a problem instead of summarized.
 
 Examples
 --------
@@ -356,10 +359,11 @@ def inspect_run(path: str | os.PathLike[str]) -> RunSummary:
     Raises
     ------
     RunFileError
-        If the file cannot be opened as a run file (see :func:`open_run`).
+        If the file cannot be opened as a run file (see :func:`open_run`): its
+        structural problems are listed in the summary, not raised.
     """
     path = Path(path)
-    with open_run(path) as run:
+    with open_run(path, allow_damage=True) as run:
         channels: list[ChannelSummary] = []
         for sampled in run.sampled.values():
             channels.append(_summarize_sampled(sampled))
@@ -368,7 +372,9 @@ def inspect_run(path: str | os.PathLike[str]) -> RunSummary:
         for bus in run.can.values():
             channels.extend(_summarize_can(bus))
         events_t, _ = run.events()
-        problems = []
+        problems = [str(p) for p in run.problems]
+        if not channels and not run.problems:
+            problems.append("the run holds no channels and no CAN buses")
         if not run.metadata.finalized:
             problems.append(
                 "recording not finalized: the writer stopped without closing the file "

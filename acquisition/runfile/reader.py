@@ -32,6 +32,7 @@ import h5py
 import numpy as np
 
 from torsionlab._attrs import attr_text
+from torsionlab._validate import identifier
 from torsionlab.acquisition.blocks import FRAME_DTYPE, SampledBlock
 from torsionlab.acquisition.channels import (
     CanBus,
@@ -51,8 +52,10 @@ __all__ = [
     "RunMetadata",
     "RunReader",
     "SampledReader",
+    "StructureProblem",
     "open_hdf5",
     "open_run",
+    "structure_problems",
 ]
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -353,37 +356,56 @@ class RunReader:
     metadata : RunMetadata
         Root metadata.
     sampled, encoders, can : dict
-        Readers of the sampled channels, encoders and CAN buses by name.
+        Readers of the sampled channels, encoders and CAN buses by name (without those
+        a structural problem leaves unreadable).
+    problems : list of StructureProblem
+        What the file lacks or breaks of the format (see :func:`structure_problems`);
+        empty unless it was opened with ``allow_damage``.
     recovered : bool
         True when the file still had its SWMR writer flag set (the writer was
         killed or is still running) and was opened in SWMR read mode.
     """
 
-    def __init__(self, file: h5py.File, path: Path, *, recovered: bool) -> None:
+    def __init__(
+        self, file: h5py.File, path: Path, *, recovered: bool, allow_damage: bool = False
+    ) -> None:
         self._file = file
         self.path = path
         self.recovered = recovered
         self.metadata = _read_metadata(file, path)
-        _check_structure(file, path)
+        self.problems = structure_problems(file)
+        if self.problems and not allow_damage:
+            first, more = self.problems[0], len(self.problems) - 1
+            others = f"; {more} more problem{'s' * (more > 1)}: torsionlab inspect lists them"
+            raise RunFileError(
+                f"corrupt run file: {first.what}{others if more else ''}",
+                where=f"{path}: {first.member}",
+            )
+        damaged = {p.group for p in self.problems}
         self.sampled: dict[str, SampledReader] = {}
         self.encoders: dict[str, EncoderReader] = {}
         self.can: dict[str, CanBusReader] = {}
         try:
-            for name, group in file.get(fmt.CHANNELS, {}).items():
+            for name, group in _groups(file, fmt.CHANNELS):
+                if group.name in damaged:
+                    continue
                 spec = fmt.spec_from_attributes(group.attrs)
                 if isinstance(spec, SampledChannel):
                     self.sampled[name] = SampledReader(group, spec)
                 elif isinstance(spec, EncoderChannel):
                     self.encoders[name] = EncoderReader(group, spec)
-            for name, group in file.get(fmt.CAN, {}).items():
+            for name, group in _groups(file, fmt.CAN):
+                if group.name in damaged:
+                    continue
                 signals = tuple(
                     CanSignal(name=s, unit=attr_text(g["value"].attrs["unit"]))
                     for s, g in group[fmt.SIGNALS].items()
+                    if g.name not in damaged
                 )
                 spec = fmt.spec_from_attributes(group.attrs, signals)
                 assert isinstance(spec, CanBus)
                 self.can[name] = CanBusReader(group, spec)
-        except (KeyError, ValueError, TypeError) as exc:
+        except (KeyError, ValueError, TypeError) as exc:  # what the checks do not foresee
             raise RunFileError(f"corrupt run file: {exc}", where=path) from exc
 
     @property
@@ -401,7 +423,9 @@ class RunReader:
         return specs
 
     def events(self) -> tuple[np.ndarray, list[str]]:
-        """Times (s) and labels of the recorded events."""
+        """Times (s) and labels of the recorded events (none when the events are damaged)."""
+        if any(p.group == f"/{fmt.EVENTS}" for p in self.problems):
+            return np.empty(0), []
         group = self._file[fmt.EVENTS]
         n = committed_rows(group)
         labels = [label.decode(errors="replace") for label in group["label"][:n]]
@@ -430,40 +454,229 @@ class RunReader:
         self.close()
 
 
-#: Members every group of a kind must have (append tables list their columns).
-_REQUIRED: dict[str, tuple[str, ...]] = {
-    "sampled": ("counters", "samples", "rows", "segments/start", "segments/t0", "segments/rows"),
-    "encoder": ("counters", "edges", "rows"),
-    "can": (
-        "counters",
-        *(f"frames/{c}" for c in ("timestamp", "arbitration_id", "flags", "dlc", "data", "rows")),
-        "signals",
-    ),
-}
+@dataclass(frozen=True)
+class StructureProblem:
+    """Something of the run format a file lacks or breaks.
+
+    Attributes
+    ----------
+    member : str
+        The HDF5 path of the group, dataset or attribute's owner concerned
+        (``/channels/acc/samples``; ``/`` for the root).
+    what : str
+        What is wrong, in a few words.
+    group : str
+        The channel, bus, signal or events group left unreadable, or ``""`` when none is
+        (a root attribute).
+    """
+
+    member: str
+    what: str
+    group: str = ""
+
+    def __str__(self) -> str:
+        return f"{self.member}: {self.what}"
 
 
-def _check_structure(file: h5py.File, path: Path) -> None:
-    """Raise RunFileError("corrupt run file ...") if a required object is missing."""
-    required = [f"{fmt.EVENTS}/{c}" for c in ("t", "label", "rows")] + [fmt.FINISHED_UTC]
+def _groups(file: h5py.File, parent: str) -> Iterator[tuple[str, h5py.Group]]:
+    """The groups below ``/channels`` or ``/can`` (anything else there is a problem)."""
+    holder = file.get(parent)
+    if isinstance(holder, h5py.Group):
+        for name, item in holder.items():
+            if isinstance(item, h5py.Group):
+                yield name, item
+
+
+def structure_problems(file: h5py.File) -> list[StructureProblem]:
+    """What an open run file lacks or breaks of the format (docs/run-format.md): root
+    attributes, declared channel groups, each group's attributes and members, append
+    tables whose columns are shorter than their committed ``rows``, counters, segments.
+
+    Only metadata and the small tables (segments) are read, never the samples.
+    """
+    found: list[StructureProblem] = []
+    for name in fmt.ROOT_ATTRIBUTES:
+        if name not in file.attrs:
+            found.append(StructureProblem("/", f"root attribute {name!r} is missing"))
+    if not isinstance(file.get(fmt.FINISHED_UTC), h5py.Dataset):
+        found.append(StructureProblem(f"/{fmt.FINISHED_UTC}", "dataset is missing"))
+    events = f"/{fmt.EVENTS}"
+    found += _members(file.get(fmt.EVENTS), events, fmt.EVENT_MEMBERS, group=events)
+    if not any(p.group == events for p in found):
+        found += _table(file[fmt.EVENTS], group=events)
+    found += _declared(file)
     for parent in (fmt.CHANNELS, fmt.CAN):
-        for name, group in file.get(parent, {}).items():
-            kind = attr_text(group.attrs.get("kind", ""))
-            if kind not in _REQUIRED or (parent == fmt.CAN) != (kind == "can"):
-                raise RunFileError(
-                    f"corrupt run file: {parent}/{name} has kind {kind!r}", where=path
+        holder = file.get(parent)
+        if holder is not None and not isinstance(holder, h5py.Group):
+            found.append(StructureProblem(f"/{parent}", "is a dataset, not a group"))
+            continue
+        for name, item in (holder or {}).items():
+            if not isinstance(item, h5py.Group):
+                found.append(StructureProblem(f"/{parent}/{name}", "is a dataset, not a group"))
+                continue
+            found += _group_problems(parent, name, item)
+    return found
+
+
+def _declared(file: h5py.File) -> list[StructureProblem]:
+    """Declared groups that are missing, and groups that were never declared."""
+    if fmt.DECLARED not in file.attrs:
+        return []  # written before the list existed
+    declared = [attr_text(p) for p in np.atleast_1d(file.attrs[fmt.DECLARED])]
+    found = []
+    for parent in (fmt.CHANNELS, fmt.CAN):
+        wanted = [p for p in declared if p.startswith(f"{parent}/")]
+        if wanted and not isinstance(file.get(parent), h5py.Group):
+            names = ", ".join(p.split("/", 1)[1] for p in wanted)
+            what = f"group is missing ({len(wanted)} declared: {names})"
+            found.append(StructureProblem(f"/{parent}", what))
+            continue
+        for path in wanted:
+            if path not in file:
+                found.append(StructureProblem(f"/{path}", "declared but missing"))
+        for name, _ in _groups(file, parent):
+            if f"{parent}/{name}" not in declared:
+                found.append(StructureProblem(f"/{parent}/{name}", "was never declared"))
+    return found
+
+
+def _members(
+    holder: object, path: str, members: tuple[str, ...], *, group: str
+) -> list[StructureProblem]:
+    """The problems of a group at ``path`` that must hold ``members``: one if it is missing
+    (or no group), else one per missing member."""
+    if not isinstance(holder, h5py.Group):
+        return [StructureProblem(path, "group is missing", group=group)]
+    return [
+        StructureProblem(f"{path}/{m}", "is missing", group=group)
+        for m in members
+        if m not in holder
+    ]
+
+
+def _table(table: h5py.Group, *, group: str) -> list[StructureProblem]:
+    """An append table's ``rows`` and columns: every column it lists is there and holds
+    at least the committed rows (a writer resizes the columns before it commits)."""
+    rows = table["rows"]
+    if not isinstance(rows, h5py.Dataset) or rows.shape != ():
+        return [StructureProblem(f"{table.name}/rows", "is not a scalar count", group=group)]
+    if "columns" not in rows.attrs:
+        return [StructureProblem(f"{table.name}/rows", "lacks its columns attribute", group=group)]
+    committed = int(rows[()])
+    found = []
+    for column in (attr_text(c) for c in np.atleast_1d(rows.attrs["columns"])):
+        dataset = table.get(column)
+        if not isinstance(dataset, h5py.Dataset):
+            what = "is missing (listed in the table's columns)"
+            found.append(StructureProblem(f"{table.name}/{column}", what, group=group))
+        elif dataset.ndim == 0 or dataset.shape[0] < committed:
+            held = 0 if dataset.ndim == 0 else dataset.shape[0]
+            what = f"holds {held} rows, the table declares {committed} (rows)"
+            found.append(StructureProblem(dataset.name, what, group=group))
+    return found
+
+
+def _group_problems(parent: str, name: str, group: h5py.Group) -> list[StructureProblem]:
+    """A channel or bus group: its attributes (kind, name, the declaration's fields), its
+    members, append tables, counters, and what each kind adds."""
+    path = group.name
+    kind = attr_text(group.attrs.get("kind", ""))
+    if kind not in fmt.MEMBERS or (parent == fmt.CAN) != (kind == "can"):
+        what = "attribute 'kind' is missing" if not kind else f"has kind {kind!r}"
+        return [StructureProblem(path, what, group=path)]
+    found = [
+        StructureProblem(path, f"attribute {a!r} is missing", group=path)
+        for a in fmt.required_attributes(kind)
+        if a not in group.attrs
+    ]
+    found += _members(group, path, fmt.MEMBERS[kind], group=path)
+    if found:
+        return found
+    if attr_text(group.attrs["name"]) != name:
+        what = f"attribute 'name' is {attr_text(group.attrs['name'])!r}, not the group's name"
+        return [StructureProblem(path, what, group=path)]
+    try:
+        spec = fmt.spec_from_attributes(group.attrs)
+    except (ValueError, TypeError) as exc:
+        return [StructureProblem(path, f"invalid declaration: {exc}", group=path)]
+    found += _counters(group, path)
+    if kind == "can":
+        found += _table(group[fmt.FRAMES], group=path)
+        assert isinstance(spec, CanBus)
+        data = group[fmt.FRAMES]["data"]
+        if data.ndim != 2 or data.shape[1] != spec.data_width:
+            bus = "CAN FD" if spec.fd else "CAN"
+            what = f"rows of shape {data.shape[1:]}, a {bus} bus stores ({spec.data_width},)"
+            found.append(StructureProblem(data.name, what, group=path))
+        signals = group[fmt.SIGNALS]
+        if not isinstance(signals, h5py.Group):
+            return [*found, StructureProblem(signals.name, "is a dataset, not a group", group=path)]
+        for signal, table in signals.items():
+            found += _signal_problems(signal, table)
+        return found
+    found += _table(group, group=path)
+    if kind == "sampled":
+        found += _table(group[fmt.SEGMENTS], group=path)
+        found += [] if found else _segments(group, path)
+    elif kind == "encoder":
+        assert isinstance(spec, EncoderChannel)
+        edges = group["edges"]
+        ticks = np.issubdtype(edges.dtype, np.integer)
+        if ticks != spec.uses_ticks:
+            stored = "integer ticks" if ticks else f"{edges.dtype} seconds"
+            clock = "a timebase_hz" if spec.uses_ticks else "no timebase_hz"
+            found.append(
+                StructureProblem(
+                    edges.name, f"holds {stored} but the channel has {clock}", group=path
                 )
-            required += [f"{parent}/{name}/{m}" for m in _REQUIRED[kind]]
-            if kind == "can":
-                required += [
-                    f"{parent}/{name}/signals/{s}/{c}"
-                    for s in group["signals"]
-                    for c in ("t", "value", "rows")
-                ]
-    for member in required:
-        if member not in file:
-            raise RunFileError(f"corrupt run file: {member} is missing", where=path)
-        if member.endswith("rows") and "columns" not in file[member].attrs:
-            raise RunFileError(f"corrupt run file: {member} lacks its columns", where=path)
+            )
+    return found
+
+
+def _signal_problems(signal: str, table: h5py.Group | h5py.Dataset) -> list[StructureProblem]:
+    path = table.name
+    if not isinstance(table, h5py.Group):
+        return [StructureProblem(path, "is a dataset, not a signal's group", group=path)]
+    try:
+        identifier("signal", signal)
+    except ValueError as exc:
+        return [StructureProblem(path, str(exc), group=path)]
+    found = _members(table, path, fmt.SIGNAL_MEMBERS, group=path)
+    if found:
+        return found
+    if "unit" not in table["value"].attrs:
+        return [StructureProblem(f"{path}/value", "attribute 'unit' is missing", group=path)]
+    return _table(table, group=path)
+
+
+def _counters(group: h5py.Group, path: str) -> list[StructureProblem]:
+    counters = group[fmt.COUNTERS]
+    if not isinstance(counters, h5py.Dataset):
+        return [StructureProblem(counters.name, "is a group, not a dataset", group=path)]
+    if "names" not in counters.attrs:
+        return [StructureProblem(counters.name, "attribute 'names' is missing", group=path)]
+    names = np.atleast_1d(counters.attrs["names"])
+    if counters.shape != (names.size,):
+        what = f"holds shape {counters.shape}, its names {names.size} counters"
+        return [StructureProblem(counters.name, what, group=path)]
+    return []
+
+
+def _segments(group: h5py.Group, path: str) -> list[StructureProblem]:
+    """A sampled channel's segment table: starts rise from 0, and samples have a segment."""
+    segments = group[fmt.SEGMENTS]
+    n = committed_rows(segments)
+    starts = segments["start"][:n]
+    samples = committed_rows(group)
+    name = segments["start"].name
+    if samples and (n == 0 or starts[0] != 0):
+        what = f"the {samples} samples have no segment starting at 0 (first {starts[:1].tolist()})"
+        return [StructureProblem(name, what, group=path)]
+    if n > 1 and np.any(np.diff(starts) <= 0):
+        k = int(np.flatnonzero(np.diff(starts) <= 0)[0]) + 1
+        what = f"segment starts do not rise (row {k}: {starts[k]} after {starts[k - 1]})"
+        return [StructureProblem(name, what, group=path)]
+    return []
 
 
 def _read_metadata(file: h5py.File, path: Path) -> RunMetadata:
@@ -568,13 +781,18 @@ def open_hdf5(path: str | os.PathLike[str]) -> tuple[h5py.File, bool]:
     return _open_hdf5(path)
 
 
-def open_run(path: str | os.PathLike[str]) -> RunReader:
+def open_run(path: str | os.PathLike[str], *, allow_damage: bool = False) -> RunReader:
     """Open a run file for reading.
 
     Parameters
     ----------
     path : str or os.PathLike
         The run file (``.h5``), finished or not (``.partial.h5``).
+    allow_damage : bool
+        Open a file with structural problems (:func:`structure_problems`) too: the
+        channels they leave unreadable are left out and the problems listed in
+        :attr:`RunReader.problems` (as ``torsionlab inspect`` shows them). By default
+        such a file is refused.
 
     Returns
     -------
@@ -584,12 +802,14 @@ def open_run(path: str | os.PathLike[str]) -> RunReader:
     ------
     RunFileError
         If the file is missing, not HDF5, truncated or corrupt, written by
-        another program, a results file, or of a newer format version.
+        another program, a results file, or of a newer format version; or (unless
+        ``allow_damage``) it lacks or breaks part of the format, naming the file and the
+        first group or dataset concerned.
     """
     path = Path(path)
     file, recovered = open_hdf5(path)
     try:
-        return RunReader(file, path, recovered=recovered)
+        return RunReader(file, path, recovered=recovered, allow_damage=allow_damage)
     except BaseException:
         file.close()
         raise

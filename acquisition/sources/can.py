@@ -9,12 +9,19 @@ counted too.
 
 python-can's timestamps are POSIX times; they become run times by subtracting
 the recording's origin.
+
+No wait on the interface is unbounded: opening the bus gets :data:`OPEN_TIMEOUT_S`
+(a driver that hangs there is refused in one line naming the source), each read
+waits at most the recorder's timeout (python-can's ``recv(timeout)``), and
+shutting the bus down gets :data:`SHUTDOWN_TIMEOUT_S`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+import contextlib
+import threading
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
 
 import can
 import numpy as np
@@ -24,9 +31,70 @@ from torsionlab.acquisition.blocks import FRAME_DTYPE, FRAME_FLAGS, Block, Count
 from torsionlab.acquisition.sources import Source
 from torsionlab.errors import ConfigError, SourceError
 
-__all__ = ["CanSource", "frames_from_messages"]
+__all__ = ["OPEN_TIMEOUT_S", "SHUTDOWN_TIMEOUT_S", "CanSource", "frames_from_messages"]
 
 _BATCH = 4096
+
+#: Seconds python-can gets to open a bus.
+OPEN_TIMEOUT_S = 10.0
+#: Seconds python-can gets to shut a bus down.
+SHUTDOWN_TIMEOUT_S = 5.0
+
+_T = TypeVar("_T")
+
+
+def _within(
+    seconds: float, call: Callable[[], _T], late: Callable[[_T], object] = lambda _: None
+) -> _T:
+    """``call()``, if it returns within ``seconds``.
+
+    The call runs in a daemon thread, so one that never returns holds up nothing;
+    should it return after all, ``late`` gets its result (to close a bus nobody
+    took). An exception of ``call`` in time is raised here.
+
+    Raises
+    ------
+    TimeoutError
+        If ``call`` has not returned within ``seconds``.
+
+    Examples
+    --------
+    >>> _within(1.0, lambda: 42)
+    42
+    """
+    outcome: list[tuple[bool, Any]] = []  # (returned, its result or exception)
+    lock = threading.Lock()
+    returned = threading.Event()
+    given_up = False
+
+    def run() -> None:
+        try:
+            result: tuple[bool, Any] = (True, call())
+        except BaseException as exc:
+            result = (False, exc)
+        with lock:
+            if given_up:
+                if result[0]:
+                    with contextlib.suppress(Exception):  # nobody is left to tell
+                        late(result[1])
+                return
+            outcome.append(result)
+        returned.set()
+
+    threading.Thread(target=run, name="python-can call", daemon=True).start()
+    returned.wait(seconds)
+    with lock:
+        if not outcome:
+            given_up = True
+            raise TimeoutError(f"no answer within {seconds:g} s")
+    ok, value = outcome[0]
+    if not ok:
+        raise value
+    return value
+
+
+def _shut_down(bus: can.BusABC) -> None:
+    bus.shutdown()
 
 
 def frames_from_messages(messages: Sequence[can.Message], origin_epoch: float = 0.0) -> np.ndarray:
@@ -103,7 +171,13 @@ class CanSource(Source):
 
     def _start(self) -> None:
         try:
-            self._bus = can.Bus(**self._options)
+            self._bus = _within(OPEN_TIMEOUT_S, lambda: can.Bus(**self._options), _shut_down)
+        except TimeoutError:
+            raise SourceError(
+                f"cannot open the CAN bus: the interface did not answer within "
+                f"{OPEN_TIMEOUT_S:g} s",
+                where=f"source {self.name!r}",
+            ) from None
         except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
             raise SourceError(
                 f"cannot open the CAN bus: {exc}", where=f"source {self.name!r}"
@@ -111,7 +185,8 @@ class CanSource(Source):
 
     def _stop(self) -> None:
         if self._bus is not None:
-            self._bus.shutdown()
+            with contextlib.suppress(TimeoutError):  # a driver hanging here is left behind
+                _within(SHUTDOWN_TIMEOUT_S, self._bus.shutdown)
 
     def _read_blocks(self, timeout: float) -> list[Block]:
         assert self._bus is not None

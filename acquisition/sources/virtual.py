@@ -43,6 +43,10 @@ send_to              none         {interface, channel}: send frames on a python-
 seed                 0            random seed
 ==================== ============ ===================================================
 
+Every option is checked against its limit when the bench opens (speeds 0 ... 100 000 rpm,
+blocks of at most :data:`MAX_BLOCK_VALUES` samples or edges per sensor, ...;
+docs/bench-config.md, "Limits"), refused naming the file, the source and the option.
+
 The speed ramp, the shaft angles' integration, the edge times of the teeth and the
 speed/torque frame (id 0x100, ``BENCH_SPEED`` of ``examples/virtual-bench.dbc``) come from
 :mod:`~torsionlab.acquisition.kinematics`.
@@ -50,6 +54,7 @@ speed/torque frame (id 0x100, ``BENCH_SPEED`` of ``examples/virtual-bench.dbc``)
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -59,11 +64,14 @@ import numpy as np
 
 from torsionlab.acquisition.benchconfig import SensorConfig, SourceConfig
 from torsionlab.acquisition.blocks import Block, EdgeBlock, FrameBlock, SampledBlock, make_frames
-from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
+from torsionlab.acquisition.channels import MAX_RADIUS_M, EncoderChannel, SampledChannel
 from torsionlab.acquisition.kinematics import (
     FINE_DT_S,
+    MAX_TORQUE_NM,
     SpeedRamp,
     WheelEdges,
+    checked_duration,
+    checked_rpm,
     spacing_errors,
     speed_frames,
 )
@@ -131,15 +139,65 @@ class ModalStandIn:
         return total
 
 
-def _option(
-    options: Mapping[str, Any], key: str, default: Any, kind: type | tuple[type, ...]
-) -> Any:
+# -- limits (docs/bench-config.md, "Limits") ------------------------------------------------
+
+#: Longest block a virtual bench computes at once, s.
+MAX_BLOCK_S = 10.0
+#: Most values (samples, edges or frames) one sensor gets in one block: 1e7, 80 MB of float64.
+MAX_BLOCK_VALUES = 10_000_000
+#: Shortest period of the speed/torque frame, s (100 000 frames/s, above a CAN FD bus's load).
+MIN_CAN_PERIOD_S = 1e-5
+#: Most filler frames per second (the same bus load).
+MAX_FILLER_FRAMES_PER_S = 100_000.0
+#: Highest excitation order of the stand-in and highest frequency of its modes, Hz.
+MAX_ORDER = 1000.0
+MAX_MODE_HZ = 1e6
+#: Largest spacing error of a tooth, degrees (a tooth 10 degrees off is no wheel).
+MAX_TOOTH_ERROR_DEG = 10.0
+
+
+def _number(
+    options: Mapping[str, Any],
+    key: str,
+    default: float,
+    *,
+    low: float = -math.inf,
+    high: float = math.inf,
+    low_open: bool = False,
+    unit: str = "",
+) -> float:
+    """A number option: finite and in ``[low, high]`` (``(low, high]`` with ``low_open``);
+    errors name the option (``where=key``)."""
+    value = options.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"must be a number, got {value!r}", where=key)
+    if not math.isfinite(value):
+        raise ConfigError(f"must be a finite number, got {value!r}", where=key)
+    if value < low or value > high or (low_open and value == low):
+        if low_open and high == math.inf and low == 0:
+            raise ConfigError(f"must be positive, got {value!r}", where=key)
+        left = "(" if low_open else "["
+        span = f"{left}{low:g}, {high:g}]" + (f" {unit}" if unit else "")
+        raise ConfigError(f"must be in {span}, got {value!r}", where=key)
+    return float(value)
+
+
+def _checked(check: Any, key: str, value: object) -> float:
+    """``check(key, value)`` (a kinematics limit), its ValueError an error naming the option."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"must be a number, got {value!r}", where=key)
+    try:
+        return float(check(key, value))
+    except ValueError as exc:
+        raise ConfigError(str(exc), where=key) from None
+
+
+def _option(options: Mapping[str, Any], key: str, default: Any, kind: type) -> Any:
     value = options.get(key, default)
     if value is None:
         return None
     if (isinstance(value, bool) and kind is not bool) or not isinstance(value, kind):
-        names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
-        raise ConfigError(f"must be {names}, got {value!r}", where=key)
+        raise ConfigError(f"must be {kind.__name__}, got {value!r}", where=key)
     return value
 
 
@@ -157,13 +215,12 @@ class VirtualBench(Source):
     ) -> None:
         super().__init__(config, sensors)
         o = config.options
-        number = (int, float)
         unknown = sorted(set(o) - OPTIONS)
         if unknown:
             raise ConfigError(
                 f"unknown option {unknown[0]!r} of a virtual bench "
                 f"(options: {', '.join(sorted(OPTIONS))})",
-                where=f"source {self.name!r}",
+                where=config.where(),
             )
         try:
             self.profile = _option(o, "profile", "runup", str)
@@ -171,45 +228,46 @@ class VirtualBench(Source):
                 raise ConfigError(
                     f"must be 'runup' or 'steady', got {self.profile!r}", where="profile"
                 )
-            rpm_start = float(_option(o, "rpm_start", 1000.0, number))
-            rpm_stop = float(_option(o, "rpm_stop", 3500.0, number))
-            rpm_steady = float(_option(o, "rpm", 1500.0, number))
+            rpm_start = _checked(checked_rpm, "rpm_start", o.get("rpm_start", 1000.0))
+            rpm_stop = _checked(checked_rpm, "rpm_stop", o.get("rpm_stop", 3500.0))
+            rpm_steady = _checked(checked_rpm, "rpm", o.get("rpm", 1500.0))
             default_duration = 60.0 if self.profile == "runup" else None
-            duration = _option(o, "duration", default_duration, number)
-            self.duration = None if duration is None else float(duration)
+            duration = o.get("duration", default_duration)
+            self.duration = (
+                None if duration is None else _checked(checked_duration, "duration", duration)
+            )
             self.realtime = bool(_option(o, "realtime", True, bool))
-            self.block_s = float(_option(o, "block_s", 0.1, number))
-            self.torque_mean = float(_option(o, "torque_mean", 150.0, number))
-            self.torque_amplitude = float(_option(o, "torque_amplitude", 100.0, number))
-            self.lever = float(_option(o, "lever_m", 0.05, number))
-            self.noise = float(_option(o, "noise_rms", 0.02, number))
-            self.tooth_error = np.deg2rad(float(_option(o, "tooth_error_deg", 0.0, number)))
-            self.butt_joint = np.deg2rad(float(_option(o, "butt_joint_deg", 0.0, number)))
-            self.missing_rate = float(_option(o, "missing_pulse_rate", 0.0, number))
-            self.extra_rate = float(_option(o, "extra_pulse_rate", 0.0, number))
-            self.can_period = float(_option(o, "can_period_s", 0.01, number))
-            self.filler_rate = float(_option(o, "filler_frames_per_s", 0, number))
+            self.block_s = _number(o, "block_s", 0.1, low=0, high=MAX_BLOCK_S, low_open=True)
+            self.torque_mean, self.torque_amplitude = (
+                _number(o, key, default, low=-MAX_TORQUE_NM, high=MAX_TORQUE_NM, unit="N m")
+                for key, default in (("torque_mean", 150.0), ("torque_amplitude", 100.0))
+            )
+            self.lever = _number(o, "lever_m", 0.05, low=0, high=MAX_RADIUS_M, low_open=True)
+            self.noise = _number(o, "noise_rms", 0.02, low=0)
+            tooth = _number(o, "tooth_error_deg", 0.0, low=0, high=MAX_TOOTH_ERROR_DEG)
+            butt = _number(
+                o, "butt_joint_deg", 0.0, low=-MAX_TOOTH_ERROR_DEG, high=MAX_TOOTH_ERROR_DEG
+            )
+            self.tooth_error, self.butt_joint = np.deg2rad(tooth), np.deg2rad(butt)
+            self.missing_rate = _number(o, "missing_pulse_rate", 0.0, low=0, high=1)
+            self.extra_rate = _number(o, "extra_pulse_rate", 0.0, low=0, high=1)
+            self.can_period = _number(
+                o, "can_period_s", 0.01, low=MIN_CAN_PERIOD_S, high=MAX_BLOCK_S, unit="s"
+            )
+            self.filler_rate = _number(
+                o, "filler_frames_per_s", 0, low=0, high=MAX_FILLER_FRAMES_PER_S
+            )
             self.send_to = _option(o, "send_to", None, dict)
-            seed = int(_option(o, "seed", 0, int))
-            order = float(_option(o, "order", 2.0, number))
-            static = float(_option(o, "static_amplitude_rad", 2e-4, number))
+            seed = o.get("seed", 0)
+            if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+                raise ConfigError(f"must be an integer >= 0, got {seed!r}", where="seed")
+            order = _number(o, "order", 2.0, low=0, high=MAX_ORDER, low_open=True)
+            static = _number(o, "static_amplitude_rad", 2e-4, low=0, high=1, unit="rad")
             modes = tuple(_mode(m) for m in _option(o, "modes", [], list)) or PAPER_BENCH_MODES
         except ConfigError as exc:
-            raise ConfigError(exc.message, where=f"source {self.name!r}.{exc.where}") from None
+            raise ConfigError(exc.message, where=config.where(exc.where or "")) from None
         if self.profile == "runup" and self.duration is None:
-            raise ConfigError("a run-up needs a duration", where=f"source {self.name!r}.duration")
-        positive = {"block_s": self.block_s, "can_period_s": self.can_period}
-        if self.duration is not None:
-            positive["duration"] = self.duration
-        for key, value in positive.items():
-            if not value > 0:
-                raise ConfigError(
-                    f"must be positive, got {value}", where=f"source {self.name!r}.{key}"
-                )
-        if self.filler_rate < 0:
-            raise ConfigError(
-                "must not be negative", where=f"source {self.name!r}.filler_frames_per_s"
-            )
+            raise ConfigError("a run-up needs a duration", where=config.where("duration"))
         try:
             if self.duration is None or self.profile == "steady":
                 self.ramp = SpeedRamp.steady(rpm_steady)
@@ -218,7 +276,8 @@ class VirtualBench(Source):
                     rpm_start=rpm_start, rpm_stop=rpm_stop, duration=self.duration
                 )
         except ValueError as exc:
-            raise ConfigError(str(exc), where=f"source {self.name!r}") from None
+            raise ConfigError(str(exc), where=config.where()) from None
+        self._check_block_sizes(config)
         self.model: ResponseModel = model or ModalStandIn(modes, order, static)
         self.rng = np.random.default_rng(seed)
         self._wheels = {
@@ -239,6 +298,28 @@ class VirtualBench(Source):
         self._wall_start = 0.0
         self._can_count = 0
         self._bus: Any = None
+
+    def _check_block_sizes(self, config: SourceConfig) -> None:
+        """Refuse blocks of more than :data:`MAX_BLOCK_VALUES` samples or edges per sensor
+        (before anything is allocated), naming ``block_s``."""
+        fastest = max(self.ramp.rpm_start, self.ramp.rpm_stop) / 60.0  # rev/s of the input
+        # CAN frames need no check: their period and filler rate bound them to 2e6 a block
+        for sensor in self.sensors:
+            spec = sensor.spec
+            if sensor.fs is not None:
+                values, what = sensor.fs * self.block_s, f"samples (fs {sensor.fs:g} Hz)"
+            elif isinstance(spec, EncoderChannel):
+                edges_per_s = spec.ppr * spec.speed_ratio * fastest * (1 + self.extra_rate)
+                values = edges_per_s * self.block_s
+                what = f"edges (ppr {spec.ppr} at {fastest * 60 * spec.speed_ratio:g} rpm)"
+            else:
+                continue
+            if values > MAX_BLOCK_VALUES:
+                raise ConfigError(
+                    f"gives sensor {sensor.name!r} {values:.3g} {what} per block, more than "
+                    f"{MAX_BLOCK_VALUES:.0e}: shorten the blocks",
+                    where=config.where("block_s"),
+                )
 
     # -- kinematics ----------------------------------------------------------------------
 
@@ -400,4 +481,10 @@ def _mode(value: object) -> Mode:
         raise ConfigError(
             f"shape must be a table of station = factor, got {shape!r}", where="modes"
         )
-    return Mode(float(value["frequency_hz"]), float(value.get("damping_ratio", 0.05)), dict(shape))
+    try:
+        frequency = _number(value, "frequency_hz", 0, low=0, high=MAX_MODE_HZ, low_open=True)
+        damping = _number(value, "damping_ratio", 0.05, low=0, high=10, low_open=True)
+        factors = {str(station): _number(shape, station, 0) for station in shape}
+    except ConfigError as exc:
+        raise ConfigError(f"{exc.where} {exc.message}", where="modes") from None
+    return Mode(frequency, damping, factors)

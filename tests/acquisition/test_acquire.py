@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -13,16 +14,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from torsionlab.acquisition import acquire as acquire_module
 from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import parse_bench_config
+from torsionlab.acquisition.channels import SampledChannel
+from torsionlab.acquisition.runfile import writer as writer_module
 from torsionlab.acquisition.runfile.inspection import inspect_run
 from torsionlab.acquisition.runfile.reader import open_run
-from torsionlab.acquisition.runfile.writer import partial_path
+from torsionlab.acquisition.runfile.writer import RunWriter, partial_path
 from torsionlab.cli import main
 from torsionlab.errors import ConfigError, SourceError
 
 from support.bench import config
+from support.cli import assert_one_line_error, run_cli
 from support.paths import DBC
+
+try:
+    import resource
+except ImportError:  # pragma: no cover - Windows
+    resource = None  # type: ignore[assignment]
 
 
 def live_config(tmp_path: Path, *, duration: float, channel: str, realtime: bool = True) -> Path:
@@ -191,3 +201,106 @@ def test_a_wrong_database_still_publishes_the_recording(tmp_path):
     assert path.exists() and any("BENCH_SPEED" in w for w in stats.warnings)
     with open_run(path) as run:
         assert run.can["can0"].n_frames == 100
+
+
+# -- a full disk -------------------------------------------------------------------------------
+
+SMALL_BENCH = """
+source = [{{ name = "bench", type = "virtual", duration = 60.0, realtime = {realtime} }}]
+sensor = [
+    {{ name = "enc", kind = "encoder", ppr = 60, timebase_hz = 80e6, live.source = "bench" }},
+    {{ name = "acc", kind = "accelerometer", fs = 51200.0, live.source = "bench" }},
+]
+"""
+
+STOPPED = re.compile(
+    r"^error: disk full: recording stopped at (\S+) s; the run keeps (\S+)-(\S+) s \((.+)\)$"
+)
+
+
+def small_bench(tmp_path: Path, *, realtime: bool = True) -> Path:
+    path = tmp_path / "bench.toml"
+    path.write_text(SMALL_BENCH.format(realtime="true" if realtime else "false"))
+    return path
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="needs the POSIX file size limit")
+def test_a_recording_the_file_size_limit_cannot_hold_is_refused_at_the_start(tmp_path):
+    """`(ulimit -f 2000; torsionlab acquire ...)`: 2 MB hold less than 10 s of this bench
+    (0.25 MB/s): one line with the figures, nothing written."""
+    out = tmp_path / "run.h5"
+    exe = shutil.which("torsionlab", path=str(Path(sys.executable).parent))
+    assert exe is not None
+    limit = 2000 * 1024
+    done = subprocess.run(
+        [exe, "acquire", "--config", str(small_bench(tmp_path)), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit)),
+    )
+    assert_one_line_error(
+        done.returncode,
+        done.stderr,
+        "not enough room to record: 2.03 MB left (file size limit), ",
+        "10 s of this run's data (0.253 MB/s) need 3.2 MB",
+        f"({out})",
+    )
+    assert sorted(tmp_path.iterdir()) == [tmp_path / "bench.toml"]
+
+
+def test_a_full_disk_stops_the_recording_with_a_run_that_opens_and_processes(
+    tmp_path, capsys, monkeypatch
+):
+    """A disk of 2 MB (and a minimum of 1 s instead of 10, to keep the test short): the
+    recording stops with one line saying what the finished run keeps, within one flush
+    interval of the stop; inspect and process take the run."""
+    budget = 2_000_000
+    monkeypatch.setattr(
+        writer_module, "_room_left", lambda _f, *, size, unwritten: (budget - size, "disk")
+    )
+    monkeypatch.setattr(acquire_module, "MIN_RECORD_S", 1.0)
+    out = tmp_path / "run.h5"
+    config = small_bench(tmp_path)
+    code, _, err = run_cli(
+        capsys, "acquire", "--config", str(config), "--out", str(out), "--flush-interval", "0.2"
+    )
+    line = err.strip().splitlines()[-1]
+    match = STOPPED.match(line)
+    assert code == 2 and match, err
+    stopped, start, end = (float(x) for x in match.groups()[:3])
+    assert match.group(4) == str(out) and not partial_path(out).exists()
+    assert stopped > 1.0 and start == 0.0 and end >= stopped - 0.2
+    assert out.stat().st_size < budget
+    summary = inspect_run(out)
+    assert summary.metadata.finalized and summary.all_problems == []
+    assert summary.channel("acc").duration >= stopped - 0.2 - 0.1  # a source's block
+    assert summary.n_events == 1
+    code, _, err = run_cli(capsys, "inspect", str(out))
+    assert code == 0, err
+    code, _, err = run_cli(capsys, "process", str(out), "--out", str(tmp_path / "res.h5"))
+    assert code == 0, err
+
+
+def test_an_unfinished_recording_in_the_way_is_kept_and_named(tmp_path, capsys):
+    out = tmp_path / "run.h5"
+    RunWriter(out, [SampledChannel(name="a", fs=10.0, unit="V")]).close(publish=False)
+    code, _, err = run_cli(
+        capsys, "acquire", "--config", str(small_bench(tmp_path, realtime=False)), "--out", str(out)
+    )
+    assert_one_line_error(code, err, "unfinished recording is in the way", f"({partial_path(out)})")
+    assert partial_path(out).exists() and not out.exists()
+
+
+def test_an_imports_leftover_in_the_way_is_removed_with_a_warning(tmp_path, capsys):
+    out = tmp_path / "run.h5"
+    RunWriter(out, [], origin="import").close(publish=False)
+    config = small_bench(tmp_path, realtime=False).read_text().replace("60.0", "1.0")
+    (tmp_path / "bench.toml").write_text(config)
+    code, _, err = run_cli(
+        capsys, "acquire", "--config", str(tmp_path / "bench.toml"), "--out", str(out)
+    )
+    assert code == 0, err
+    assert f"warning: removed {partial_path(out)}, left by an import that did not finish" in err
+    with open_run(out) as run:
+        assert run.sampled["acc"].n_samples == 51200

@@ -257,3 +257,133 @@ def test_tacho_level_keys(tmp_path, keys, expected):
         return
     sensor = parse_bench_config(text, path=tmp_path / "bench.toml").sensor("kp")
     assert (sensor.threshold_low, sensor.threshold_high, sensor.min_peak_to_peak) == expected
+
+
+# -- limits (docs/bench-config.md, "Limits") ------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("sensor_text", "field", "what"),
+    [
+        ('kind = "encoder"\nppr = 1000000000000', "ppr", "must be at most 1048576"),
+        ('kind = "encoder"\nppr = 1048577', "ppr", "must be at most 1048576"),
+        ('kind = "tacho"\nppr = 2000000\nfs = 1e4', "ppr", "must be at most 1048576"),
+        ('kind = "accelerometer"\nfs = 1e15', "fs", "fs=1e+15 must be at most 1e+07 Hz"),
+        ('kind = "accelerometer"\nfs = nan', "fs", "must be a number, got nan"),
+        ('kind = "analog"\nfs = inf', "fs", "must be a number, got inf"),
+        ('kind = "tacho"\nppr = 1\nfs = 2e7', "fs", "must be at most 1e+07 Hz"),
+        ('kind = "encoder"\nppr = 60\ntimebase_hz = 1e15', "timebase_hz", "at most 1e+10 Hz"),
+        ('kind = "encoder"\nppr = 60\ntimebase_hz = nan', "timebase_hz", "must be a number"),
+        ('kind = "encoder"\nppr = 60\nspeed_ratio = 1e-300', "speed_ratio", "[0.001, 1000]"),
+        ('kind = "encoder"\nppr = 60\nspeed_ratio = 1e6', "speed_ratio", "[0.001, 1000]"),
+        ('kind = "accelerometer"\nfs = 1e3\nradius = 1e6', "radius", "at most 10 m"),
+        ('kind = "can"\nbitrate = 1000000000000', "bitrate", "at most 2e+07 bit/s"),
+        ('kind = "can"\ndata_bitrate = 100000000', "data_bitrate", "at most 2e+07 bit/s"),
+    ],
+)
+def test_values_beyond_the_limits_are_refused_naming_the_field(tmp_path, sensor_text, field, what):
+    path = tmp_path / "bench.toml"
+    with pytest.raises(ConfigError) as info:
+        parse_bench_config(f'[[sensor]]\nname = "x"\n{sensor_text}\n', path=path)
+    assert info.value.where == f"{path}: sensor 'x'.{field}"
+    assert what in info.value.message
+
+
+def test_the_limits_themselves_are_accepted():
+    text = (
+        '[[sensor]]\nname = "fine"\nkind = "encoder"\nppr = 1048576\ntimebase_hz = 1e10\n'
+        '[[sensor]]\nname = "fast"\nkind = "accelerometer"\nfs = 1e7\nradius = 10.0\n'
+    )
+    fine, fast = parse_bench_config(text).channel_specs()
+    assert isinstance(fine, EncoderChannel) and fine.ppr == 2**20
+    assert isinstance(fast, SampledChannel) and fast.fs == 1e7
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["", '[run]\ntitle = "t"\n', "sensor = []\n", '[[source]]\nname = "b"\ntype = "virtual"\n'],
+    ids=["empty", "run-only", "empty-array", "sources-only"],
+)
+def test_a_configuration_without_sensors_is_refused(tmp_path, text):
+    """It would record an empty run and exit 0."""
+    path = tmp_path / "bench.toml"
+    with pytest.raises(ConfigError) as info:
+        parse_bench_config(text, path=path)
+    assert info.value.where == f"{path}: sensor"
+    assert "at least one [[sensor]]" in info.value.message
+
+
+def _can_sensor(tmp_path, database: str):
+    return parse_bench_config(
+        f'[[sensor]]\nname = "bus"\nkind = "can"\ndatabase = "{database}"\n',
+        path=tmp_path / "bench.toml",
+    )
+
+
+def test_a_fifo_or_folder_as_database_is_refused_without_waiting(tmp_path):
+    import os
+
+    os.mkfifo(tmp_path / "fifo.dbc")
+    (tmp_path / "folder.dbc").mkdir()
+    for name in ("fifo.dbc", "folder.dbc"):
+        with pytest.raises(ConfigError) as info:
+            _can_sensor(tmp_path, name)
+        assert info.value.where == f"{tmp_path / 'bench.toml'}: sensor 'bus'.database"
+        assert "CAN database is not a regular file" in info.value.message
+
+
+def test_a_database_larger_than_the_limit_is_refused(tmp_path):
+    from torsionlab.acquisition.benchconfig import MAX_FILE_BYTES
+
+    with open(tmp_path / "huge.dbc", "wb") as f:
+        f.truncate(MAX_FILE_BYTES + 1)  # sparse: nothing is written
+    with pytest.raises(ConfigError) as info:
+        _can_sensor(tmp_path, "huge.dbc")
+    assert info.value.where == f"{tmp_path / 'bench.toml'}: sensor 'bus'.database"
+    assert "larger than 16 MiB" in info.value.message
+
+
+@pytest.mark.parametrize("kind", ["fifo", "folder", "device", "random bytes", "huge"])
+def test_the_configuration_file_must_be_regular_small_utf8_text(tmp_path, kind):
+    import os
+
+    from torsionlab.acquisition.benchconfig import MAX_FILE_BYTES
+
+    path = tmp_path / "bench.toml"
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "folder":
+        path.mkdir()
+    elif kind == "device":
+        path = "/dev/null"
+    elif kind == "random bytes":
+        path.write_bytes(b"[run]\xa3\xff\x00\x9c")
+    else:
+        with open(path, "wb") as f:
+            f.truncate(MAX_FILE_BYTES + 1)
+    with pytest.raises(ConfigError) as info:
+        load_bench_config(path)
+    assert info.value.where == str(path)
+    expected = {
+        "random bytes": "is not UTF-8 text (byte 5 is 0xa3)",
+        "huge": "is larger than 16 MiB",
+    }.get(kind, "bench configuration is not a regular file")
+    assert expected in info.value.message
+
+
+def test_acquire_refuses_them_in_one_line_and_writes_nothing(capsys, tmp_path):
+    from support.cli import assert_one_line_error, run_cli
+
+    config = tmp_path / "bench.toml"
+    source = '[[source]]\nname = "b"\ntype = "virtual"\nduration = 1.0\nrealtime = false\n'
+    out = tmp_path / "run.h5"
+    for text, where in (
+        (source + '[[sensor]]\nname = "enc"\nkind = "encoder"\nppr = 1000000000000\n'
+         'live = { source = "b" }\n', f"({config}: sensor 'enc'.ppr)"),
+        (source, f"({config}: sensor)"),
+        ("", f"({config}: sensor)"),
+    ):  # fmt: skip
+        config.write_text(text)
+        code, _, err = run_cli(capsys, "acquire", "--config", str(config), "--out", str(out))
+        assert_one_line_error(code, err, where)
+        assert not list(tmp_path.glob("run*"))

@@ -1,4 +1,5 @@
-"""CAN decoding with a signal database: values, J1939 matching, unknown ids, length mismatch."""
+"""CAN decoding with a signal database: values, J1939 matching, unknown ids, length mismatch;
+a file that is no database refused without quoting it."""
 
 from __future__ import annotations
 
@@ -91,9 +92,33 @@ def test_a_few_short_frames_are_counted_a_wrong_database_is_an_error():
     assert info.value.where == "bench.dbc"
 
 
-def test_unreadable_database():
-    with pytest.raises(ConfigError, match="cannot read the signal database"):
-        CanDecoder("BO_ this is not a dbc", "broken.dbc")
+SHADOW = "root:$6$secret-hash:19000:0:99999:7:::\ndaemon:*:19000:0:99999:7:::\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "name", "message"),
+    [
+        (SHADOW, "/etc/shadow", "not a DBC database: syntax error at line 1, column 6"),
+        (SHADOW, "shadow.dbc", "not a DBC database: syntax error at line 1, column 6"),
+        ("BO_ this is not a dbc", "broken.dbc", "not a DBC database: syntax error at line 1"),
+        (SHADOW, "bus.kcd", "not a KCD database: syntax error at line 1, column 5"),
+        (SHADOW, "bus.arxml", "not an ARXML database: syntax error at line 1, column 5"),
+        ("<x>", "bus.xml", "not an ARXML database: syntax error at line 1, column 3"),
+        (SHADOW, "bus.sym", "not a SYM database: "),
+        (
+            'VERSION ""\nBO_ 256 X: 8 Y\n SG_ a : 0|99@1+ (1,0) [0|1] "" Z\n',
+            "bus.dbc",
+            "not a DBC database: The signal a does not fit in message X.",
+        ),
+    ],
+)
+def test_a_database_that_does_not_parse_is_named_without_its_content(text, name, message):
+    with pytest.raises(ConfigError) as info:
+        CanDecoder(text, name)
+    assert info.value.where == name and info.value.message.startswith(message)
+    for line in SHADOW.splitlines():
+        for secret in ("secret-hash", "daemon", line[:12]):
+            assert secret not in str(info.value)
 
 
 def test_vectorized_decoding_equals_cantools_frame_by_frame():

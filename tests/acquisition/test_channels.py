@@ -58,3 +58,36 @@ class TestDeclarations:
             CanBus(name="c", signals=(CanSignal(name="A.b"), CanSignal(name="A.b")))
         with pytest.raises(ValueError, match="bitrate=0"):
             CanBus(name="c", bitrate=0)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: EncoderChannel(name="e", ppr=2**20 + 1), "ppr=1048577 must be at most 1048576"),
+        (lambda: EncoderChannel(name="e", ppr=10**12), "ppr=1000000000000 must be at most"),
+        (lambda: EncoderChannel(name="e", ppr=60, timebase_hz=1e15), "timebase_hz=1e+15"),
+        (lambda: EncoderChannel(name="e", ppr=60, speed_ratio=1e-300), "speed_ratio=1e-300"),
+        (lambda: EncoderChannel(name="e", ppr=60, speed_ratio=1e4), "speed_ratio=10000.0"),
+        (lambda: SampledChannel(name="a", fs=1e15, unit="V"), "fs=1e+15 must be at most 1e+07 Hz"),
+        (lambda: SampledChannel(name="a", fs=float("nan"), unit="V"), "fs=nan"),
+        (
+            lambda: SampledChannel(
+                name="a", fs=1e3, unit="m/s^2", quantity="acceleration", radius=1e3
+            ),
+            "radius=1000 must be at most 10 m",
+        ),
+        (lambda: CanBus(name="c", bitrate=10**12), "bitrate=1e+12 must be at most 2e+07 bit/s"),
+    ],
+)
+def test_declarations_beyond_the_limits_are_refused(make, message):
+    """docs/bench-config.md, "Limits": every declaration, whoever makes it (a bench
+    configuration, an import, a run file's reader)."""
+    with pytest.raises(ValueError) as info:
+        make()
+    assert message in str(info.value)
+
+
+def test_declarations_at_the_limits_are_accepted():
+    assert EncoderChannel(name="e", ppr=2**20, timebase_hz=1e10, speed_ratio=1e3).ppr == 2**20
+    assert SampledChannel(name="a", fs=1e7, unit="V").fs == 1e7
+    assert CanBus(name="c", bitrate=20_000_000).bitrate == 20_000_000

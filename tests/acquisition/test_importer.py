@@ -1,22 +1,28 @@
 """Import: replay files into one run file. Bad input to `torsionlab import` is one line naming
 file and sensor, exit 2, no output left; recoverable defects are imported, counted and
-reported by inspect; values that do not fit the sensor's dtype; the run's time origin."""
+reported by inspect; values that do not fit the sensor's dtype; the run's time origin; a
+full disk (one line, nothing left); a killed import's leftover removed by the rerun, a
+recording's kept."""
 
 from __future__ import annotations
 
 import datetime as dt
+import subprocess
+import sys
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
 from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import parse_bench_config
+from torsionlab.acquisition.channels import SampledChannel
 from torsionlab.acquisition.export import export_can_log
 from torsionlab.acquisition.importer import import_files
 from torsionlab.acquisition.runfile.inspection import inspect_run
 from torsionlab.acquisition.runfile.reader import open_run
-from torsionlab.acquisition.runfile.writer import partial_path
+from torsionlab.acquisition.runfile.writer import RunWriter, partial_path
 from torsionlab.cli import main
 from torsionlab.errors import SourceError
 
@@ -24,6 +30,11 @@ from support.bench import config
 from support.cli import assert_one_line_error, run_cli
 from support.paths import DBC
 from support.replay import acc_config, time_file
+
+try:
+    import resource
+except ImportError:  # pragma: no cover - Windows
+    resource = None  # type: ignore[assignment]
 
 
 def write(path: Path, text: str) -> Path:
@@ -343,3 +354,132 @@ class TestDtype:
             SourceError, match=r"value 0.5 at line 3 .* does not fit its dtype int16"
         ):
             import_files([half], bench, tmp_path / "run2.h5")
+
+
+# -- a full disk, leftovers ------------------------------------------------------------------
+
+
+def big_csv(tmp_path: Path, n: int = 100_000) -> tuple[Path, Path]:
+    """A 10 kHz ``time,acc`` file of ``n`` samples and its configuration."""
+    t = np.arange(n) / 10_000.0
+    data = write(
+        tmp_path / "data.csv",
+        "time,acc\n" + "\n".join(f"{a:.4f},{b:.6f}" for a, b in zip(t, np.sin(t), strict=True)),
+    )
+    return data, csv_config(tmp_path, acc='kind = "accelerometer"\nfs = 10000.0')
+
+
+# `torsionlab ARGS` in a process whose file size limit (ulimit -f) is LIMIT bytes.
+LIMITED = (
+    "import resource, sys\n"
+    "from torsionlab.cli import main\n"
+    "limit = int(sys.argv[1])\n"
+    "resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))\n"
+    "sys.exit(main(sys.argv[2:]))\n"
+)
+
+
+@pytest.mark.skipif(resource is None, reason="needs the POSIX file size limit")
+@pytest.mark.parametrize("limit", [1000, 700_000])
+def test_import_at_the_file_size_limit_is_one_line_and_leaves_nothing(tmp_path, limit):
+    """Too small to create the run file, or to hold its data (0.4 MB): one line, no output,
+    no leftover."""
+    data, config = big_csv(tmp_path)
+    out = tmp_path / "run.h5"
+    args = ["import", str(data), "--config", str(config), "--out", str(out)]
+    done = subprocess.run(
+        [sys.executable, "-c", LIMITED, str(limit), *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert_one_line_error(
+        done.returncode, done.stderr, "disk full: ", "left (file size limit), ", f"({out})"
+    )
+    assert "too little for this import; no run file is written" in done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bench.toml", "data.csv"]
+
+
+KILLED_IMPORT = """
+import sys, time
+from torsionlab.acquisition import importer
+from torsionlab.acquisition.benchconfig import load_bench_config
+
+blocks = importer._sensor_blocks
+
+
+def first_then_wait(*args):
+    for block in blocks(*args):
+        yield block
+        print("importing", flush=True)
+        time.sleep(60)
+
+
+importer._sensor_blocks = first_then_wait
+importer.import_files([sys.argv[1]], load_bench_config(sys.argv[2]), sys.argv[3])
+"""
+
+
+def test_a_killed_import_does_not_block_its_rerun(tmp_path, capsys):
+    """While the import runs, a second one is refused (naming the file it writes); once it
+    is killed, its leftover is removed by the rerun, with a note on stderr."""
+    data, config = big_csv(tmp_path, n=1000)
+    out = tmp_path / "run.h5"
+    child = subprocess.Popen(
+        [sys.executable, "-c", KILLED_IMPORT, str(data), str(config), str(out)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert child.stdout is not None and child.stdout.readline().strip() == "importing"
+        code, _, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
+        assert_one_line_error(code, err, "another process is writing this output", f"({out})")
+        code, _, err = run_import(
+            capsys, str(data), "--config", str(config), "--out", str(out), "--force"
+        )
+        assert_one_line_error(code, err, "another process is writing this output", f"({out})")
+    finally:
+        child.kill()
+        child.wait(timeout=30)
+    assert partial_path(out).exists() and not out.exists()
+    code, stdout, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
+    assert code == 0, err
+    assert err == f"note: removed {partial_path(out)}, left by an import that did not finish\n"
+    assert "acc: 1000 from data.csv" in stdout
+    assert not partial_path(out).exists()
+    with open_run(out) as run:
+        assert run.sampled["acc"].n_samples == 1000
+
+
+def test_a_recordings_leftover_in_the_way_is_kept_and_named(tmp_path, capsys):
+    data, config = big_csv(tmp_path, n=100)
+    out = tmp_path / "run.h5"
+    RunWriter(out, [SampledChannel(name="acc", fs=10.0, unit="V")]).close(publish=False)
+    code, _, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
+    assert_one_line_error(
+        code, err, "an unfinished recording is in the way", f"({partial_path(out)})"
+    )
+    assert partial_path(out).exists() and not out.exists()
+
+
+def test_an_import_marks_its_file_and_a_refused_tacho_leaves_no_leftover(tmp_path, capsys):
+    """A tacho refused for its pulse rate leaves no file, so the corrected import needs no
+    --force; the run file says it was made by an import."""
+    t = np.arange(2000) / 10000.0
+    fast = 2.5 + 2.5 * np.sign(np.sin(2 * np.pi * 3000 * t + 0.1))  # 3.3 samples a pulse
+    slow = 2.5 + 2.5 * np.sign(np.sin(2 * np.pi * 300 * t + 0.1))
+    config = csv_config(
+        tmp_path,
+        tacho='kind = "tacho"\nppr = 60\nfs = 10000.0\nthreshold_low = 1\nthreshold_high = 4',
+    )
+    out = tmp_path / "run.h5"
+    for volts, expected in ((fast, 2), (slow, 0)):
+        data = write(
+            tmp_path / "data.csv",
+            "time,tacho\n" + "\n".join(f"{a:.6f},{b}" for a, b in zip(t, volts, strict=True)),
+        )
+        code, _, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
+        assert code == expected, err
+        assert not partial_path(out).exists()
+    with h5py.File(out, "r") as f:
+        assert f.attrs["origin"] == "import"

@@ -249,3 +249,32 @@ class TestSpeedFrames:
         np.testing.assert_array_equal(t, stored_t)
         np.testing.assert_allclose(rpm, stored, rtol=0, atol=1e-9)
         np.testing.assert_allclose(rpm, params.ramp.rpm(t), rtol=0, atol=0.125)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: SpeedRamp(rpm_start=1000, rpm_stop=1e12, duration=10), "rpm_stop=1000000000000.0"),
+        (lambda: SpeedRamp(rpm_start=-1000, rpm_stop=3500, duration=10), "rpm_start=-1000"),
+        (lambda: SpeedRamp(rpm_start=float("nan"), rpm_stop=3500, duration=10), "rpm_start=nan"),
+        (lambda: SpeedRamp(rpm_start=1000, rpm_stop=3500, duration=1e7), "duration=10000000.0"),
+        (lambda: SpeedRamp.steady(float("inf")), "rpm=inf"),
+    ],
+)
+def test_ramps_beyond_the_limits_are_refused(make, message):
+    """Speeds 0 ... MAX_RPM, durations up to MAX_DURATION_S (docs/bench-config.md, Limits)."""
+    with pytest.raises(ValueError) as info:
+        make()
+    assert str(info.value).startswith(message)
+
+
+def test_speed_and_duration_checks():
+    from torsionlab.acquisition.kinematics import MAX_RPM, checked_duration, checked_rpm
+
+    assert checked_rpm("rpm", MAX_RPM) == MAX_RPM and checked_rpm("rpm", 0) == 0.0
+    with pytest.raises(ValueError, match="rpm=0 must be positive"):
+        checked_rpm("rpm", 0, zero=False)
+    with pytest.raises(ValueError, match="must be at most 100000 rpm"):
+        checked_rpm("rpm", MAX_RPM * (1 + 1e-12))
+    with pytest.raises(ValueError, match="duration=0"):
+        checked_duration("duration", 0)

@@ -253,3 +253,23 @@ def test_compare_command_says_not_comparable(mixed):
     # the --station filter keeps the listing for that station
     result = CliRunner().invoke(app, ["compare", *map(str, mixed), "--station", "drive_shaft"])
     assert result.exit_code == 0 and "not comparable: acc_support" in result.output
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--bin-rpm", "1e-9", "must be 0.1 ... 10000 rpm, got 1e-09 (--bin-rpm)"),
+        ("--bin-rpm", "1e9", "must be 0.1 ... 10000 rpm, got 1e+09 (--bin-rpm)"),
+        ("--order", "1e9", "must be in (0, 1000], got 1e+09 (--order)"),
+        ("--order", "2,5000", "must be in (0, 1000], got 5000 (--order)"),
+        ("--sweep-min-rpm", "1e9", "must be in (0, 100000], got 1e+09 (--sweep-min-rpm)"),
+    ],
+)
+def test_process_refuses_options_beyond_the_limits(capsys, tmp_path, option, value, message):
+    """docs/cli.md, "Limits": before the run is read (1e-9 rpm bins: 17 TiB of them)."""
+    out = tmp_path / "results.h5"
+    code, _, err = run_cli(
+        capsys, "process", str(tmp_path / "run.h5"), "-o", str(out), option, value
+    )
+    assert_one_line_error(code, err, message)
+    assert list(tmp_path.iterdir()) == []

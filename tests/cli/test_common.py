@@ -80,11 +80,11 @@ def test_one_rpm_syntax():
     [
         (
             ["acquire", "--config", "b.toml", "-o", "r.h5", "--duration", "nan"],
-            "must be a positive number of seconds, got nan (--duration)",
+            "must be in (0, 1e+06] s, got nan (--duration)",
         ),
         (
             ["acquire", "--config", "b.toml", "-o", "r.h5", "--flush-interval", "0"],
-            "must be a positive number of seconds, got 0.0 (--flush-interval)",
+            "must be in (0, 1e+06] s, got 0.0 (--flush-interval)",
         ),
         (
             ["import", "x.csv", "--list", "--fs", "inf"],
@@ -135,3 +135,46 @@ def test_option_values_are_checked_before_any_work(capsys, tmp_path, monkeypatch
     code, _, err = run_cli(capsys, *args)
     assert_one_line_error(code, err, message)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("command", "text", "fragment"),
+    [
+        ("modal", "1000:1e9", "HIGH must be at most 100000 rpm"),
+        ("modal", "200000:300000", "LOW must be at most 100000 rpm"),
+        ("simulate", "1e9:1e9:1", "START must be at most 100000 rpm"),
+        ("simulate", "1000:3500:1e-9", "2.5e+12 speeds, more than 100000"),
+        ("simulate", "1:100000:0.5", "2e+05 speeds, more than 100000"),
+    ],
+)
+def test_speeds_and_grids_beyond_the_limits_are_refused(capsys, tmp_path, command, text, fragment):
+    """docs/cli.md, "Limits": refused while the command line is parsed, before any allocation
+    (a grid of 2.5e12 speeds would be 18 TiB; 1e9 rpm would run for ever)."""
+    form = "LOW:HIGH" if command == "modal" else "START:STOP:STEP"
+    out = tmp_path / "sim.h5"
+    args = ("simulate", "-o", str(out)) if command == "simulate" else ("modal",)
+    code, _, err = run_cli(capsys, *args, "--rpm", text)
+    assert_one_line_error(code, err, f"must be {form} in rpm, got {text!r}: {fragment} (--rpm)")
+    assert not out.exists()
+
+
+def test_the_limits_themselves_parse():
+    from torsionlab.cli._common import rpm_grid, rpm_range
+
+    assert rpm_range("99999:100000").high == 100_000.0
+    assert rpm_grid("1:100000:1").speeds().size == 100_000
+
+
+def test_naming_options_names_the_option_of_a_library_error():
+    from torsionlab.cli._common import naming_options
+    from torsionlab.errors import ModelError, ProcessingError
+
+    with (
+        pytest.raises(torsionlab.TorsionlabError) as info,
+        naming_options({"bin_rpm": "--bin-rpm"}),
+    ):
+        raise ProcessingError("must be 0.1 ... 10000 rpm, got 1e-09", where="bin_rpm")
+    assert str(info.value) == "must be 0.1 ... 10000 rpm, got 1e-09 (--bin-rpm)"
+    with pytest.raises(ModelError) as other, naming_options({"bin_rpm": "--bin-rpm"}):
+        raise ModelError("bad", where="m.toml: inertia 'a'")
+    assert other.value.where == "m.toml: inertia 'a'"  # other errors pass unchanged

@@ -81,3 +81,31 @@ def test_shell_completion(capsys):
     assert "--install-completion" in out and "--show-completion" in out
     code, out, _ = run_cli(capsys, "--show-completion", "bash")
     assert code == 0 and "_TORSIONLAB_COMPLETE" in out
+
+
+@pytest.mark.parametrize(
+    ("name", "visible"),
+    [
+        ("run\x1b[2J.h5", "run\\x1b[2J.h5"),
+        ("run\x1b]0;title\x07.h5", "run\\x1b]0;title\\x07.h5"),
+        ("two\nlines.h5", "two\\nlines.h5"),
+        ("back\rover.h5", "back\\rover.h5"),
+        ("[bold]x[/bold].h5", "[bold]x[/bold].h5"),
+    ],
+)
+def test_an_error_quoting_stored_text_stays_one_plain_line(capsys, tmp_path, name, visible):
+    code, _, err = run_cli(capsys, "inspect", str(tmp_path / name))
+    assert_one_line_error(code, err, "file not found", f"{tmp_path}/{visible})")
+    assert not set(err) & {"\x1b", "\x07", "\r"}
+
+
+def test_an_error_of_a_library_quoting_control_characters(capsys, tmp_path, monkeypatch):
+    """An error that is not torsionlab's (an OSError, say) is escaped the same way."""
+    import torsionlab.acquisition.runfile.inspection as inspection
+
+    def fail(path):
+        raise OSError("disk says \x1b[5mno\x1b[0m\nsecond line")
+
+    monkeypatch.setattr(inspection, "inspect_run", fail)
+    code, _, err = run_cli(capsys, "inspect", "x.h5")
+    assert_one_line_error(code, err, "error: OSError: disk says \\x1b[5mno\\x1b[0m\\nsecond line")

@@ -169,3 +169,80 @@ def test_demo_measurement_keeps_what_it_cannot_determine(demo_results, tmp_path,
         assert written[name] == paper[name], name
     assert written["k1"] == pytest.approx(paper["k1"] * (55.4 / 58.56) ** 2, rel=0.01)
     assert "x0.8" in out.read_text().splitlines()[0]
+
+
+DRIVELINE = """[[inertia]]
+name = "motor"
+inertia = {inertia}
+station = "input"
+[[inertia]]
+name = "load"
+inertia = 0.2
+[[shaft]]
+between = ["motor", "load"]
+k = 1e4
+[excitation]
+node = "motor"
+torque_amplitude = 10.0
+"""
+
+
+@pytest.mark.parametrize("command", ["modal", "simulate"])
+@pytest.mark.parametrize(
+    ("text", "where", "message"),
+    [
+        (DRIVELINE.format(inertia="1e-300"), "inertia 'motor'.inertia", "must be 1e-09 ... 1e+06"),
+        (DRIVELINE.format(inertia="nan"), "inertia 'motor'.inertia", "must be a number, got nan"),
+        (DRIVELINE.format(inertia="0.1") + '[[inertia]]\nname = "lone"\ninertia = 1.0\n',
+         "inertia 'lone'", "is connected to nothing"),
+    ],
+)  # fmt: skip
+def test_models_beyond_the_limits_are_refused_in_one_line(
+    capsys, tmp_path, command, text, where, message
+):
+    """1e-300 kg m^2 was a numba TypingError in simulate and a 1.6e151 Hz mode in modal."""
+    model = tmp_path / "m.toml"
+    model.write_text(text)
+    out = tmp_path / "s.h5"
+    args = ("-o", str(out)) if command == "simulate" else ()
+    code, _, err = run_cli(capsys, command, "--model", str(model), *args)
+    assert_one_line_error(code, err, f"{message}", f"({model}: {where})")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("kind", ["random bytes", "fifo", "folder"])
+def test_a_model_file_that_is_no_text_file_is_one_line(capsys, tmp_path, kind):
+    """Was a UnicodeDecodeError; a FIFO must not hang."""
+    import os
+
+    model = tmp_path / "m.toml"
+    if kind == "random bytes":
+        model.write_bytes(os.urandom(64) + b"\xff")
+    elif kind == "fifo":
+        os.mkfifo(model)
+    else:
+        model.mkdir()
+    code, _, err = run_cli(capsys, "modal", "--model", str(model))
+    what = "not UTF-8 text" if kind == "random bytes" else "not a regular file"
+    assert_one_line_error(code, err, f"model description is {what}", f"({model})")
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("--rpm", "1000:1001:0.001"), "its step must be 0.1 ... 10000 rpm, got 0.001 (--rpm)"),
+        (("--rpm", "1000:90000:30000"), "its step must be 0.1 ... 10000 rpm, got 30000 (--rpm)"),
+        (("--mode", "runup", "--duration", "1e7"), "must be in (0, 1e+06] s (--duration)"),
+        (("--td2", "1e300"), "torque_amplitude=1e+300 must be 0 ... 1e+07 N m (--td2)"),
+        (("--spectrum-rpm", "1e6"), "must be in (0, 100000] rpm (--spectrum-rpm)"),
+        (("--spectrum-rpm", "0.01", "--rpm", "1000:1100:50"), "RK4 steps, more than 1e+09"),
+    ],
+)
+def test_simulate_refuses_sweeps_beyond_the_limits(capsys, tmp_path, args, message):
+    """docs/model.md, "Limits": refused before anything is integrated or written; the
+    spectra at 0.01 rpm would integrate for 1.2e10 steps."""
+    out = tmp_path / "s.h5"
+    code, _, err = run_cli(capsys, "simulate", "-o", str(out), *args)
+    where = "(--spectrum-rpm)" if "0.01" in args else ""
+    assert_one_line_error(code, err, message, where)
+    assert list(tmp_path.iterdir()) == []

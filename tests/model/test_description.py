@@ -159,3 +159,109 @@ def test_speed_ratios_that_disagree_are_refused():
             "[[inertia]]\nname = 'b'\ninertia = 1\nspeed_ratio = 2\n"
             "[[shaft]]\nbetween = ['a', 'b']\nk = 10\n"
         )
+
+
+# -- limits, connectivity and the file (docs/model.md, "Limits") ---------------------------
+
+SHAFT = "[[shaft]]\nbetween = ['a', 'b']\n"
+MESH = (
+    "[[mesh]]\npinion = 'a'\ngear = 'b'\npinion_teeth = 10\ngear_teeth = 10\n"
+    "stiffness = 1e8\nlever = 0.02\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("text", "field", "message"),
+    [
+        (TWO.replace("inertia = 1\n", "inertia = 1e-300\n", 1) + SHAFT + "k = 1e4\n",
+         "inertia 'a'.inertia", "must be 1e-09 ... 1e+06 kg m^2, got 1e-300"),
+        (TWO.replace("inertia = 1\n", "inertia = 1e300\n", 1) + SHAFT + "k = 1e4\n",
+         "inertia 'a'.inertia", "got 1e+300"),
+        (TWO.replace("inertia = 1\n", "inertia = nan\n", 1) + SHAFT + "k = 1e4\n",
+         "inertia 'a'.inertia", "must be a number, got nan"),
+        (TWO.replace("inertia = 1\n", "inertia = 1\nmass = 1e9\n", 1) + SHAFT + "k = 1e4\n",
+         "inertia 'a'.mass", "must be 1e-06 ... 1e+06 kg"),
+        (TWO.replace("inertia = 1\n", "inertia = 1\nspeed_ratio = 1e9\n", 1) + SHAFT + "k = 1\n",
+         "inertia 'a'.speed_ratio", "must be 0.001 ... 1000"),
+        (TWO + SHAFT + "k = 1e300\n", "shaft 'a-b'.k", "must be 0.001 ... 1e+15 N m/rad"),
+        (TWO + SHAFT + "k = inf\n", "shaft 'a-b'.k", "must be a number, got inf"),
+        (TWO + SHAFT + "k = 1e4\ndamping_ratio = 100\n", "shaft 'a-b'.damping_ratio",
+         "must be 0 ... 10"),
+        (TWO + SHAFT + "shear_modulus = 1\nouter_diameter = 0.03\nlength = 0.5\n",
+         "shaft 'a-b'.shear_modulus", "must be 1e+06 ... 1e+12 Pa"),
+        (TWO + SHAFT + "shear_modulus = 79e9\nouter_diameter = 1e5\nlength = 0.5\n",
+         "shaft 'a-b'.outer_diameter", "must be 1e-06 ... 1000 m"),
+        (TWO + SHAFT + "shear_modulus = 1e12\nouter_diameter = 900\nlength = 1e-6\n",
+         "shaft 'a-b' (k from its geometry)", "must be 0.001 ... 1e+15 N m/rad"),
+        (TWO + MESH.replace("1e8", "1e20"), "mesh 'mesh0'.stiffness", "1e+15 N/m, got 1e+20"),
+        (TWO + MESH + "backlash = 1.0\n", "mesh 'mesh0'.backlash", "must be -0.01 ... 0.01 m"),
+        (TWO + MESH + "error_mean = -1.0\n", "mesh 'mesh0'.error_mean", "-0.01 ... 0.01 m"),
+        (TWO + MESH.replace("lever = 0.02", "lever = 1e9"), "mesh 'mesh0'.lever", "1000 m"),
+        (TWO + MESH.replace("= 10\ngear", "= 1000000\ngear"), "mesh 'mesh0'.pinion_teeth",
+         "must be 1 ... 10000 teeth"),
+        (TWO + SHAFT + "k = 1e4\n[excitation]\nnode = 'a'\ntorque_amplitude = 1e300\n",
+         "excitation.torque_amplitude", "must be -1e+07 ... 1e+07 N m"),
+        (TWO + SHAFT + "k = 1e4\n[excitation]\nnode = 'a'\norder = 1e9\n",
+         "excitation.order", "must be 0.001 ... 1000 per revolution"),
+        (TWO + SHAFT + "k = 1e4\n[excitation]\nnode = 'a'\ntorque_mean = 10\n"
+         "[[load]]\nnode = 'b'\nshare = 2.0\n", "load[0].share", "must be 0 ... 1"),
+        (TWO + SHAFT + "k = 1e4\n[[load]]\nnode = 'b'\ntorque = -inf\n", "load[0].torque",
+         "must be a number"),
+        ("[model]\nrigid_above = 1e300\n" + TWO + SHAFT + "k = 1e4\n", "model.rigid_above",
+         "must be 0.001 ... 1e+15 N m/rad"),
+        (TWO + SHAFT + "k = 1e4\n[damping]\nmodel = 'modal'\nratio = 1e3\n", "damping.ratio",
+         "must be 0 ... 10"),
+        # one driveline: every node joined to the input
+        (TWO, "inertia 'b'", "is connected to nothing (no shaft, U-joint, gear or mesh)"),
+        (TWO + "[[inertia]]\nname = 'c'\ninertia = 1\n" + SHAFT + "k = 10\n", "inertia 'c'",
+         "is connected to nothing"),
+        (TWO + "[[inertia]]\nname = 'c'\ninertia = 1\n[[inertia]]\nname = 'd'\ninertia = 1\n"
+         + SHAFT + "k = 10\n[[shaft]]\nbetween = ['c', 'd']\nk = 10\n", "inertia 'c'",
+         "is not connected to the input 'a'"),
+    ],
+)  # fmt: skip
+def test_values_beyond_their_limits_name_the_field(text, field, message):
+    from torsionlab.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        parse_driveline(text)
+    assert info.value.where == f"<model>: {field}"
+    assert message in info.value.message
+
+
+def test_links_of_every_kind_connect():
+    """Shafts, U-joints, gear stages and meshes all join nodes; a lone node is a model."""
+    text = (
+        "[[inertia]]\nname = 'a'\ninertia = 1\n[[inertia]]\nname = 'b'\ninertia = 1\n"
+        "[[inertia]]\nname = 'c'\ninertia = 1\n[[inertia]]\nname = 'd'\ninertia = 1\n"
+        "[[u_joint]]\ninput = 'a'\noutput = 'b'\nangle_deg = 5\n"
+        "[[gear]]\ninput = 'b'\noutput = 'c'\nratio = 2\n"
+        "[[mesh]]\npinion = 'c'\ngear = 'd'\npinion_teeth = 10\ngear_teeth = 20\n"
+        "stiffness = 1e8\nlever = 0.02\n"
+    )
+    assert [n.name for n in parse_driveline(text).inertias] == ["a", "b", "c", "d"]
+    assert parse_driveline("[[inertia]]\nname = 'a'\ninertia = 1\n").input_node == "a"
+
+
+def test_a_model_file_must_be_regular_utf8_text(tmp_path):
+    """Never a UnicodeDecodeError, never a wait on a FIFO: one error naming the file (the
+    reading is the bench configuration's, tests/acquisition/test_benchconfig.py)."""
+    import os
+
+    from torsionlab.errors import ConfigError
+    from torsionlab.model.description import load_driveline
+
+    noise, fifo, folder = tmp_path / "noise.toml", tmp_path / "fifo.toml", tmp_path / "dir.toml"
+    noise.write_bytes(bytes(range(256)) * 4)
+    os.mkfifo(fifo)
+    folder.mkdir()
+    refused = {
+        noise: "model description is not UTF-8 text (byte 128 is 0x80)",
+        fifo: "model description is not a regular file",
+        folder: "model description is not a regular file",
+        tmp_path / "absent.toml": "no such model file or built-in model (built-in: paper-2020)",
+    }
+    for path, message in refused.items():
+        with pytest.raises(ConfigError) as info:
+            load_driveline(path)
+        assert (info.value.where, info.value.message) == (str(path), message)

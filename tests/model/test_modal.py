@@ -145,3 +145,18 @@ def test_gear_bodies_move_the_torsional_modes_little():
         assert with_bodies[k].frequency_hz == pytest.approx(without[k].frequency_hz, rel=0.04)
     assert 106.8 < with_bodies[4].frequency_hz < 110.73
     assert any(s.startswith("pinion_body.") for m in with_bodies for s in m.dominant_stations)
+
+
+@pytest.mark.parametrize(
+    ("rpm_range", "message"),
+    [
+        ((0.0, 3500.0), "rpm_range=0.0 must be positive"),
+        ((1000.0, float("inf")), "rpm_range=inf must be a finite number"),
+        ((1000.0, 1e9), "rpm_range=1000000000.0 must be at most 100000 rpm"),
+        ((3500.0, 1000.0), "must run from a lower to a higher speed"),
+    ],
+)
+def test_campbell_refuses_speed_ranges_beyond_the_limits(paper, rpm_range, message):
+    with pytest.raises(ValueError) as info:
+        campbell(paper, [], rpm_range=rpm_range)
+    assert message in str(info.value)

@@ -17,6 +17,7 @@ from torsionlab.model.simulate import (
     common_period_revolutions,
     reference_point,
     runup,
+    steady_spectra,
     stepped_sweep,
 )
 from torsionlab.processing.peaks import find_resonances
@@ -155,3 +156,82 @@ def test_velocity_and_acceleration_match_the_analytic_steady_state(two_dof):
             assert sweep.acceleration_rms[i, k] == pytest.approx(w**2 * rms, rel=1e-3)
             assert sweep.rms[i, k] == pytest.approx(rms, rel=0.01)
     assert sweep.body_translations == [] and sweep.body_acceleration_rms.shape == (RPM.size, 0)
+
+
+# -- limits (docs/model.md, "Limits"): refused before anything is integrated ---------------
+
+
+@pytest.mark.parametrize(
+    ("rpm", "kwargs", "field", "message"),
+    [
+        ([1e9], {}, "rpm", "rpm=1000000000.0 must be at most 100000 rpm"),
+        ([1000.0, float("nan")], {}, "rpm", "rpm=nan must be a finite number"),
+        ([0.0], {}, "rpm", "rpm=0.0 must be positive"),
+        ([], {}, "rpm", "must be 1 ... 100000 speeds, got 0"),
+        (np.full(100_001, 1000.0), {}, "rpm", "got 100001"),
+        ([1000.0], {"max_windows": 0}, "max_windows", "must be an integer 1 ... 100"),
+        ([1000.0], {"tolerance": float("nan")}, "tolerance", "must be positive and finite"),
+        ([1000.0], {"ramp_s": float("inf")}, "ramp_s", "must be a positive finite number"),
+        ([1000.0], {"settle_s": 1e7}, "settle_s", "must be at most 1e+06 s"),
+        ([1e-5], {}, "rpm", "RK4 steps at worst, more than 1e+09"),
+    ],
+)
+def test_stepped_sweeps_beyond_the_limits_name_the_argument(two_dof, rpm, kwargs, field, message):
+    """1e-5 rpm: a common period of 6e6 s, 6 windows of it at a step of 5.5 ms."""
+    from torsionlab.errors import ModelError
+
+    driveline, _ = two_dof
+    with pytest.raises(ModelError) as info:
+        stepped_sweep(driveline, np.asarray(rpm), **kwargs)
+    assert info.value.where == field and message in info.value.message
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field", "message"),
+    [
+        ({"rpm_stop": 1e12}, "rpm_stop", "must be at most 100000 rpm"),
+        ({"rpm_start": 0.0, "rpm_stop": 0.0}, "rpm_stop", "rpm_stop=0.0 must be positive"),
+        ({"rpm_start": -5.0}, "rpm_start", "must not be negative"),
+        ({"duration_s": 1e7}, "duration_s", "must be at most 1e+06 s"),
+        ({"duration_s": float("nan")}, "duration_s", "must be a positive finite number"),
+        ({"sample_rate": 1e9}, "sample_rate", "must be in (0, 1e+07] Hz"),
+        ({"duration_s": 1e6}, "duration_s", "RK4 steps, more than 1e+09"),
+        ({"duration_s": 1e4}, "duration_s", "samples (times x stations), more than 1e+08"),
+    ],
+)
+def test_runups_beyond_the_limits_name_the_argument(two_dof, kwargs, field, message):
+    from torsionlab.errors import ModelError
+
+    driveline, _ = two_dof
+    arguments = {"rpm_start": 1000.0, "rpm_stop": 2000.0, "duration_s": 1.0} | kwargs
+    with pytest.raises(ModelError) as info:
+        runup(driveline, **arguments)
+    assert info.value.where == field and message in info.value.message
+
+
+def test_steady_spectra_refuse_their_limits(two_dof):
+    from torsionlab.errors import ModelError
+
+    driveline, _ = two_dof
+    with pytest.raises(ModelError) as info:
+        steady_spectra(driveline, 1500.0, periods=0)
+    assert info.value.where == "periods"
+    with pytest.raises(ModelError) as info:
+        steady_spectra(driveline, 1e6)
+    assert info.value.where == "rpm"
+
+
+def test_a_stiff_model_cannot_make_a_sweep_run_for_ever():
+    """1e-6 kg m^2 on 1e6 N m/rad rings at 225 kHz: 1000 points would need 1.6e9 steps."""
+    from torsionlab.errors import ModelError
+    from torsionlab.model.description import parse_driveline
+
+    stiff = parse_driveline(
+        "[[inertia]]\nname = 'a'\ninertia = 1e-6\nstation = 'in'\n[[inertia]]\nname = 'b'\n"
+        "inertia = 1e-6\n[[shaft]]\nbetween = ['a', 'b']\nk = 1e6\n"
+    )
+    with pytest.raises(ModelError) as info:
+        stepped_sweep(stiff, np.linspace(1000.0, 2000.0, 1000))
+    assert info.value.where == "rpm"
+    assert "highest natural frequency 2.251e+05 Hz" in info.value.message
+    assert stepped_sweep(stiff, np.array([1000.0]), max_windows=1).rms.shape == (1, 1)

@@ -107,3 +107,44 @@ def test_the_map_averages_power_and_leaves_out_speeds_beyond_its_range():
     assert result.rpm.tolist() == [1050.0, 1150.0] and result.count.tolist() == [2, 1]
     np.testing.assert_allclose(result.magnitude[:, 2], [np.sqrt((1 + 49) / 2), 2.0])
     assert result.magnitude.shape == (2, axis.size)
+
+
+@pytest.mark.parametrize(
+    ("width", "message"),
+    [
+        (1e-9, "must be 0.1 ... 10000 rpm, got 1e-09"),
+        (1e9, "must be 0.1 ... 10000 rpm, got 1e+09"),
+        (float("nan"), "got nan"),
+        (float("inf"), "got inf"),
+        (0.0, "got 0"),
+        ("25", "must be a number of rpm"),
+    ],
+)
+def test_bin_widths_beyond_the_limits_are_refused(width, message):
+    """docs/cli.md, "Limits": at most MAX_SPEED_BINS bins over any speed range."""
+    from torsionlab.errors import ProcessingError
+    from torsionlab.processing.rpmbins import RpmMap, bin_width
+
+    for make in (
+        lambda: bin_width(width),
+        lambda: rms_per_rpm(np.zeros(3), np.arange(3.0), rpm=np.arange(3.0), bin_rpm=width),
+        lambda: RpmMap(np.arange(3.0), bin_rpm=width, rpm_min=0.0, rpm_max=1.0),
+    ):
+        with pytest.raises(ProcessingError) as info:
+            make()
+        assert info.value.where == "bin_rpm" and message in info.value.message
+
+
+def test_too_many_bins_are_refused_before_they_are_allocated():
+    """A speed profile of a corrupt file (1e12 rpm) would need 1e13 bins of 0.1 rpm."""
+    from torsionlab.errors import ProcessingError
+    from torsionlab.processing.rpmbins import RpmMap
+
+    t = np.linspace(0.0, 1.0, 5)
+    with pytest.raises(ProcessingError) as info:
+        rms_per_rpm(np.ones(5), t, rpm=np.linspace(0, 1e12, 5), bin_rpm=0.1)
+    assert info.value.where == "bin_rpm" and "more than 1e+06: widen them" in info.value.message
+    with pytest.raises(ProcessingError) as info:
+        RpmMap(np.arange(3.0), bin_rpm=25.0, rpm_min=0.0, rpm_max=float("inf"))
+    assert info.value.where == "rpm_min" and "must be finite" in info.value.message
+    assert RpmMap(np.arange(3.0), bin_rpm=0.1, rpm_min=0.0, rpm_max=1e5).bins.n == 1_000_001

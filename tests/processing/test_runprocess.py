@@ -1,17 +1,24 @@
 """process_run: a missing-tooth wheel gives the order cut of a full one; each station curve
 gets its quantity, and an accelerometer its radius and axis from its declaration, in the
-results file."""
+results file; a run with structural problems is refused naming the file and the member,
+and every processing error names the run."""
 
 from __future__ import annotations
 
+import h5py
 import numpy as np
 import pytest
 
 from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
+from torsionlab.acquisition.runfile import format as fmt
+from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.acquisition.runfile.writer import RunWriter
 from torsionlab.cli import main
+from torsionlab.errors import ProcessingError, RunFileError
 from torsionlab.processing.results import read_results, write_results
 from torsionlab.processing.runprocess import process_run
+
+from support.cli import assert_one_line_error, run_cli
 
 
 def _record(tmp_path, text, name="run.h5"):
@@ -115,3 +122,87 @@ def test_quantity_radius_and_axis_reach_the_results(tmp_path):
     }
     # the accelerometer's RMS: a unit sine's (its level is what the pairing scales against)
     assert np.nanmedian(curves["acc_t"].rms) == pytest.approx(np.sqrt(0.5), rel=0.02)
+
+
+def _declared_copy(tmp_path, run, damage):
+    """A copy of ``run`` with the groups its writer declared (as the writer records them),
+    damaged by ``damage(file)``."""
+    path = tmp_path / "damaged.h5"
+    path.write_bytes(run.read_bytes())
+    with open_run(run) as reader:
+        specs = reader.specs
+    with h5py.File(path, "r+") as f:
+        f.attrs[fmt.DECLARED] = fmt.declared_paths(specs)
+        damage(f)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("damage", "member", "what"),
+    [
+        (lambda f: f.__delitem__("channels"), "/channels", "group is missing (3 declared: "),
+        (
+            lambda f: f["channels/acc_gearbox/samples"].resize((100,)),
+            "/channels/acc_gearbox/samples",
+            "holds 100 rows, the table declares 51200 (rows)",
+        ),
+        (
+            lambda f: f["channels/enc_input"].attrs.__delitem__("ppr"),
+            "/channels/enc_input",
+            "attribute 'ppr' is missing",
+        ),
+        (
+            lambda f: f["channels/enc_input/edges"].resize((10,)),
+            "/channels/enc_input/edges",
+            "holds 10 rows, the table declares ",
+        ),
+        (lambda f: f.__delitem__("events"), "/events", "group is missing"),
+    ],
+)
+def test_a_run_with_structural_problems_is_refused(tmp_path, synthetic_run, damage, member, what):
+    """Not processed on what is left (a run whose channels are gone, on the CAN speed)."""
+    path = _declared_copy(tmp_path, synthetic_run, damage)
+    with pytest.raises(RunFileError) as info:
+        process_run(path)
+    assert info.value.where == f"{path}: {member}"
+    assert info.value.message.startswith(f"corrupt run file: {what}")
+
+
+def test_the_command_refuses_it_in_one_line(capsys, tmp_path, synthetic_run):
+    path = _declared_copy(tmp_path, synthetic_run, lambda f: f.__delitem__("channels"))
+    out = tmp_path / "results.h5"
+    code, _, err = run_cli(capsys, "process", str(path), "--out", str(out))
+    assert_one_line_error(
+        code,
+        err,
+        "error: corrupt run file: group is missing (3 declared: ",
+        f"({path}: /channels)",
+    )
+    assert not out.exists()
+
+
+def test_a_processing_error_names_the_run(tmp_path, synthetic_run, monkeypatch):
+    """Errors raised without a place (the plan's, say) get the run file's."""
+    import torsionlab.processing.runprocess as runprocess
+
+    def fail(*args, **kwargs):
+        raise ProcessingError("need more than 17 revolutions to separate vibration")
+
+    monkeypatch.setattr(runprocess, "plan_run", fail)
+    with pytest.raises(ProcessingError) as info:
+        process_run(synthetic_run)
+    assert info.value.where == str(synthetic_run)
+    assert str(info.value) == (
+        f"need more than 17 revolutions to separate vibration ({synthetic_run})"
+    )
+
+
+def test_a_processing_error_keeps_the_place_it_names(tmp_path):
+    """A run too short for its reference encoder: the run and the channel are named."""
+    from torsionlab.acquisition.synthetic import SyntheticRunUp, write_synthetic_run
+
+    path = write_synthetic_run(tmp_path / "short.h5", params=SyntheticRunUp(duration=0.1, ppr=1))
+    with pytest.raises(ProcessingError) as info:
+        process_run(path)
+    assert info.value.where == f"{path}: channel 'enc_input'"
+    assert info.value.message.startswith("need more than 17 revolutions")

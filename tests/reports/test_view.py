@@ -1,16 +1,25 @@
-"""torsionlab view: a run and its results sent to an .rrd file in bulk, read back."""
+"""torsionlab view: a run and its results sent to an .rrd file in bulk, read back; to a
+viewer that takes them, and to one that never answers (one error, in time)."""
 
 from __future__ import annotations
 
 from collections import Counter
+from importlib.util import find_spec
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from torsionlab.acquisition import rerun_sink
 from torsionlab.cli import main
+from torsionlab.errors import RunFileError, SourceError
+from torsionlab.reports.view import view
 
-rr = pytest.importorskip("rerun", reason="the view extra (rerun-sdk) is not installed")
+from support.viewers import bounded, free_port, rerun_server, silent_listener, url
+
+if find_spec("rerun") is None:
+    pytest.skip("the view extra (rerun-sdk) is not installed", allow_module_level=True)
+rr = rerun_sink.import_rerun()  # its Rust log silenced, as torsionlab imports it
 
 
 def rrd_chunks(path: Path) -> list:
@@ -67,3 +76,28 @@ def test_view_refuses_other_files(tmp_path, capsys):
     other.write_text("hello")
     assert main(["view", str(other), "--rrd", str(tmp_path / "x.rrd")]) == 2
     assert "not an HDF5 file" in capsys.readouterr().err
+
+
+def test_a_viewer_that_never_answers_fails_the_view_in_time(processed):
+    """A viewer accepting the connection and never speaking gRPC: the view ends with one
+    error naming it once the end of the stream has had its time to get through."""
+    run, _ = processed
+    with silent_listener() as target, pytest.raises(SourceError) as info:
+        bounded(lambda: view(run, url=target, close_s=0.5, stall_s=1.0), 30)
+    assert str(info.value) == (
+        "the end of the Rerun stream did not get through in time (viewer not responding) "
+        f"({target})"
+    )
+
+
+def test_a_viewer_that_takes_the_stream(processed):
+    _, results = processed
+    with rerun_server() as target:
+        assert bounded(lambda: view(results, url=target), 60) > 0
+
+
+def test_a_file_that_is_no_run_is_refused_before_a_viewer_is_sought(tmp_path):
+    other = tmp_path / "notes.h5"
+    other.write_text("hello")
+    with pytest.raises(RunFileError, match="not an HDF5 file"):  # not "connection refused"
+        view(other, url=url(free_port()), where="--viewer-url")

@@ -1,4 +1,6 @@
-"""A writer killed with SIGKILL leaves a file that opens with everything flushed before.
+"""A writer killed with SIGKILL leaves a file that opens with everything flushed before; a
+recorder at the file size limit (a full disk) stops by itself and keeps all but at most the
+last flush interval in a finished run.
 
 The repeat count is 3 by default; set TORSIONLAB_CRASH_REPEAT=20 for the reliability loop.
 """
@@ -6,6 +8,8 @@ The repeat count is 3 by default; set TORSIONLAB_CRASH_REPEAT=20 for the reliabi
 from __future__ import annotations
 
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -19,6 +23,12 @@ import pytest
 from torsionlab.acquisition.runfile.inspection import inspect_run
 from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.acquisition.runfile.writer import partial_path
+from torsionlab.cli import main
+
+try:
+    import resource
+except ImportError:  # pragma: no cover - Windows
+    resource = None  # type: ignore[assignment]
 
 CHILD = Path(__file__).with_name("crash_writer_child.py")
 BLOCK, EDGES = 5120, 600
@@ -130,3 +140,57 @@ def test_a_reader_follows_a_live_recording(tmp_path):
             assert run.can["can"].n_frames >= first // BLOCK + 5  # refreshed a moment apart
     finally:
         kill(child)
+
+
+# -- a full disk ---------------------------------------------------------------------------------
+
+FULL_DISK_BENCH = """
+run = { operator = "disk-full test" }
+source = [{ name = "bench", type = "virtual", duration = 120.0, realtime = true }]
+sensor = [
+    { name = "acc", kind = "accelerometer", fs = 51200.0, live.source = "bench" },
+    { name = "enc", kind = "encoder", ppr = 60, timebase_hz = 80e6, live.source = "bench" },
+]
+"""
+
+
+@pytest.mark.skipif(resource is None, reason="needs the POSIX file size limit")
+def test_acquire_at_the_file_size_limit_keeps_all_but_the_last_flush_interval(tmp_path, capsys):
+    """`torsionlab acquire` under a 4 MB file size limit (`ulimit -f`): the recording stops
+    by itself with one line, and the finished run keeps everything up to the last flush: at
+    least the recording less one flush interval (and the block a source was filling)."""
+    interval, limit = 0.25, 4_000_000
+    config = tmp_path / "bench.toml"
+    config.write_text(FULL_DISK_BENCH)
+    out = tmp_path / "c.h5"
+    exe = shutil.which("torsionlab", path=str(Path(sys.executable).parent))
+    assert exe is not None
+    args = ["acquire", "--config", str(config), "--out", str(out), "--flush-interval", "0.25"]
+    done = subprocess.run(
+        [exe, *args],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit)),
+    )
+    last = done.stderr.strip().splitlines()[-1]
+    match = re.match(
+        r"^error: disk full: recording stopped at (\S+) s; the run keeps (\S+)-(\S+) s \((.+)\)$",
+        last,
+    )
+    assert done.returncode == 2 and match, done.stderr
+    assert "Traceback" not in done.stderr
+    stopped, start, end = (float(x) for x in match.groups()[:3])
+    assert match.group(4) == str(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bench.toml", "c.h5"]
+    size = out.stat().st_size
+    assert size <= limit
+    assert limit - size < 1_500_000  # stopped at the margin, not needlessly early
+    assert stopped > 3.0 and start == 0.0 and end >= stopped - interval
+    summary = inspect_run(out)
+    assert summary.metadata.finalized and summary.all_problems == []
+    assert summary.channel("acc").duration >= end - interval - 0.1  # and a source's block
+    assert summary.channel("enc").t_end >= end - interval - 0.1
+    code = main(["process", str(out), "--out", str(tmp_path / "res.h5")])
+    _, err = capsys.readouterr()
+    assert code == 0, err

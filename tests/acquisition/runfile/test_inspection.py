@@ -1,16 +1,20 @@
-"""inspect_run: summary figures against the synthetic truth, and every integrity problem."""
+"""inspect_run: summary figures against the synthetic truth, every integrity problem, and
+structural damage listed (the intact channels still summarized)."""
 
 from __future__ import annotations
 
 import json
 
+import h5py
 import numpy as np
 import pytest
 
 import torsionlab.acquisition.runfile.inspection as inspection
 from torsionlab.acquisition.blocks import make_frames
 from torsionlab.acquisition.channels import CanBus, CanSignal, EncoderChannel, SampledChannel
+from torsionlab.acquisition.runfile import format as fmt
 from torsionlab.acquisition.runfile.inspection import inspect_run
+from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.acquisition.runfile.writer import RunWriter
 
 
@@ -106,3 +110,103 @@ def test_a_gap_near_a_chunk_boundary_is_counted_once(tmp_path, monkeypatch):
         w.append_edges("enc", edges)
     (problem,) = inspect_run(path).channel("enc").problems
     assert problem.startswith("1 gaps in the edge stream")
+
+
+def _with_declared(path, specs):
+    """As the writer records them: the groups of every declared channel and bus."""
+    with h5py.File(path, "r+") as f:
+        f.attrs[fmt.DECLARED] = fmt.declared_paths(specs)
+
+
+@pytest.fixture
+def damaged_copy(tmp_path, synthetic_run):
+    """A copy of the synthetic run (with its declared groups) that a test damages."""
+
+    with open_run(synthetic_run) as run:
+        specs = run.specs
+
+    def copy(damage):
+        path = tmp_path / "damaged.h5"
+        path.write_bytes(synthetic_run.read_bytes())
+        _with_declared(path, specs)
+        with h5py.File(path, "r+") as f:
+            damage(f)
+        return path
+
+    return copy
+
+
+@pytest.mark.parametrize(
+    ("damage", "problem", "left_out"),
+    [
+        (
+            lambda f: f.__delitem__("channels"),
+            "/channels: group is missing (3 declared: acc_gearbox, enc_input, enc_output)",
+            {"acc_gearbox", "enc_input", "enc_output"},
+        ),
+        (
+            lambda f: f["channels/acc_gearbox/samples"].resize((10,)),
+            "/channels/acc_gearbox/samples: holds 10 rows, the table declares 51200 (rows)",
+            {"acc_gearbox"},
+        ),
+        (
+            lambda f: f["channels/enc_input"].attrs.__delitem__("ppr"),
+            "/channels/enc_input: attribute 'ppr' is missing",
+            {"enc_input"},
+        ),
+        (
+            lambda f: f.attrs.__delitem__("created_utc"),
+            "/: root attribute 'created_utc' is missing",
+            set(),
+        ),
+        (
+            lambda f: f["can/can0/frames/timestamp"].resize((7,)),
+            "/can/can0/frames/timestamp: holds 7 rows, the table declares 400 (rows)",
+            {"can0", "can0/BENCH_SPEED.InputSpeed"},
+        ),
+        (
+            lambda f: f.__delitem__("events/t"),
+            "/events/t: is missing",
+            set(),
+        ),
+    ],
+)
+def test_structural_problems_are_listed_and_the_rest_summarized(
+    damaged_copy, damage, problem, left_out
+):
+    summary = inspect_run(damaged_copy(damage))
+    assert summary.problems[0] == problem and summary.all_problems[0] == problem
+    names = {c.name for c in summary.channels}
+    every = {"acc_gearbox", "enc_input", "enc_output", "can0", "can0/BENCH_SPEED.InputSpeed"}
+    assert names == every - left_out
+    assert summary.to_dict()["problems"][0] == problem
+    json.dumps(summary.to_dict())
+
+
+def test_damaged_events_are_a_problem_and_none_are_counted(damaged_copy):
+    summary = inspect_run(damaged_copy(lambda f: f.__delitem__("events")))
+    assert summary.problems == ["/events: group is missing"] and summary.n_events == 0
+
+
+def test_a_run_declaring_nothing_is_a_problem(tmp_path):
+    path = tmp_path / "empty.h5"
+    RunWriter(path, []).close()
+    _with_declared(path, [])
+    assert inspect_run(path).problems == ["the run holds no channels and no CAN buses"]
+
+
+def test_a_group_renamed_against_its_name_is_a_problem(tmp_path):
+    specs = [SampledChannel(name="acc", fs=10.0, unit="g"), EncoderChannel(name="enc", ppr=4)]
+    path = tmp_path / "run.h5"
+    with RunWriter(path, specs) as writer:
+        writer.append_samples("acc", 0.0, np.zeros(10))
+    _with_declared(path, specs)
+    with h5py.File(path, "r+") as f:
+        f.move("channels/acc", "channels/acc\x1b[2J")
+    summary = inspect_run(path)
+    assert summary.problems == [
+        "/channels/acc: declared but missing",
+        "/channels/acc\x1b[2J: was never declared",
+        "/channels/acc\x1b[2J: attribute 'name' is 'acc', not the group's name",
+    ]
+    assert [c.name for c in summary.channels] == ["enc"]

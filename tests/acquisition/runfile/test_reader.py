@@ -1,6 +1,8 @@
 """open_run: files that are not run files, or damaged ones, are one error naming the file;
-time slices and chunk iteration; channels without data; segments past the committed
-samples; older files without an accelerometer's radius and axis."""
+structural damage (missing groups, members and attributes, datasets shorter than their
+rows) is one error naming the file and the member, or listed with ``allow_damage``; time
+slices and chunk iteration; channels without data; segments past the committed samples;
+older files without an accelerometer's radius and axis."""
 
 from __future__ import annotations
 
@@ -8,7 +10,9 @@ import h5py
 import numpy as np
 import pytest
 
-from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
+from torsionlab.acquisition.blocks import make_frames
+from torsionlab.acquisition.channels import CanBus, CanSignal, EncoderChannel, SampledChannel
+from torsionlab.acquisition.runfile import format as fmt
 from torsionlab.acquisition.runfile.inspection import inspect_run
 from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.acquisition.runfile.writer import RunWriter
@@ -198,24 +202,310 @@ def test_time_slices_on_exact_sample_times(tmp_path, t0, fs):
             assert block.samples[0] == k and block.samples.size == 10, k
 
 
-@pytest.mark.parametrize(
-    "member",
-    [
-        "channels/acc/rows",
-        "channels/acc/segments",
-        "channels/acc/counters",
-        "events",
-        "finished_utc",
-    ],
-)
-def test_damaged_structure_is_a_corrupt_run_file(tmp_path, member):
+def _damaged_run(tmp_path, damage, *, declared=True):
+    """A run of every kind of group, changed by ``damage(file)`` as a bad copy, a hand edit
+    or a broken tool would leave it; ``declared``: with the list of declared groups the
+    writer records."""
+    specs = [
+        SampledChannel(name="acc", fs=100.0, unit="g"),
+        EncoderChannel(name="enc", ppr=10, timebase_hz=1e6),
+        CanBus(name="can", signals=(CanSignal(name="M.speed", unit="rpm"),)),
+    ]
     path = tmp_path / "run.h5"
-    with RunWriter(path, [SampledChannel(name="acc", fs=100.0, unit="g")]) as w:
-        w.append_samples("acc", 0.0, np.arange(10.0))
+    with RunWriter(path, specs) as w:
+        w.append_samples("acc", 0.0, np.arange(100.0))
+        w.append_samples("acc", 2.0, np.arange(100.0))
+        w.append_edges("enc", np.arange(50) * 1000)
+        w.append_frames("can", make_frames([0.0, 0.1, 0.2], [1, 2, 3], [b"\x01"] * 3))
+        w.append_signal("can", "M.speed", np.array([0.0, 0.1]), np.array([800.0, 900.0]))
+        w.add_event(0.5, "start")
     with h5py.File(path, "r+") as f:
+        assert list(f.attrs[fmt.DECLARED]) == fmt.declared_paths(specs)  # the writer records it
+        if not declared:
+            del f.attrs[fmt.DECLARED]
+        damage(f)
+    return path
+
+
+def _delete(member):
+    def damage(f):
         del f[member]
-    with pytest.raises(RunFileError, match="corrupt run file"):
-        inspect_run(path)
+
+    return damage
+
+
+def _delete_attribute(member, name):
+    def damage(f):
+        del f[member].attrs[name]
+
+    return damage
+
+
+def _set_attribute(member, name, value):
+    def damage(f):
+        f[member].attrs[name] = value
+
+    return damage
+
+
+def _shorten(member, rows):
+    def damage(f):
+        f[member].resize(rows, axis=0)
+
+    return damage
+
+
+def _replace(member, data):
+    def damage(f):
+        attrs = dict(f[member].attrs)
+        del f[member]
+        f[member] = data
+        f[member].attrs.update(attrs)
+
+    return damage
+
+
+def _move(source, target):
+    def damage(f):
+        f.move(source, target)
+
+    return damage
+
+
+STRUCTURE_DAMAGE = {
+    # members the format requires
+    "rows": (_delete("channels/acc/rows"), "/channels/acc/rows", "is missing"),
+    "segments": (
+        _delete("channels/acc/segments"),
+        "/channels/acc/segments/start",
+        "is missing",
+    ),
+    "counters": (_delete("channels/acc/counters"), "/channels/acc/counters", "is missing"),
+    "edges": (_delete("channels/enc/edges"), "/channels/enc/edges", "is missing"),
+    "frames": (_delete("can/can/frames/dlc"), "/can/can/frames/dlc", "is missing"),
+    "signals": (_delete("can/can/signals"), "/can/can/signals", "is missing"),
+    "signal value": (
+        _delete("can/can/signals/M.speed/value"),
+        "/can/can/signals/M.speed/value",
+        "is missing",
+    ),
+    "events": (_delete("events"), "/events", "group is missing"),
+    "event labels": (_delete("events/label"), "/events/label", "is missing"),
+    "finished_utc": (_delete("finished_utc"), "/finished_utc", "dataset is missing"),
+    # declared groups that are gone, groups never declared
+    "channels group": (
+        _delete("channels"),
+        "/channels",
+        "group is missing (2 declared: acc, enc)",
+    ),
+    "can group": (_delete("can"), "/can", "group is missing (1 declared: can)"),
+    "one channel": (_delete("channels/enc"), "/channels/enc", "declared but missing"),
+    "undeclared": (
+        _move("channels/enc", "channels/other"),
+        "/channels/enc",
+        "declared but missing",
+    ),
+    "channels dataset": (
+        _replace("channels", np.zeros(3)),
+        "/channels",
+        "group is missing (2 declared: acc, enc)",
+    ),
+    # datasets shorter than their committed rows
+    "samples short": (
+        _shorten("channels/acc/samples", 10),
+        "/channels/acc/samples",
+        "holds 10 rows, the table declares 200 (rows)",
+    ),
+    "segment t0 short": (
+        _shorten("channels/acc/segments/t0", 1),
+        "/channels/acc/segments/t0",
+        "holds 1 rows, the table declares 2 (rows)",
+    ),
+    "edges short": (
+        _shorten("channels/enc/edges", 49),
+        "/channels/enc/edges",
+        "holds 49 rows, the table declares 50 (rows)",
+    ),
+    "frame data short": (
+        _shorten("can/can/frames/data", 0),
+        "/can/can/frames/data",
+        "holds 0 rows, the table declares 3 (rows)",
+    ),
+    "signal times short": (
+        _shorten("can/can/signals/M.speed/t", 1),
+        "/can/can/signals/M.speed/t",
+        "holds 1 rows, the table declares 2 (rows)",
+    ),
+    "event times short": (
+        _shorten("events/t", 0),
+        "/events/t",
+        "holds 0 rows, the table declares 1 (rows)",
+    ),
+    # attributes
+    "run_id": (_delete_attribute("/", "run_id"), "/", "root attribute 'run_id' is missing"),
+    "operator": (
+        _delete_attribute("/", "operator"),
+        "/",
+        "root attribute 'operator' is missing",
+    ),
+    "fs": (_delete_attribute("channels/acc", "fs"), "/channels/acc", "attribute 'fs' is missing"),
+    "unit": (
+        _delete_attribute("channels/acc", "unit"),
+        "/channels/acc",
+        "attribute 'unit' is missing",
+    ),
+    "ppr": (
+        _delete_attribute("channels/enc", "ppr"),
+        "/channels/enc",
+        "attribute 'ppr' is missing",
+    ),
+    "kind": (
+        _delete_attribute("channels/enc", "kind"),
+        "/channels/enc",
+        "attribute 'kind' is missing",
+    ),
+    "bus name": (_delete_attribute("can/can", "name"), "/can/can", "attribute 'name' is missing"),
+    "columns": (
+        _delete_attribute("channels/acc/rows", "columns"),
+        "/channels/acc/rows",
+        "lacks its columns attribute",
+    ),
+    "counter names": (
+        _delete_attribute("channels/enc/counters", "names"),
+        "/channels/enc/counters",
+        "attribute 'names' is missing",
+    ),
+    "signal unit": (
+        _delete_attribute("can/can/signals/M.speed/value", "unit"),
+        "/can/can/signals/M.speed/value",
+        "attribute 'unit' is missing",
+    ),
+    # attributes and members that contradict the format
+    "negative ppr": (
+        _set_attribute("channels/enc", "ppr", -3),
+        "/channels/enc",
+        "invalid declaration: ppr=-3 must be a positive integer",
+    ),
+    "zero fs": (
+        _set_attribute("channels/acc", "fs", 0.0),
+        "/channels/acc",
+        "invalid declaration: fs=0.0",
+    ),
+    "wrong kind": (
+        _set_attribute("channels/acc", "kind", "can"),
+        "/channels/acc",
+        "has kind 'can'",
+    ),
+    "name": (
+        _set_attribute("channels/acc", "name", "other"),
+        "/channels/acc",
+        "attribute 'name' is 'other', not the group's name",
+    ),
+    "listed column": (
+        _set_attribute("channels/acc/rows", "columns", ["samples", "extra"]),
+        "/channels/acc/extra",
+        "is missing (listed in the table's columns)",
+    ),
+    "counter count": (
+        _replace("channels/acc/counters", np.zeros(5, np.int64)),
+        "/channels/acc/counters",
+        "holds shape (5,), its names 2 counters",
+    ),
+    "segment start": (
+        _replace("channels/acc/segments/start", np.array([5, 100])),
+        "/channels/acc/segments/start",
+        "the 200 samples have no segment starting at 0 (first [5])",
+    ),
+    "segment order": (
+        _replace("channels/acc/segments/start", np.array([0, 0])),
+        "/channels/acc/segments/start",
+        "segment starts do not rise (row 1: 0 after 0)",
+    ),
+    "edge type": (
+        _replace("channels/enc/edges", np.arange(50.0)),
+        "/channels/enc/edges",
+        "holds float64 seconds but the channel has a timebase_hz",
+    ),
+    "frame width": (
+        _replace("can/can/frames/data", np.zeros((3, 5), np.uint8)),
+        "/can/can/frames/data",
+        "rows of shape (5,), a CAN bus stores (8,)",
+    ),
+    "signal name": (
+        _move("can/can/signals/M.speed", "can/can/signals/M speed!"),
+        "/can/can/signals/M speed!",
+        "signal='M speed!' must be a non-empty name",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", STRUCTURE_DAMAGE)
+def test_structural_damage_is_refused_naming_the_file_and_the_member(tmp_path, case):
+    damage, member, what = STRUCTURE_DAMAGE[case]
+    path = _damaged_run(tmp_path, damage)
+    with pytest.raises(RunFileError) as info:
+        open_run(path).close()
+    assert info.value.where == f"{path}: {member}"
+    assert info.value.message.startswith(f"corrupt run file: {what}"), info.value.message
+
+
+@pytest.mark.parametrize("case", STRUCTURE_DAMAGE)
+def test_with_allow_damage_the_problems_are_listed_and_the_rest_is_read(tmp_path, case):
+    damage, member, what = STRUCTURE_DAMAGE[case]
+    path = _damaged_run(tmp_path, damage)
+    with h5py.File(path) as f:
+        groups = [f[p] for p in ("channels", "can") if isinstance(f.get(p), h5py.Group)]
+        present = {g.name for p in groups for g in p.values() if isinstance(g, h5py.Group)}
+    with open_run(path, allow_damage=True) as run:
+        first = run.problems[0]
+        assert first.member == member and first.what.startswith(what), first
+        unreadable = {p.group for p in run.problems}
+        readers = {**run.channels, **run.can}
+        assert {r.group.name for r in readers.values()} == present - unreadable
+        for reader in readers.values():
+            reader.counters()
+        for bus in run.can.values():
+            for signal in bus.spec.signals:
+                bus.signal(signal.name)
+        assert len(run.events()[1]) == (0 if "/events" in unreadable else 1)
+
+
+def test_a_run_without_the_declared_list_is_checked_without_it(tmp_path):
+    """Files written before the list existed: a missing group cannot be told from none."""
+    path = _damaged_run(tmp_path, _delete("channels"), declared=False)
+    with open_run(path) as run:
+        assert run.problems == [] and list(run.can) == ["can"] and run.channels == {}
+
+
+def test_several_problems_are_counted_in_the_one_line(tmp_path):
+    def damage(f):
+        del f["channels/enc"].attrs["ppr"]
+        f["channels/acc/samples"].resize((10,))
+        del f.attrs["notes"]
+
+    path = _damaged_run(tmp_path, damage)
+    with pytest.raises(RunFileError) as info:
+        open_run(path)
+    assert info.value.where == f"{path}: /"
+    assert info.value.message == (
+        "corrupt run file: root attribute 'notes' is missing; 2 more problems: "
+        "torsionlab inspect lists them"
+    )
+    with open_run(path, allow_damage=True) as run:
+        assert [str(p) for p in run.problems] == [
+            "/: root attribute 'notes' is missing",
+            "/channels/acc/samples: holds 10 rows, the table declares 200 (rows)",
+            "/channels/enc: attribute 'ppr' is missing",
+        ]
+        assert list(run.channels) == [] and list(run.can) == ["can"]
+        assert run.metadata.info.notes == ""
+
+
+def test_the_run_writer_output_has_no_structural_problems(tmp_path, synthetic_run):
+    path = _damaged_run(tmp_path, lambda f: None)
+    for run_file in (path, synthetic_run):
+        with open_run(run_file) as run:
+            assert run.problems == []
 
 
 def test_labels_that_are_not_utf8_are_still_read(tmp_path):

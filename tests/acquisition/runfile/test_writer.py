@@ -1,9 +1,13 @@
 """RunWriter: everything written reads back identical (values, dtypes, units, attributes);
 appends refuse bad arguments with messages naming them; existing outputs are kept; a
-reader may hold the file at close; a failing background flush is reported."""
+reader may hold the file at close; a failing background flush is reported; a full disk
+stops the writer at a flush with everything until it kept; an output another writer is
+writing is refused, an import's leftover removed, a recording's kept."""
 
 from __future__ import annotations
 
+import json
+import shutil
 import subprocess
 import sys
 import time
@@ -26,9 +30,15 @@ from torsionlab.acquisition.blocks import (
 )
 from torsionlab.acquisition.channels import CanBus, CanSignal, EncoderChannel, SampledChannel
 from torsionlab.acquisition.runfile import format as fmt
+from torsionlab.acquisition.runfile import writer as writer_module
 from torsionlab.acquisition.runfile.inspection import inspect_run
 from torsionlab.acquisition.runfile.reader import open_run
-from torsionlab.acquisition.runfile.writer import RunWriter, partial_path
+from torsionlab.acquisition.runfile.writer import (
+    METADATA_BYTES,
+    DiskFullError,
+    RunWriter,
+    partial_path,
+)
 from torsionlab.errors import RunFileError
 
 
@@ -403,3 +413,247 @@ def test_a_failing_background_flush_is_reported(tmp_path, monkeypatch):
         writer.append_edges("e", np.array([0.2]))
     with pytest.raises(RunFileError, match="disk full"):
         writer.close()
+
+
+# -- disk full ---------------------------------------------------------------------------------
+
+
+class FakeDisk:
+    """The free space ``shutil.disk_usage`` reports for every folder, set by the test."""
+
+    def __init__(self, monkeypatch, free: int) -> None:
+        self.free = free
+        real = shutil.disk_usage
+        monkeypatch.setattr(
+            writer_module.shutil, "disk_usage", lambda folder: real(folder)._replace(free=self.free)
+        )
+
+
+def shrinking_disk_blocks(writer: RunWriter, disk: FakeDisk, *, shrink: int) -> int:
+    """Blocks of 0.02 s (200 samples of 10 kHz, block k all k), each flushed, the disk
+    shrinking by ``shrink`` bytes after each, until the writer stops; how many were appended."""
+    for k in range(1000):
+        writer.append_samples("acc", k * 0.02, np.full(200, float(k)))
+        try:
+            writer.flush()
+        except DiskFullError:
+            return k + 1
+        disk.free -= shrink
+    raise AssertionError("the writer never stopped")
+
+
+ACC = SampledChannel(name="acc", fs=10_000.0, unit="g", dtype="float64")
+
+
+class TestDiskFull:
+    def test_the_writer_stops_at_a_flush_and_publishes_everything_until_it(
+        self, tmp_path, monkeypatch
+    ):
+        disk = FakeDisk(monkeypatch, 3_000_000)
+        path = tmp_path / "run.h5"
+        writer = RunWriter(path, [ACC], margin_s=1.0, background_flush=False)
+        n = shrinking_disk_blocks(writer, disk, shrink=50_000)
+        assert 10 < n < 200
+        full = writer.out_of_room
+        assert full is not None and full.intact and full.limit == "disk"
+        assert full.where == str(partial_path(path))
+        assert full.kept == pytest.approx((0.0, n * 0.02)) and full.stopped_at == full.kept[1]
+        assert "less than" in full.message and "1 s of data" in full.message
+        # the margin: one second of data (80 kB at 10 kHz float64) and the room to close
+        assert full.room < 80_000 + 2 * METADATA_BYTES + 200_000
+        with pytest.raises(DiskFullError, match=r"disk full: .* left \(disk\)") as info:
+            writer.append_samples("acc", n * 0.02, np.zeros(200))
+        assert info.value.where == str(partial_path(path))
+        assert writer.close() == path and not partial_path(path).exists()
+        with open_run(path) as run:
+            assert run.metadata.finalized
+            samples = run.sampled["acc"].read().samples
+            np.testing.assert_array_equal(samples, np.repeat(np.arange(n, dtype=float), 200))
+            _, labels = run.events()
+            assert labels == ["disk full (disk): recording stopped"]
+        assert inspect_run(path).all_problems == []
+
+    def test_a_flush_that_does_not_fit_is_not_made(self, tmp_path, monkeypatch):
+        disk = FakeDisk(monkeypatch, 10_000_000)
+        path = tmp_path / "run.h5"
+        writer = RunWriter(path, [ACC], background_flush=False)
+        writer.append_samples("acc", 0.0, np.ones(1000))
+        writer.flush()
+        writer.append_samples("acc", 0.1, np.ones(1000))
+        disk.free = 400_000  # less than the flush and the close need
+        with pytest.raises(DiskFullError, match="the data since the last flush need") as info:
+            writer.flush()
+        assert info.value.kept == (0.0, 0.1) and info.value.stopped_at == pytest.approx(0.2)
+        assert 390_000 < info.value.room <= 400_000 and info.value.intact
+        assert info.value.where == str(partial_path(path))
+        assert writer.close() == path
+        with open_run(path) as run:
+            assert run.sampled["acc"].n_samples == 1000  # the first flush, not the second block
+
+    def test_the_file_size_limit_counts_as_room(self, tmp_path, monkeypatch):
+        FakeDisk(monkeypatch, 10**12)
+        path = tmp_path / "run.h5"
+        writer = RunWriter(path, [ACC], background_flush=False)
+        limit = partial_path(path).stat().st_size + 200_000
+        monkeypatch.setattr(writer_module.resource, "getrlimit", lambda _: (limit, limit))
+        writer.append_samples("acc", 0.0, np.ones(1000))
+        with pytest.raises(DiskFullError, match=r"left \(file size limit\)") as info:
+            writer.flush()
+        assert info.value.limit == "file size limit" and info.value.room <= 200_000
+        assert info.value.where == str(partial_path(path))
+        writer.discard()
+        assert not partial_path(path).exists()
+
+    def test_a_recording_is_refused_when_the_disk_cannot_hold_its_minimum(
+        self, tmp_path, monkeypatch
+    ):
+        FakeDisk(monkeypatch, 1_000_000)
+        path = tmp_path / "run.h5"
+        with pytest.raises(DiskFullError, match="not enough room to record") as info:
+            RunWriter(path, [ACC], min_record_s=10.0, margin_s=4.0)
+        assert info.value.where == str(path)
+        assert "10 s of this run's data (0.0803 MB/s) need" in info.value.message
+        assert "0.98" in info.value.message and "MB left (disk)" in info.value.message
+        assert not path.exists() and not partial_path(path).exists()
+
+    def test_the_data_rate_is_what_the_declarations_imply(self, tmp_path):
+        specs = [ACC, EncoderChannel(name="enc", ppr=60, timebase_hz=1e6)]
+        with RunWriter(tmp_path / "run.h5", specs) as writer:
+            # samples, segments (start, t0 once a second), edges at 6000 rpm, events
+            assert writer.data_rate == 10_000 * 8 + 16 + 6000 * 8 + (8 + fmt.EVENT_LABEL_BYTES)
+
+    @pytest.mark.skipif(sys.platform == "win32", reason="needs the POSIX file size limit")
+    def test_a_write_that_fails_anyway_leaves_what_the_last_flush_wrote(self, tmp_path):
+        """The room check fooled, the file size limit (a real one) hits a write: the file is
+        let go as a kill leaves it, under its partial name, with every flushed block."""
+        script = (
+            "import json, resource, sys, numpy as np\n"
+            "from torsionlab.acquisition.channels import SampledChannel\n"
+            "from torsionlab.acquisition.runfile import writer as w\n"
+            "w._room_left = lambda *a, **k: (10**12, 'disk')\n"
+            "n = 2_000_000\n"
+            "resource.setrlimit(resource.RLIMIT_FSIZE, (n, n))\n"
+            "acc = SampledChannel(name='acc', fs=51200.0, unit='g', dtype='float64')\n"
+            "writer = w.RunWriter(sys.argv[1], [acc], background_flush=False)\n"
+            "rng = np.random.default_rng(0)\n"
+            "k = 0\n"
+            "try:\n"
+            "    while True:\n"
+            "        writer.append_samples('acc', k * 0.1, rng.normal(size=5120))\n"
+            "        writer.flush()\n"
+            "        k += 1\n"
+            "except w.DiskFullError as e:\n"
+            "    print(json.dumps([k, e.kept, e.intact, e.message, str(writer.close())]))\n"
+        )
+        path = tmp_path / "run.h5"
+        done = subprocess.run(
+            [sys.executable, "-c", script, str(path)], capture_output=True, text=True, timeout=120
+        )
+        assert done.returncode == 0, done.stderr
+        flushed, kept, intact, message, closed = json.loads(done.stdout)
+        assert flushed > 10 and not intact and "a write failed" in message
+        assert kept == pytest.approx([0.0, flushed * 0.1])
+        assert closed == str(partial_path(path)) and not path.exists()
+        with open_run(partial_path(path)) as run:
+            assert run.recovered and not run.metadata.finalized
+            assert run.sampled["acc"].n_samples == flushed * 5120
+            samples = run.sampled["acc"].read().samples
+            expected = np.random.default_rng(0).normal(size=(flushed, 5120)).reshape(-1)
+            np.testing.assert_array_equal(samples, expected)
+
+
+# -- leftovers and concurrent writers ----------------------------------------------------------
+
+HOLDER = (
+    "import sys, time, numpy as np\n"
+    "from torsionlab.acquisition.channels import SampledChannel\n"
+    "from torsionlab.acquisition.runfile.writer import RunWriter\n"
+    "w = RunWriter(sys.argv[1], [SampledChannel(name='a', fs=10.0, unit='V')], origin=sys.argv[2])\n"
+    "w.append_samples('a', 0.0, np.arange(5.0))\n"
+    "w.flush()\n"
+    "print('ready', flush=True)\n"
+    "time.sleep(60)\n"
+)
+
+
+@pytest.fixture
+def holder(tmp_path):
+    """Start a process writing ``run.h5`` (as ``origin``); its partial file while it runs."""
+    children = []
+
+    def start(origin: str) -> subprocess.Popen:
+        child = subprocess.Popen(
+            [sys.executable, "-c", HOLDER, str(tmp_path / "run.h5"), origin],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        children.append(child)
+        assert child.stdout is not None and child.stdout.readline().strip() == "ready"
+        return child
+
+    yield start
+    for child in children:
+        child.kill()
+        child.wait(timeout=30)
+
+
+class TestLeftovers:
+    @pytest.mark.parametrize("origin", ["import", "recording"])
+    def test_an_output_another_process_writes_is_refused_even_with_force(
+        self, tmp_path, holder, origin
+    ):
+        holder(origin)
+        for force in (False, True):
+            with pytest.raises(
+                RunFileError, match="another process is writing this output"
+            ) as info:
+                RunWriter(tmp_path / "run.h5", [], force=force)
+            assert info.value.where == str(tmp_path / "run.h5")
+        with open_run(partial_path(tmp_path / "run.h5")) as run:  # untouched
+            assert run.sampled["a"].n_samples == 5
+
+    def test_a_killed_imports_leftover_is_removed(self, tmp_path, holder):
+        child = holder("import")
+        child.kill()
+        child.wait(timeout=30)
+        with RunWriter(tmp_path / "run.h5", [], origin="import") as writer:
+            assert writer.removed_leftover == partial_path(tmp_path / "run.h5")
+        with open_run(tmp_path / "run.h5") as run:
+            assert run.sampled == {}
+
+    def test_a_killed_recordings_leftover_is_kept(self, tmp_path, holder):
+        child = holder("recording")
+        child.kill()
+        child.wait(timeout=30)
+        with pytest.raises(RunFileError, match="unfinished recording is in the way") as info:
+            RunWriter(tmp_path / "run.h5", [], origin="import")
+        assert info.value.where == str(partial_path(tmp_path / "run.h5"))
+        with open_run(partial_path(tmp_path / "run.h5")) as run:
+            assert run.sampled["a"].n_samples == 5
+
+    def test_a_second_writer_in_the_same_process_is_refused(self, tmp_path):
+        with RunWriter(tmp_path / "run.h5", [], origin="import") as first:
+            with pytest.raises(RunFileError, match="another writer is writing this output") as info:
+                RunWriter(tmp_path / "run.h5", [], origin="import", force=True)
+            assert info.value.where == str(tmp_path / "run.h5")
+            first.add_event(0.0, "still mine")
+        with open_run(tmp_path / "run.h5") as run:
+            assert run.events()[1] == ["still mine"]
+
+    def test_the_origin_is_stored_and_checked(self, tmp_path):
+        with RunWriter(tmp_path / "run.h5", [], origin="import"):
+            pass
+        with h5py.File(tmp_path / "run.h5", "r") as f:
+            assert f.attrs["origin"] == "import"
+        with pytest.raises(ValueError, match="origin='replay' must be one of recording, import"):
+            RunWriter(tmp_path / "other.h5", [], origin="replay")
+
+    def test_a_folder_is_never_replaced(self, tmp_path):
+        (tmp_path / "run.h5").mkdir()
+        with pytest.raises(RunFileError, match="the output is a folder") as info:
+            RunWriter(tmp_path / "run.h5", [], force=True)
+        assert info.value.where == str(tmp_path / "run.h5")
+        partial_path(tmp_path / "out.h5").mkdir()
+        with pytest.raises(RunFileError, match="the output is a folder") as info:
+            RunWriter(tmp_path / "out.h5", [], force=True)
+        assert info.value.where == str(partial_path(tmp_path / "out.h5"))

@@ -173,9 +173,93 @@ def test_real_time_pacing():
         ("rpm_start = 'fast'", "rpm_start"),
         ("modes = [{ frequency = 3 }]", "frequency_hz"),
         ("rpmm = 5", "unknown option 'rpmm'"),
-        ("can_period_s = 0", "must be positive"),
+        ("can_period_s = 0", r"must be in \[1e-05, 10\] s"),
     ],
 )
 def test_bad_options(options, message):
     with pytest.raises(ConfigError, match=message):
         bench(options)
+
+
+ENCODER = '[[sensor]]\nname = "enc"\nkind = "encoder"\nppr = 60\nlive = { source = "bench" }\n'
+
+
+@pytest.mark.parametrize(
+    ("options", "field", "message"),
+    [
+        ("rpm_stop = nan", "rpm_stop", "rpm_stop=nan must be a finite number"),
+        ("rpm_stop = 1e12", "rpm_stop", "must be at most 100000 rpm"),
+        ("rpm_start = -1000", "rpm_start", "rpm_start=-1000 must not be negative"),
+        ("profile = 'steady'\nrpm = inf", "rpm", "rpm=inf must be a finite number"),
+        ("duration = 1e7", "duration", "must be at most 1e+06 s"),
+        ("duration = nan", "duration", "duration=nan must be a positive finite number"),
+        ("duration = -1.0", "duration", "must be a positive finite number"),
+        ("block_s = 0", "block_s", "must be in (0, 10]"),
+        ("block_s = 1e9", "block_s", "must be in (0, 10]"),
+        ("block_s = nan", "block_s", "must be a finite number"),
+        ("can_period_s = 1e-9", "can_period_s", "must be in [1e-05, 10] s"),
+        ("filler_frames_per_s = 1e12", "filler_frames_per_s", "must be in [0, 100000]"),
+        ("filler_frames_per_s = -1", "filler_frames_per_s", "must be in [0, 100000]"),
+        ("torque_mean = inf", "torque_mean", "must be a finite number"),
+        ("torque_amplitude = 1e9", "torque_amplitude", "must be in [-1e+07, 1e+07] N m"),
+        ("missing_pulse_rate = 2", "missing_pulse_rate", "must be in [0, 1]"),
+        ("extra_pulse_rate = -0.1", "extra_pulse_rate", "must be in [0, 1]"),
+        ("tooth_error_deg = 1e3", "tooth_error_deg", "must be in [0, 10]"),
+        ("butt_joint_deg = -90", "butt_joint_deg", "must be in [-10, 10]"),
+        ("noise_rms = -1", "noise_rms", "must be in [0, inf]"),
+        ("noise_rms = nan", "noise_rms", "must be a finite number"),
+        ("seed = -1", "seed", "must be an integer >= 0"),
+        ("seed = 1.5", "seed", "must be an integer >= 0"),
+        ("order = 0", "order", "must be in (0, 1000]"),
+        ("order = 1e9", "order", "must be in (0, 1000]"),
+        ("lever_m = 1e3", "lever_m", "must be in (0, 10]"),
+        ("static_amplitude_rad = 10", "static_amplitude_rad", "must be in [0, 1] rad"),
+        ("modes = [{ frequency_hz = nan }]", "modes", "frequency_hz must be a finite number"),
+        ("modes = [{ frequency_hz = 'fast' }]", "modes", "frequency_hz must be a number"),
+        ("modes = [{ frequency_hz = 50, damping_ratio = 0 }]", "modes", "damping_ratio must be"),
+        ("modes = [{ frequency_hz = 50, shape = { out = inf } }]", "modes", "out must be a finite"),
+        ("rpmm = 5", "", "unknown option 'rpmm'"),
+    ],
+)
+def test_options_beyond_the_limits_name_the_option(options, field, message):
+    """docs/bench-config.md, "Limits": refused when the bench opens, before a block is made;
+    NaN without a RuntimeWarning first."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ConfigError) as info:
+            bench(options, sensors=ENCODER)
+    assert info.value.where == "<bench config>: source 'bench'" + (f".{field}" if field else "")
+    assert message in info.value.message
+
+
+@pytest.mark.parametrize(
+    ("options", "sensors", "what"),
+    [
+        (  # a 2**20-line encoder at 100 000 rpm: 1.7e9 edges/s
+            "profile = 'steady'\nrpm = 100000\nduration = 1.0",
+            ENCODER.replace("ppr = 60", "ppr = 1048576"),
+            "edges (ppr 1048576 at 100000 rpm) per block",
+        ),
+        (
+            "block_s = 5.0",
+            '[[sensor]]\nname = "acc"\nkind = "accelerometer"\nfs = 1e7\nlive = { source = "bench" }\n',
+            "5e+07 samples (fs 1e+07 Hz) per block",
+        ),
+    ],
+)
+def test_blocks_too_large_are_refused_before_they_are_made(options, sensors, what):
+    with pytest.raises(ConfigError) as info:
+        bench(options, sensors=sensors)
+    assert info.value.where == "<bench config>: source 'bench'.block_s"
+    assert what in info.value.message and "more than 1e+07" in info.value.message
+
+
+def test_the_file_is_named_in_errors(tmp_path):
+    path = tmp_path / "bench.toml"
+    text = f'[[source]]\nname = "bench"\ntype = "virtual"\nrpm_stop = 1e12\n{ENCODER}'
+    config = parse_bench_config(text, path=path)
+    with pytest.raises(ConfigError) as info:
+        open_source(config.sources["bench"], config.sensors)
+    assert info.value.where == f"{path}: source 'bench'.rpm_stop"
