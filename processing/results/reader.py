@@ -68,7 +68,8 @@ class StationCurve:
     its counts, spread, bin width and direction); ``order_rpm``, ``order_magnitude``
     (the channel's unit, RMS) and ``order_phase`` (rad) the primary order's cut in that sweep
     with ``order_peaks``; ``cuts`` every order's cut over the whole run; ``order_map`` the
-    rpm-order map; ``sweeps`` each sweep's curves and resonances. ``quantity`` is what the
+    rpm-order map; ``sweeps`` each sweep's curves and resonances (``order``: the primary
+    order, that of the RMS curves' resonance frequencies). ``quantity`` is what the
     curve measures (:mod:`~torsionlab.processing.quantities`); ``radius`` (m) and ``axis``
     tell how an accelerometer sits, where the bench configuration said.
     """
@@ -83,7 +84,7 @@ class StationCurve:
     quantity: str = ""
     radius: float | None = None
     axis: str = ""
-    sweep_peaks: tuple[SweepPeak, ...] = ()
+    order: float = 2.0
     curve: RpmCurve | None = None
     order_rpm: np.ndarray = field(default_factory=lambda: _EMPTY)
     order_magnitude: np.ndarray = field(default_factory=lambda: _EMPTY)
@@ -94,6 +95,23 @@ class StationCurve:
     sweeps: tuple[SweepCurves, ...] = ()
     dropouts: int = 0
     double_triggers: int = 0
+
+    @property
+    def sweep_peaks(self) -> tuple[SweepPeak, ...]:
+        """Every sweep's resonances: of its RMS curve (at the primary ``order``) and of each
+        order's cut."""
+        return tuple(
+            found
+            for k, sw in enumerate(self.sweeps)
+            for found in (
+                *(SweepPeak(k, "rms", self.order, p) for p in sw.peaks),
+                *(
+                    SweepPeak(k, "order_cut", o, p)
+                    for o, peaks in sw.cut_peaks.items()
+                    for p in peaks
+                ),
+            )
+        )
 
     def __repr__(self) -> str:
         span = f"{self.rpm.min():.0f}-{self.rpm.max():.0f} rpm" if self.rpm.size else "no bins"
@@ -179,10 +197,13 @@ def _station(name: str, group: h5py.Group, order: float, sweeps: tuple[Sweep, ..
     curve = _rms(group[lay.RMS])
     cut = group.get(lay.ORDER_CUT)
     cuts = {
-        float(g.attrs["order"]): OrderCut(
-            float(g.attrs["order"]), g["t"][:], g["rpm"][:], g["magnitude"][:], g["phase"][:]
+        cut.order: cut
+        for cut in (
+            OrderCut(
+                float(g.attrs["order"]), g["t"][:], g["rpm"][:], g["magnitude"][:], g["phase"][:]
+            )
+            for g in group.get(lay.ORDER_CUTS, {}).values()
         )
-        for g in group.get(lay.ORDER_CUTS, {}).values()
     }
     per_sweep = tuple(
         _sweep_curves(sweeps[int(key)], g, cuts) for key, g in group.get(lay.SWEEPS, {}).items()
@@ -198,18 +219,7 @@ def _station(name: str, group: h5py.Group, order: float, sweeps: tuple[Sweep, ..
         quantity=attr_text(group.attrs.get("quantity", "")) or station_quantity(kind, unit),
         radius=None if radius is None else float(radius),
         axis=attr_text(group.attrs.get("axis", "")),
-        sweep_peaks=tuple(
-            found
-            for k, sw in enumerate(per_sweep)
-            for found in [
-                *(SweepPeak(k, "rms", order, p) for p in sw.peaks),
-                *(
-                    SweepPeak(k, "order_cut", o, p)
-                    for o, peaks in sw.cut_peaks.items()
-                    for p in peaks
-                ),
-            ]
-        ),
+        order=order,
         curve=curve,
         order_rpm=cut["rpm"][:] if cut is not None else _EMPTY,
         order_magnitude=cut["magnitude"][:] if cut is not None else _EMPTY,
