@@ -45,6 +45,7 @@ from torsionlab.acquisition.recorder import RecordingStats
 from torsionlab.acquisition.runfile.inspection import RunSummary, inspect_run
 from torsionlab.errors import ModelError, ProcessingError, RunFileError
 from torsionlab.model.description import Driveline, load_driveline
+from torsionlab.model.equations import compile_equations
 from torsionlab.model.output import write_runup, write_sweep
 from torsionlab.model.simulate import MAX_SWEEP_POINTS, runup, steady_spectra, stepped_sweep
 from torsionlab.processing.results import RunResults, read_results, write_results
@@ -203,16 +204,17 @@ def simulate_sweep(
         model = _with_torque_amplitude(model, torque_amplitude)
     out = Path(out)
     if mode == "stepped":
+        equations = compile_equations(model)  # once, for the spectra and the sweep
         spectra = None
         if spectrum_rpm is not None:  # first: the shorter job, refused before the sweep
             try:
-                found, window = steady_spectra(model, spectrum_rpm)
+                found, window = steady_spectra(model, spectrum_rpm, equations=equations)
             except ModelError as exc:  # its limits: those of a run-up at that speed
                 if exc.where in ("rpm", "duration_s"):
                     raise ModelError(exc.message, where="spectrum_rpm") from None
                 raise
             spectra = (spectrum_rpm, window, found)
-        sweep = stepped_sweep(model, grid)
+        sweep = stepped_sweep(model, grid, equations=equations)
         path, results = write_sweep(sweep, model, out, spectra=spectra, force=force)
         return SimulationResult(
             path, "stepped", model.name, results, sweep.wall_s, sweep.rhs_evaluations,
