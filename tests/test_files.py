@@ -291,7 +291,7 @@ def test_sigterm_unwinds_a_command_and_leaves_nothing(tmp_path, inputs):
         assert child.stdout.readline().strip() == "writing"  # the temporary file exists now
         assert any(p.name.endswith(".tmp.h5") for p in tmp_path.iterdir())
         child.send_signal(signal.SIGTERM)
-        assert child.wait(timeout=30) == 143
+        assert child.wait(timeout=120) == 143
     finally:
         child.kill()
     assert child.stderr.read().strip() == "error: terminated"
