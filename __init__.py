@@ -14,6 +14,10 @@ model
     Driveline elements, assembly, equations of motion, modal analysis, sweeps.
 reports
     Comparison of measured and simulated results, figures, HTML report, Rerun views.
+
+In a notebook: :func:`open_run`, :func:`read_results` (labelled curves, maps and spectra,
+the report's figures), :func:`compare` and :func:`load_model` (module :mod:`torsionlab.notebook`,
+loaded on first use: ``import torsionlab`` stays light).
 """
 
 from __future__ import annotations
@@ -33,5 +37,21 @@ try:
 except _metadata.PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0+unknown"
 
-#: The exception tree of :mod:`torsionlab.errors` (its helpers stay there), and the version.
-__all__ = [*(name for name in _errors.__all__ if name.endswith("Error")), "__version__"]
+#: The notebook API (:mod:`torsionlab.notebook`), imported when first asked for.
+_NOTEBOOK = ("compare", "load_model", "open_run", "read_results")
+
+#: The exception tree of :mod:`torsionlab.errors` (its helpers stay there), the version and
+#: the notebook API.
+__all__ = [
+    *(name for name in _errors.__all__ if name.endswith("Error")),
+    "__version__",
+    *_NOTEBOOK,
+]
+
+
+def __getattr__(name: str) -> object:
+    if name in _NOTEBOOK:
+        from torsionlab import notebook
+
+        return getattr(notebook, name)
+    raise AttributeError(f"module 'torsionlab' has no attribute {name!r}")

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -39,11 +40,11 @@ import numpy as np
 from torsionlab._files import claim_output
 from torsionlab._validate import one_of, positive_finite
 from torsionlab.acquisition.acquire import acquire
-from torsionlab.acquisition.benchconfig import load_bench_config
+from torsionlab.acquisition.benchconfig import BenchConfig, load_bench_config, parse_bench_config
 from torsionlab.acquisition.kinematics import MAX_DURATION_S, MAX_RPM, MAX_TORQUE_NM
 from torsionlab.acquisition.recorder import RecordingStats
 from torsionlab.acquisition.runfile.inspection import RunSummary, inspect_run
-from torsionlab.errors import ModelError, ProcessingError, RunFileError
+from torsionlab.errors import ConfigError, ModelError, ProcessingError, RunFileError
 from torsionlab.model.description import Driveline, load_driveline
 from torsionlab.model.equations import compile_equations
 from torsionlab.model.output import write_runup, write_sweep
@@ -52,7 +53,8 @@ from torsionlab.processing.results import RunResults, read_results, write_result
 from torsionlab.processing.rpmbins import bin_width
 from torsionlab.processing.runprocess import process_run
 from torsionlab.reports.compare import Comparison, compare, write_comparison
-from torsionlab.reports.report import write_report
+from torsionlab.reports.report import ReportOptions, write_report
+from torsionlab.reports.static import find_browser
 
 __all__ = [
     "DEMO_BENCH",
@@ -73,6 +75,10 @@ DEMO_MODEL = "paper-2020"
 DEMO_RPM = (1000.0, 3500.0)
 #: The steady speed of the demo's simulated spectra, rpm.
 DEMO_SPECTRUM_RPM = 1500.0
+
+#: Torque fluctuations (N m) of the demo's further runs, beside the bench's 100 N m: the
+#: report draws each station over the runs (the paper's Figs. 12-13 go from 25 to 200 N m).
+DEMO_FAMILY_NM = (50.0, 150.0)
 
 SweepMode = Literal["stepped", "runup"]
 
@@ -289,10 +295,13 @@ class DemoResult:
     report_path : Path
         The validation report (``report.html``).
     figures : list of Path
-        Its static figures.
+        Its static figures (PNG and SVG; none where no Chrome or Chromium can render them).
+    family_paths : list of Path
+        The results of the further runs at the torque fluctuations of :data:`DEMO_FAMILY_NM`
+        (``results-<torque>Nm.h5``, their runs ``run-<torque>Nm.h5``).
     timings_s : dict of str to float
-        Wall time of each step, s: ``record``, ``process``, ``simulate``, ``compare``,
-        ``report``.
+        Wall time of each step, s: ``record``, ``process``, ``family``, ``simulate``,
+        ``compare``, ``report``.
     """
 
     out: Path
@@ -307,7 +316,25 @@ class DemoResult:
     comparison: Comparison
     report_path: Path
     figures: list[Path]
+    family_paths: list[Path] = field(default_factory=list)
     timings_s: dict[str, float] = field(default_factory=dict)
+
+
+def _fast(bench: BenchConfig, **options: float) -> BenchConfig:
+    """The demo's bench recorded as fast as it computes, its virtual source's ``options``
+    changed (``torque_amplitude`` also in the run's notes): the configuration's own text
+    edited, so that the run file stores what was recorded."""
+    text = bench.text
+    edits = {"realtime": "false", **{key: f"{value!r}" for key, value in options.items()}}
+    if "torque_amplitude" in options:
+        mean = bench.sources["bench"].options.get("torque_mean", 150.0)
+        notes = f"mean input torque {mean:g} N m, 2nd-order fluctuation "
+        edits["notes"] = f'"{notes}{options["torque_amplitude"]:g} N m"'
+    for key, value in edits.items():
+        text, found = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text, count=1)
+        if not found:
+            raise ConfigError(f"has no line {key} = ... for the demo to set", where=bench.path)
+    return parse_bench_config(text, path=bench.path)
 
 
 class _Steps:
@@ -342,10 +369,13 @@ def run_demo(
     """Run the built-in default end to end into the folder ``out``.
 
     Records the paper's bench (``examples/paper-2020-bench.toml``) from the virtual bench
-    as fast as it computes (``run.h5``), processes it (``results.h5``), sweeps the
+    as fast as it computes (``run.h5``), processes it (``results.h5``), does the same at the
+    torque fluctuations of :data:`DEMO_FAMILY_NM` (``run-50Nm.h5``, ``results-50Nm.h5``,
+    ...), sweeps the
     ``paper-2020`` model over the bench's speeds every ``sweep_step`` rpm
     (``simulated.h5``, with the spectra at 1500 rpm), compares the two
-    (``comparison/``) and writes the validation report (``report.html``).
+    (``comparison/``) and writes the validation report (``report.html``, with the further
+    runs drawn per station).
 
     Parameters
     ----------
@@ -378,16 +408,25 @@ def run_demo(
 
     steps.start("record", f"recording {DEMO_BENCH} from the virtual bench")
     with resources.as_file(resources.files("torsionlab") / "examples" / DEMO_BENCH) as path:
-        bench = load_bench_config(path)
-        source = bench.sources["bench"]
-        fast = dataclasses.replace(source, options={**source.options, "realtime": False})
-        bench = dataclasses.replace(bench, sources={**bench.sources, "bench": fast})
-        run_path, recording = acquire(bench, out / "run.h5", force=force)
+        bench = load_bench_config(path)  # and its variants, while the file (and DBC) exist
+        others = {t: _fast(bench, torque_amplitude=t) for t in DEMO_FAMILY_NM}
+        bench = _fast(bench)
+    run_path, recording = acquire(bench, out / "run.h5", force=force)
     run_summary = inspect_run(run_path)
 
     steps.start("process", f"processing {run_path}")
     results = process_run(run_path)
     results_path = write_results(results, out / "results.h5", force=force)
+
+    torques = ", ".join(f"{t:g}" for t in DEMO_FAMILY_NM)
+    steps.start("family", f"recording and processing the runs at {torques} N m")
+    family_paths = []
+    for torque, config in others.items():
+        name = f"{torque:g}Nm"
+        other, _ = acquire(config, out / f"run-{name}.h5", force=force)
+        family_paths.append(
+            write_results(process_run(other), out / f"results-{name}.h5", force=force)
+        )
 
     grid = np.arange(low, high + sweep_step / 2, sweep_step)
     steps.start("simulate", f"sweeping the {DEMO_MODEL} model at {grid.size} speeds")
@@ -402,9 +441,12 @@ def run_demo(
     comparison_path = write_comparison(comparison, out / "comparison", force=force)
 
     steps.start("report", "writing the validation report")
+    static = find_browser() is not None
+    family = [read_results(p) for p in family_paths]
     report_path, figures = write_report(
-        measured, simulated, comparison, model, out / "report.html", force=force
-    )
+        measured, simulated, comparison, model, out / "report.html", family=family,
+        options=ReportOptions(static=static), force=force,
+    )  # fmt: skip
     return DemoResult(
         out=out,
         bench_title=bench.title,
@@ -418,5 +460,6 @@ def run_demo(
         comparison=comparison,
         report_path=report_path,
         figures=figures,
+        family_paths=family_paths,
         timings_s=steps.stop(),
     )

@@ -165,6 +165,21 @@ def within(low: float, high: float, *, bounds: str = "()", unit: str = "") -> Ch
     return check
 
 
+def one_of(
+    choices: Sequence[str],
+) -> Callable[[typer.CallbackParam, str | None], str | None]:
+    """A callback refusing a text that is not one of ``choices``."""
+
+    def check(param: typer.CallbackParam, value: str | None) -> str | None:
+        if value is not None and value not in choices:
+            raise TorsionlabError(
+                f"must be one of {', '.join(choices)}, got {value!r}", where=_option(param)
+            )
+        return value
+
+    return check
+
+
 #: A percentage strictly between 0 and 100 (tolerances).
 percent = within(0.0, 100.0, unit=" %")
 #: A fraction from 0 to 1, both included (MAC thresholds).

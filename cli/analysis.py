@@ -17,13 +17,17 @@ from torsionlab.cli._common import (
     SimulatedResults,
     Tolerance,
     naming_options,
+    one_of,
     order_list,
     orders,
+    percent,
     positive,
     print_json,
     print_line,
     print_peaks,
 )
+from torsionlab.reports.compare import ACCEPT_PCT
+from torsionlab.reports.figures.style import SCALES, Scale
 
 PANEL = "Analysis"
 
@@ -173,6 +177,38 @@ def report(
     out: Annotated[Path, typer.Option("-o", "--out", help="The report to write (.html).")],
     model: ModelName = "paper-2020",
     tolerance: Tolerance = 15.0,
+    accept: Annotated[
+        float,
+        typer.Option(
+            "--accept",
+            callback=percent,
+            help="Acceptance tolerance of a matched resonance's frequency error, %: the "
+            "summary's verdict per resonance.",
+        ),
+    ] = ACCEPT_PCT,
+    scale: Annotated[
+        str,
+        typer.Option(
+            "--scale",
+            callback=one_of(SCALES),
+            help="Amplitude axes and colour maps: log, linear, or db (20 log10(x / ref)).",
+        ),
+    ] = "log",
+    db_reference: Annotated[
+        float,
+        typer.Option(
+            "--db-reference",
+            callback=positive("reference value"),
+            help="Reference of the dB scale, in each curve's own unit.",
+        ),
+    ] = 1.0,
+    static: Annotated[
+        bool,
+        typer.Option(
+            "--static/--no-static",
+            help="Write the figures as PNG and SVG beside the report (needs Chrome or Chromium).",
+        ),
+    ] = True,
     family: Annotated[
         list[Path] | None,
         typer.Option(
@@ -185,13 +221,16 @@ def report(
     from torsionlab.model.description import load_driveline
     from torsionlab.processing.results import read_results
     from torsionlab.reports.compare import compare as compare_results
-    from torsionlab.reports.report import write_report
+    from torsionlab.reports.report import ReportOptions, write_report
 
+    options = ReportOptions(Scale(scale, db_reference), accept_pct=accept, static=static)
     claim_output(out, force=force)
     m, s = read_results(measured), read_results(simulated)
     driveline = load_driveline(model)
     comparison = compare_results(m, s, tolerance=tolerance / 100)
     others = [read_results(f) for f in family or []]
-    path, figures = write_report(m, s, comparison, driveline, out, family=others, force=force)
+    path, figures = write_report(
+        m, s, comparison, driveline, out, family=others, options=options, force=force
+    )
     print_line(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB, {len(figures)} static "
                f"figures in {figures[0].parent if figures else '-'})")  # fmt: skip

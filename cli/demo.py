@@ -55,6 +55,8 @@ def _print_demo(result: DemoResult) -> None:
     print(f"run file: {result.run_path} ({seconds['record']:.1f} s to record {result.bench_title})")
     print_peaks(result.results.summary(), result.run_path)
     print(f"results file: {result.results_path}")
+    print(f"further runs (other torque fluctuations): "
+          f"{', '.join(str(p) for p in result.family_paths)}")  # fmt: skip
     sim = result.simulation
     print(
         f"model sweep: {sim.path} ({sim.points} speeds in {sim.wall_s:.1f} s, "
@@ -73,5 +75,10 @@ def _print_demo(result: DemoResult) -> None:
         print(f"  not comparable: {lone_curve.measured.name}: {lone_curve.reason}")
     print(f"comparison: {result.comparison_path}")
     print(f"report: {result.report_path} (open it in a browser; it needs no network)")
+    if result.figures:
+        print(f"figures: {len(result.figures)} PNG/SVG files in {result.figures[0].parent}")
+    else:
+        print("figures: no PNG/SVG written (they need Chrome or Chromium: install one, or set "
+              "BROWSER_PATH)")  # fmt: skip
     steps = ", ".join(f"{name} {s:.1f} s" for name, s in seconds.items())
     print(f"took {sum(seconds.values()):.1f} s: {steps}")

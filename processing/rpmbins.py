@@ -36,6 +36,7 @@ from torsionlab.errors import ProcessingError
 
 __all__ = [
     "MAX_BIN_RPM",
+    "MAX_FREQUENCY_MAP_CELLS",
     "MAX_SPEED_BINS",
     "MIN_BIN_RPM",
     "RpmBinner",
@@ -353,6 +354,89 @@ class RpmMapResult:
     magnitude: np.ndarray
     count: np.ndarray
     bin_rpm: float
+
+    def to_frequency(
+        self, *, resolution_hz: float | None = None, max_hz: float | None = None
+    ) -> RpmMapResult:
+        """This rpm-order map re-axised to frequency: each bin's order spectrum placed at
+        ``f = order * rpm / 60`` (Hz) and interpolated linearly onto one regular grid.
+
+        Parameters
+        ----------
+        resolution_hz : float, optional
+            Grid step, Hz. By default the finest order step of the axis at the lowest
+            speed, ``min(rpm) / 60 * d_order``: no bin loses resolution.
+        max_hz : float, optional
+            Top of the grid, Hz; ``max(order) * max(rpm) / 60`` by default.
+
+        Returns
+        -------
+        RpmMapResult
+            The same bins (``rpm``, ``count``, ``bin_rpm``) with ``axis`` in Hz (``0,
+            resolution_hz, ...`` up to ``max_hz``). A bin's row is NaN outside the
+            frequencies its orders reach (above ``max(order) * rpm / 60``; below the
+            lowest order's frequency when the axis does not start at order 0).
+
+        Raises
+        ------
+        ProcessingError
+            If the map has no bin of positive speed or fewer than two orders, the
+            resolution or the top is not a positive finite number, or the grid would
+            hold more than :data:`MAX_FREQUENCY_MAP_CELLS` values.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> orders = np.arange(5) / 2  # 0, 0.5, ..., 2
+        >>> line = np.where(orders == 1.0, 1.0, 0.0)  # one order-1 line
+        >>> m = RpmMapResult(np.array([600.0, 1200.0]), orders, np.vstack([line, line]),
+        ...                  np.array([3, 4]), 600.0)
+        >>> f = m.to_frequency()  # 600 rpm / 60 * 0.5 = 5 Hz steps up to 2 * 1200 / 60
+        >>> f.axis.tolist()
+        [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0]
+        >>> [float(f.axis[np.nanargmax(row)]) for row in f.magnitude]  # 1 x rpm / 60
+        [10.0, 20.0]
+        >>> bool(np.isnan(f.magnitude[0, -1]))  # 600 rpm reaches 2 x 10 = 20 Hz only
+        True
+        """
+        orders = np.asarray(self.axis, dtype=np.float64)
+        rpm = np.asarray(self.rpm, dtype=np.float64)
+        positive = rpm[np.isfinite(rpm) & (rpm > 0)]
+        steps = np.diff(orders)
+        if positive.size == 0 or orders.size < 2 or not np.all(steps > 0):
+            raise ProcessingError(
+                "the map needs a bin of positive speed and two or more increasing orders "
+                f"({rpm.size} bins, {orders.size} orders)",
+                where="rpm_order_map",
+            )
+        if resolution_hz is None:
+            resolution_hz = float(positive.min() / 60.0 * steps.min())
+        if max_hz is None:
+            max_hz = float(orders[-1] * positive.max() / 60.0)
+        for name, value in (("resolution_hz", resolution_hz), ("max_hz", max_hz)):
+            if not (math.isfinite(value) and value > 0):
+                raise ProcessingError(f"must be a positive number of Hz, got {value!r}", where=name)
+        n_frequencies = math.floor(max_hz / resolution_hz * (1 + 1e-12)) + 1
+        if n_frequencies * max(rpm.size, 1) > MAX_FREQUENCY_MAP_CELLS:
+            raise ProcessingError(
+                f"{rpm.size} bins x {n_frequencies} frequencies ({resolution_hz:g} Hz steps up "
+                f"to {max_hz:g} Hz) would be more than {MAX_FREQUENCY_MAP_CELLS:.0e} values: "
+                "coarsen the resolution or lower the top",
+                where="resolution_hz",
+            )
+        frequency = np.arange(n_frequencies) * resolution_hz
+        magnitude = np.full((rpm.size, n_frequencies), np.nan)
+        for k, speed in enumerate(rpm):
+            if np.isfinite(speed) and speed > 0:
+                magnitude[k] = np.interp(
+                    frequency, orders * speed / 60.0, self.magnitude[k], left=np.nan, right=np.nan
+                )
+        return RpmMapResult(self.rpm, frequency, magnitude, self.count, self.bin_rpm)
+
+
+#: Most values of a map re-axised to frequency (:meth:`RpmMapResult.to_frequency`): 2e7
+#: float64, 160 MB.
+MAX_FREQUENCY_MAP_CELLS = 20_000_000
 
 
 class RpmMap:

@@ -46,7 +46,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -57,7 +57,11 @@ from torsionlab.processing.peaks import Resonance
 from torsionlab.processing.quantities import ANGULAR_QUANTITIES, UNITS
 from torsionlab.processing.results import ResultsFile, StationCurve
 
+if TYPE_CHECKING:  # pandas is imported when a table is asked for
+    import pandas as pd
+
 __all__ = [
+    "ACCEPT_PCT",
     "Comparison",
     "CurvePair",
     "ModeMatch",
@@ -71,6 +75,10 @@ __all__ = [
 
 #: Resonances further apart than this (relative frequency) are not the same mode.
 TOLERANCE = 0.15
+
+#: Default acceptance tolerance of a matched resonance's frequency error, % (a report's
+#: verdict per resonance; the user sets it with ``report --accept``).
+ACCEPT_PCT = 5.0
 
 #: A gear body's translation axes (docs/model.md).
 BODY_AXES = ACCELERATION_AXES[1:]  # x, y, z: a gear body's translations
@@ -288,7 +296,23 @@ class ModeMatch:
         }
 
 
-@dataclass(frozen=True)
+#: The columns of :meth:`Comparison.modes_frame` (the keys of :meth:`ModeMatch.as_dict`),
+#: :meth:`Comparison.pairs_frame` and :meth:`Comparison.unmatched_frame`.
+_MODE_NUMBERS = (
+    "measured_hz", "simulated_hz", "error_pct", "measured_rpm", "simulated_rpm",
+    "amplitude_ratio", "measured_damping", "simulated_damping",
+)  # fmt: skip
+_MODE_COLUMNS = ("station", "channel", "quantity", "unit", *_MODE_NUMBERS)
+_PAIR_COLUMNS = (
+    "station", "measured", "simulated", "quantity", "unit", "radius_m", "correlation",
+    "overlay", "comparable", "reason",
+)  # fmt: skip
+_UNMATCHED_COLUMNS = ("side", "station", "channel", "quantity", "frequency_hz", "rpm")
+#: Frequency errors a Comparison's repr lists before it elides the rest.
+_REPR_ERRORS = 8
+
+
+@dataclass(frozen=True, repr=False)
 class Comparison:
     """Everything :func:`compare` found.
 
@@ -328,6 +352,56 @@ class Comparison:
             "correlation": float(np.mean(values)) if values else None,
             "tolerance_pct": 100 * self.tolerance,
         }
+
+    def modes_frame(self) -> pd.DataFrame:
+        """The matched modes, one row each: the keys of :meth:`ModeMatch.as_dict` (``*_hz``
+        Hz, ``error_pct`` %, ``*_rpm`` rpm, ``amplitude_ratio`` simulated / measured,
+        ``*_damping`` ratios, NaN where not estimated)."""
+        import pandas as pd
+
+        rows = [m.as_dict() for m in self.modes]
+        return pd.DataFrame(rows, columns=list(_MODE_COLUMNS)).astype(
+            dict.fromkeys(_MODE_NUMBERS, float)
+        )
+
+    def pairs_frame(self) -> pd.DataFrame:
+        """Every measured curve, one row each: the pairs (:meth:`CurvePair.as_dict`,
+        ``comparable`` True), then the curves not comparable (``comparable`` False, with
+        their ``reason``; no ``simulated``, ``correlation`` or ``overlay``). ``radius_m``
+        is a tangential accelerometer's radius (m), ``correlation`` the curves' Pearson
+        correlation (NaN with too few common speeds)."""
+        import pandas as pd
+
+        rows = [{**p.as_dict(), "comparable": True} for p in self.pairs]
+        rows += [{**n.as_dict(), "comparable": False} for n in self.not_comparable]
+        return pd.DataFrame(rows, columns=list(_PAIR_COLUMNS)).astype(
+            {"radius_m": float, "correlation": float, "comparable": bool}
+        )
+
+    def unmatched_frame(self) -> pd.DataFrame:
+        """The resonances without a partner, one row each: ``side`` (``"measured"`` or
+        ``"simulated"``), ``station``, ``channel`` (the measured curve of the pair),
+        ``quantity``, ``frequency_hz`` (Hz) and ``rpm``."""
+        import pandas as pd
+
+        return pd.DataFrame(self.unmatched, columns=list(_UNMATCHED_COLUMNS)).astype(
+            {"frequency_hz": float, "rpm": float}
+        )
+
+    def __repr__(self) -> str:
+        errors = [f"{m.error_pct:+.1f}" for m in self.modes]
+        if len(errors) > _REPR_ERRORS:
+            errors = [*errors[:_REPR_ERRORS], "..."]
+        listed = f" (errors {', '.join(errors)} %)" if errors else ""
+
+        def count(items: Sequence[object], noun: str) -> str:
+            return f"{len(items)} {noun}{'s' * (len(items) != 1)}"
+
+        return (
+            f"<Comparison: {count(self.pairs, 'pair')}, {len(self.not_comparable)} not "
+            f"comparable, {count(self.modes, 'mode')} matched{listed}, "
+            f"{count(self.unmatched, 'peak')} unmatched; tolerance {100 * self.tolerance:g} %>"
+        )
 
 
 def _curves(

@@ -1,33 +1,37 @@
-"""The validation report: one self-contained HTML file, and static figures for documents.
+"""The validation report: one self-contained HTML page, and the same figures as PNG and SVG.
 
-:func:`write_report` puts together, from a measured and a simulated results file and
-the model description:
+:func:`write_report` puts together, from a measured and a simulated results file and the
+model description (docs/report.md describes every figure and table):
 
-* the overlay of measured and simulated RMS against input speed per station (the
-  paper's Fig. 11), and the measured curves of every station (Fig. 10);
-* the fixed-speed spectrum with its excitation lines labelled (Fig. 6) from the
-  simulated results' steady spectra (and the measured ones where the run had a
-  steady stretch);
-* the Campbell diagram: the model's natural frequencies against input speed with the
-  excitation orders and their crossings;
-* tables of the natural frequencies, of the curves compared (one quantity each) and those
-  not comparable with the reason, and of the matched resonances with their errors;
-* run metadata and provenance: file paths and SHA-256, software version, parameters,
-  the model's assumptions.
+1. **Summary** first: a verdict per matched resonance (its frequency error within the
+   acceptance tolerance the user sets, or not), what was left unmatched or not comparable;
+2. **Measured run**: the input speed against time, the sweeps and their resonances;
+3. **Amplitude against speed**: every measured channel (the paper's Fig. 10), measured
+   against model per station (Fig. 11), the model at every station (Fig. 7);
+4. **Order analysis** per measured channel: rpm-order and rpm-frequency colour maps with the
+   excitation orders and the model's natural frequencies over them (the measured Campbell
+   diagram), a waterfall, the order cuts with phase (Bode) and around each resonance
+   (Nyquist);
+5. **Fixed-speed spectra** with labelled excitation lines and noise floors (Fig. 6);
+6. **The model**: Campbell diagram and natural frequencies;
+7. **Runs compared**: a station's curves over further runs (Figs. 12-13);
+8. **Resonance tables**; **provenance** last (files and SHA-256, software, parameters,
+   the model's assumptions).
 
-Interactive figures are Plotly, its JavaScript written into the page once: the file
-opens offline, with no external script, font or image. The same figures are written
-as PNG and SVG (matplotlib) beside it.
+A section with nothing to show says why. The page is rendered from a Jinja2 template with
+Plotly's JavaScript written into it once: it opens offline, with no external script, font or
+image. The PNG/SVG files are Plotly's own export of the same figure objects (kaleido).
 """
 
 from __future__ import annotations
 
 import datetime as dt
-import html
 import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
-
-import numpy as np
+from typing import Any
 
 import torsionlab
 from torsionlab._files import (
@@ -38,178 +42,377 @@ from torsionlab._files import (
     write_text_atomic,
 )
 from torsionlab.model.description import Driveline
-from torsionlab.model.modal import campbell, excitation_orders, modes
-from torsionlab.processing.results import ResultsFile
-from torsionlab.reports.compare import Comparison
+from torsionlab.model.modal import Mode, modes
+from torsionlab.processing.results import ResultsFile, StationCurve
+from torsionlab.reports.compare import ACCEPT_PCT, Comparison
+from torsionlab.reports.figures import curves, cuts, maps, spectra
+from torsionlab.reports.figures.style import Palette, Scale
+from torsionlab.reports.plots import Plots
+from torsionlab.reports.static import require_browser, write_static
 
-__all__ = ["write_report"]
+__all__ = ["ReportOptions", "measured_run", "write_report"]
+
+#: Natural frequencies listed in the model's table at most.
+_NATURAL_ROWS = 12
 
 
-def _figures(
-    measured: ResultsFile, simulated: ResultsFile, comparison: Comparison, driveline: Driveline
-) -> list[tuple[str, str, object]]:
-    """(id, title, plotly figure) of every figure of the report."""
-    import plotly.graph_objects as go
+@dataclass(frozen=True)
+class ReportOptions:
+    """How a report is drawn and judged.
 
-    figures: list[tuple[str, str, object]] = []
-    overlay = go.Figure()
-    for pair in comparison.pairs:
-        m, s = pair.measured, pair.simulated
-        label = f"{m.name}: {pair.quantity} ({pair.unit})"
-        overlay.add_trace(go.Scatter(x=m.rpm, y=m.rms, name=f"{label} measured"))
-        overlay.add_trace(
-            go.Scatter(x=s.rpm, y=s.rms, name=f"{label} model", line={"dash": "dash"})
+    Attributes
+    ----------
+    scale : Scale
+        Amplitude scale of every curve and map (log, linear, or dB re a reference).
+    accept_pct : float
+        A matched resonance passes when ``|error| <= accept_pct`` (%).
+    static : bool
+        Write the PNG/SVG figures beside the page.
+    """
+
+    scale: Scale = field(default_factory=Scale)
+    accept_pct: float = ACCEPT_PCT
+    static: bool = True
+
+    def __post_init__(self) -> None:
+        if not (0 < self.accept_pct < 1000):
+            raise ValueError(f"the acceptance tolerance must be > 0 %, not {self.accept_pct!r}")
+
+
+@dataclass
+class Table:
+    """A table of the report: its header, rows of text and optional class per row."""
+
+    header: list[str]
+    rows: list[list[str]]
+    caption: str = ""
+    row_classes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Figure:
+    """A figure of the report: its key (file and anchor name) and the Plotly figure."""
+
+    key: str
+    figure: Any
+    html: str = ""
+
+    @property
+    def title(self) -> str:
+        return str(self.figure.layout.title.text or self.key)
+
+
+@dataclass
+class Section:
+    """A section (or a channel's subsection): text, figures and tables, or why it is empty."""
+
+    key: str
+    title: str
+    intro: str = ""
+    figures: list[Figure] = field(default_factory=list)
+    tables: list[Table] = field(default_factory=list)
+    empty: str = ""
+    notes: list[str] = field(default_factory=list)
+    children: list[Section] = field(default_factory=list)
+
+    def all_figures(self) -> list[Figure]:
+        return [*self.figures, *(f for child in self.children for f in child.all_figures())]
+
+
+def measured_run(m: ResultsFile) -> Section:
+    """The section of the measured run: its input speed against time, its sweeps and each
+    sweep's order-cut resonances, the processing's warnings and notes."""
+    section = Section("run", "Measured run", intro=f"Results {m.path.name} of the run "
+                      f"{m.attributes.get('source_file', '')}; input speed from "
+                      f"{m.reference or 'the reference'}.")  # fmt: skip
+    if m.speed_t.size:
+        section.figures.append(Figure("speed", curves.speed_profile(m)))
+    else:
+        section.notes.append("The results hold no input speed against time.")
+    if m.sweeps:
+        section.tables.append(Table(
+            ["sweep", "direction", "from (rpm)", "to (rpm)", "rate (rpm/s)", "time (s)"],
+            [[str(s.index + 1), s.direction, f"{s.rpm_start:.0f}", f"{s.rpm_stop:.0f}",
+              f"{s.rate_rpm_per_s:+.1f}", f"{s.t_start:.1f} - {s.t_stop:.1f}"]
+             for s in m.sweeps], caption="Sweeps found in the run."))  # fmt: skip
+        section.tables.append(Table(
+            ["sweep", "channel", "order", "rpm", "frequency (Hz)", "amplitude (RMS)"],
+            [[str(f.sweep + 1), c.name, f"{f.order:g}", f"{f.peak.rpm:.0f}",
+              f"{f.peak.frequency_hz:.2f}", f"{f.peak.amplitude:.4g} {c.unit}"]
+             for c in m.stations.values() for f in c.sweep_peaks
+             if f.curve == "order_cut" and not f.peak.at_edge],
+            caption="Order-cut resonances per sweep."))  # fmt: skip
+    else:
+        section.notes.append("No sweep table: the results were processed before sweeps "
+                             "were recorded in them.")  # fmt: skip
+    section.notes += [f"warning: {w}" for w in m.warnings] + list(m.notes)
+    return section
+
+
+class _Report:
+    """What a report draws, from the files it is given."""
+
+    def __init__(self, measured: ResultsFile, simulated: ResultsFile, comparison: Comparison,
+                 driveline: Driveline, family: Sequence[ResultsFile],
+                 options: ReportOptions) -> None:  # fmt: skip
+        self.measured, self.simulated, self.comparison = measured, simulated, comparison
+        self.driveline, self.family, self.options = driveline, list(family), options
+        self.scale = options.scale
+        stations = sorted({c.station for c in measured.stations.values()})
+        palette = Palette([*stations, *sorted(c.station for c in simulated.stations.values())])
+        self.plots = Plots(measured, model=driveline, scale=self.scale.kind,
+                           db_reference=self.scale.reference, palette=palette)  # fmt: skip
+        self.palette = palette
+        self.modes: list[Mode] = [m for m in modes(driveline) if m.frequency_hz > 0]
+
+    # -- sections -------------------------------------------------------------------------
+
+    def summary(self) -> Section:
+        accept = self.options.accept_pct
+        matches = sorted(self.comparison.modes, key=lambda m: (m.measured.frequency_hz, m.station))
+        passed = [abs(m.error_pct) <= accept for m in matches]
+        table = Table(
+            ["verdict", "station", "measured channel", "measured (Hz)", "model (Hz)",
+             "error (%)", "measured rpm", "model rpm"],
+            [[("within" if ok else "outside") + f" \u00b1{accept:g} %", m.station, m.channel,
+              f"{m.measured.frequency_hz:.2f}", f"{m.simulated.frequency_hz:.2f}",
+              f"{m.error_pct:+.2f}", f"{m.measured.rpm:.0f}", f"{m.simulated.rpm:.0f}"]
+             for m, ok in zip(matches, passed, strict=True)],
+            caption="Verdict per matched resonance: error = (model - measured) / measured.",
+            row_classes=["pass" if ok else "fail" for ok in passed],
+        )  # fmt: skip
+        lone_m = sum(u["side"] == "measured" for u in self.comparison.unmatched)
+        lone_s = len(self.comparison.unmatched) - lone_m
+        verdict = (
+            f"{sum(passed)} of {len(matches)} matched resonances within \u00b1{accept:g} % "
+            f"(the acceptance tolerance); {lone_m} measured and {lone_s} model resonances "
+            f"without a partner within {100 * self.comparison.tolerance:g} %; "
+            f"{len(self.comparison.pairs)} curves compared, "
+            f"{len(self.comparison.not_comparable)} not comparable (see Amplitude against speed)."
         )
-    overlay.update_layout(xaxis_title="input speed (rpm)", yaxis_title="RMS", yaxis_type="log")
-    figures.append(("overlay", "Measured and simulated RMS against input speed (Fig. 11)", overlay))
-
-    stations = go.Figure()
-    for curve in measured.stations.values():
-        stations.add_trace(
-            go.Scatter(x=curve.rpm, y=curve.rms, name=f"{curve.name} ({curve.unit})")
-        )
-    stations.update_layout(xaxis_title="input speed (rpm)", yaxis_title="RMS", yaxis_type="log")
-    figures.append(("stations", "Measured RMS of every channel (Fig. 10)", stations))
-
-    for source, results in (("model", simulated), ("measured", measured)):
-        for k, steady in enumerate(results.steady):
-            spectrum = go.Figure()
-            for name, (f, amplitude) in steady.spectra.items():
-                unit = steady.units.get(name, "")
-                spectrum.add_trace(go.Scatter(x=f, y=amplitude, name=f"{name} ({unit})"))
-            for line in steady.lines:
-                hz = line.frequency_hz
-                label = f"{line.label} {hz:.2f} Hz"
-                spectrum.add_vline(x=hz, line_dash="dot", annotation_text=label)
-            spectrum.update_layout(
-                xaxis_title="frequency (Hz)", yaxis_title="amplitude", yaxis_type="log",
-                xaxis_range=[0, 300],
-            )  # fmt: skip
-            title = f"Spectrum at {steady.segment.rpm:.0f} rpm, {source} (Fig. 6)"
-            figures.append((f"spectrum-{source}-{k}", title, spectrum))
-
-    found = modes(driveline)
-    low = min(c.rpm.min() for c in measured.stations.values())
-    high = max(c.rpm.max() for c in measured.stations.values())
-    diagram = go.Figure()
-    rpm = np.array([low, high])
-    top = 0.0
-    for label, order in excitation_orders(driveline).items():
-        diagram.add_trace(go.Scatter(x=rpm, y=order * rpm / 60, name=label, mode="lines"))
-        top = max(top, order * high / 60)
-    for mode in found:
-        if 0 < mode.frequency_hz <= 1.1 * top:
-            diagram.add_hline(
-                y=mode.frequency_hz, line_dash="dash", annotation_text=f"{mode.frequency_hz:.1f} Hz"
+        section = Section("summary", "Summary", intro=verdict, tables=[table])
+        if not matches:
+            section.empty = (
+                "No resonance of the measurement matched one of the model within "
+                f"{100 * self.comparison.tolerance:g} % in frequency: nothing to judge."
             )
-    crossings = campbell(driveline, found, rpm_range=(low, high))
-    diagram.add_trace(
-        go.Scatter(
-            x=[c.rpm for c in crossings], y=[c.frequency_hz for c in crossings], mode="markers",
-            name="crossings", marker={"size": 9, "symbol": "x"},
+        return section
+
+    def run(self) -> Section:
+        return measured_run(self.measured)
+
+    def amplitude(self) -> Section:
+        section = Section("curves", "Amplitude against speed", intro=self.scale.describe)
+        section.figures.append(Figure("measured-rms", self.plots.rms()))
+        if self.comparison.pairs:
+            section.figures.append(Figure("overlay", curves.overlay(
+                self.comparison, self.scale, self.palette)))  # fmt: skip
+        else:
+            section.notes.append(
+                "No measured curve has a model curve of the same quantity: "
+                "no overlay (the reasons are in the table below)."
+            )
+        if any(c.quantity == "angle" for c in self.simulated.stations.values()):
+            section.figures.append(Figure("model-rms", curves.model_rms(
+                self.simulated, self.scale, self.palette)))  # fmt: skip
+        section.tables.append(
+            Table(
+                ["station", "measured channel", "model curve", "quantity (unit)", "correlation"],
+                [
+                    [
+                        p.station,
+                        p.measured.name,
+                        p.simulated.name,
+                        f"{p.quantity} ({p.unit})",
+                        "-" if p.correlation is None else f"{p.correlation:.3f}",
+                    ]
+                    for p in self.comparison.pairs
+                ],
+                caption="Curves compared, like with like (correlation: Pearson, curve shape).",
+            )
         )
-    )  # fmt: skip
-    diagram.update_layout(xaxis_title="input speed (rpm)", yaxis_title="frequency (Hz)")
-    figures.append(("campbell", "Campbell diagram of the model", diagram))
-    return figures
+        if self.comparison.not_comparable:
+            section.tables.append(Table(
+                ["station", "measured channel", "quantity (unit)", "reason"],
+                [[n.measured.station, n.measured.name,
+                  f"{n.measured.quantity} ({n.measured.unit})", n.reason]
+                 for n in self.comparison.not_comparable],
+                caption="Measured curves not compared, and why."))  # fmt: skip
+        return section
+
+    def _channel(self, curve: StationCurve) -> Section:
+        key = f"orders-{curve.name}"
+        child = Section(key, f"{curve.name} ({curve.station}, {curve.unit})")
+        found = curve.order_map
+        if found is None or not found.rpm.size:
+            child.empty = (
+                "No rpm-order map in the results for this channel (processed "
+                "without order spectra, or no block in any speed bin)."
+            )
+            return child
+        plots, name = self.plots, curve.name
+        child.figures += [
+            Figure(f"{key}-map", plots.order_map(name)),
+            Figure(f"{key}-campbell", plots.frequency_map(name)),
+            Figure(f"{key}-waterfall", plots.waterfall(name)),
+        ]
+        if curve.cuts:
+            child.figures.append(Figure(f"{key}-bode", plots.bode(name)))
+        else:
+            child.notes.append("No order cut in the results for this channel: no Bode plot.")
+        if cuts.nyquist_resonances(curve):
+            child.figures.append(Figure(f"{key}-nyquist", plots.nyquist(name)))
+        elif any(not p.at_edge for p in curve.order_peaks) and curve.order_phase.size:
+            turns = max(cuts.phase_turns(curve, p) for p in curve.order_peaks if not p.at_edge)
+            child.notes.append(
+                f"No Nyquist plot: the order {curve.order:g} phase turns {turns:.0f} times "
+                "across its resonances (not held to a fixed shaft angle: the order falls "
+                "between the order lines of this station's blocks, see docs/report.md)."
+            )
+        else:
+            child.notes.append(f"The order {curve.order:g} cut has no resonance inside the "
+                               "sweep (or no phase): no Nyquist plot.")  # fmt: skip
+        return child
+
+    def orders_section(self) -> Section:
+        section = Section(
+            "orders", "Order analysis",
+            intro=("Per measured channel: rpm-order and rpm-frequency colour maps (dB over "
+                   f"{maps.MAP_RANGE_DB:g} dB below each map's largest value, or linear), with "
+                   "the excitation orders (dashed) and the model's natural frequencies "
+                   "(dotted); the rpm-frequency map is the rpm-order map's spectra at "
+                   "f = order x rpm / 60, so its frequency resolution is that of the order "
+                   "spectra at each speed. Then a waterfall, the order cuts (Bode) and the "
+                   "primary order around each resonance (Nyquist)."),
+        )  # fmt: skip
+        channels = sorted(self.measured.stations.values(), key=lambda c: (c.station, c.name))
+        section.children = [self._channel(c) for c in channels]
+        if not channels:
+            section.empty = "The measured results hold no channel."
+        return section
+
+    def spectra_section(self) -> Section:
+        section = Section(
+            "spectra", "Fixed-speed spectra",
+            intro=(f"Amplitude spectra (peak) at steady speeds, the excitation lines labelled; "
+                   f"the dotted level is each spectrum's noise floor (median), the axis shows "
+                   f"{spectra.DISPLAY_RANGE_DB:g} dB below the largest line at most."),
+        )  # fmt: skip
+        for source, results in (("model", self.simulated), ("measured", self.measured)):
+            names = {c.name: c.station for c in results.stations.values()}
+            for k, steady in enumerate(results.steady):
+                title = (f"Spectra at {steady.segment.rpm:.0f} rpm, {source} "
+                         "(counterpart of the paper's Fig. 6)")  # fmt: skip
+                section.figures.append(Figure(f"spectrum-{source}-{k}", spectra.spectrum(
+                    steady, title, self.scale, self.palette, names)))  # fmt: skip
+            if not results.steady:
+                section.notes.append(
+                    f"No {source} spectrum: the {source} results hold no steady stretch ("
+                    + ("the input speed never stayed within +-0.2 % for 4 s or more"
+                       if source == "measured" else
+                       "simulate with --spectrum-rpm to add the spectra at a speed") + ")."
+                )  # fmt: skip
+        return section
+
+    def model_section(self) -> Section:
+        figure = self.plots.campbell()
+        table = Table(
+            ["natural frequency (Hz)", "damping ratio", "stations it moves most"],
+            [[f"{m.frequency_hz:.2f}", f"{m.damping_ratio:.4f}", ", ".join(m.dominant_stations)]
+             for m in self.modes[:_NATURAL_ROWS]],
+            caption=f"The model's lowest {_NATURAL_ROWS} natural frequencies.")  # fmt: skip
+        return Section("model", f"The model: {self.driveline.name}", figures=[
+            Figure("campbell", figure)], tables=[table])  # fmt: skip
+
+    def family_section(self) -> Section:
+        section = Section("family", "Runs compared")
+        if not self.family:
+            section.empty = ("No further runs given: pass --family RESULTS.h5 for each run "
+                             "(e.g. other torque fluctuations) to draw a station's curves "
+                             "over the runs (the paper's Figs. 12-13).")  # fmt: skip
+            return section
+        runs = [self.measured, *self.family]
+        for station in sorted({c.station for c in self.measured.stations.values()}):
+            section.figures.append(
+                Figure(f"family-{station}", curves.family(runs, station, self.scale))
+            )
+        return section
+
+    def resonances(self) -> Section:
+        c = self.comparison
+        matched = Table(
+            ["station", "measured channel", "quantity (unit)", "measured (Hz)", "model (Hz)",
+             "error (%)", "measured rpm", "model rpm", "amplitude ratio", "measured damping",
+             "model damping"],
+            [[m.station, m.channel, f"{m.quantity} ({m.unit})", f"{m.measured.frequency_hz:.2f}",
+              f"{m.simulated.frequency_hz:.2f}", f"{m.error_pct:+.2f}", f"{m.measured.rpm:.0f}",
+              f"{m.simulated.rpm:.0f}", f"{m.amplitude_ratio:.3g}",
+              _ratio(m.measured.damping_ratio), _ratio(m.simulated.damping_ratio)]
+             for m in c.modes], caption="Matched resonances.")  # fmt: skip
+        lone = Table(
+            ["side", "station", "measured channel", "quantity", "frequency (Hz)", "rpm"],
+            [[str(u["side"]), str(u["station"]), str(u["channel"]), str(u["quantity"]),
+              f"{u['frequency_hz']:.2f}", f"{u['rpm']:.0f}"] for u in c.unmatched],
+            caption="Resonances without a partner.")  # fmt: skip
+        return Section("resonances", "Resonance tables", tables=[matched, lone],
+                       intro=f"Resonances match within {100 * c.tolerance:g} % in frequency, "
+                       "closest first, each used once.")  # fmt: skip
+
+    def provenance(self) -> Section:
+        m, s = self.measured, self.simulated
+        table = Table(["item", "value"], [
+            ["measured results", f"{m.path} (SHA-256 {sha256_file(m.path)})"],
+            ["measured from", f"{m.attributes.get('source_file', '')} "
+             f"(SHA-256 {m.attributes.get('source_sha256', '')})"],
+            ["simulated results", f"{s.path} (SHA-256 {sha256_file(s.path)})"],
+            *[[f"further run {k + 1}", f"{r.path} (SHA-256 {sha256_file(r.path)})"]
+              for k, r in enumerate(self.family)],
+            ["model", f"{self.driveline.name} ({self.driveline.source})"],
+            ["processing parameters", str(m.attributes.get("parameters", ""))],
+            ["amplitude scale", self.scale.describe],
+            ["acceptance tolerance", f"\u00b1{self.options.accept_pct:g} % in frequency"],
+            ["software", f"torsionlab {torsionlab.__version__}"],
+            ["written", dt.datetime.now(dt.UTC).isoformat(timespec="seconds")],
+        ])  # fmt: skip
+        return Section(
+            "provenance",
+            "Provenance",
+            tables=[table],
+            notes=[f"assumption: {a}" for a in self.driveline.assumptions],
+        )
+
+    def sections(self) -> list[Section]:
+        return [self.summary(), self.run(), self.amplitude(), self.orders_section(),
+                self.spectra_section(), self.model_section(), self.family_section(),
+                self.resonances(), self.provenance()]  # fmt: skip
 
 
-def _family(measured: ResultsFile, family: list[ResultsFile]) -> list[tuple[str, str, object]]:
-    """One figure per station: its RMS curve in every run of the family."""
-    import plotly.graph_objects as go
-
-    runs = [measured, *family]
-    figures: list[tuple[str, str, object]] = []
-    for station in sorted({c.station for c in measured.stations.values()}):
-        figure = go.Figure()
-        for run in runs:
-            for curve in run.stations.values():
-                if curve.station == station:
-                    label = f"{run.path.stem}: {curve.name} ({curve.unit})"
-                    figure.add_trace(go.Scatter(x=curve.rpm, y=curve.rms, name=label))
-        figure.update_layout(xaxis_title="input speed (rpm)", yaxis_title="RMS", yaxis_type="log")
-        figures.append((f"family-{station}", f"{station} over the runs (Figs. 12-13)", figure))
-    return figures
+def _ratio(value: float | None) -> str:
+    return "-" if value is None else f"{value:.4f}"
 
 
-def _static(figures: list[tuple[str, str, object]], folder: Path) -> list[Path]:
-    """PNG and SVG of every figure (matplotlib, from the plotly figures' data)."""
-    import matplotlib
+def _render(report: _Report, sections: list[Section]) -> str:
+    import jinja2
+    import markupsafe
+    import plotly.io as pio
+    from plotly.offline import get_plotlyjs
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    written = []
-    for key, title, figure in figures:
-        fig, ax = plt.subplots(figsize=(9, 5))
-        for trace in figure.data:  # type: ignore[attr-defined]
-            ax.plot(trace.x, trace.y, label=trace.name, linestyle="--" if trace.line.dash else "-")
-        layout = figure.layout  # type: ignore[attr-defined]
-        for shape in layout.shapes:
-            if shape.x0 == shape.x1 and shape.xref == "x":
-                ax.axvline(shape.x0, color="grey", linestyle=":", linewidth=0.8)
-            elif shape.y0 == shape.y1 and shape.yref == "y":
-                ax.axhline(shape.y0, color="grey", linestyle="--", linewidth=0.8)
-        if layout.yaxis.type == "log":
-            ax.set_yscale("log")
-        if layout.xaxis.range:
-            ax.set_xlim(*layout.xaxis.range)
-        ax.set_xlabel(layout.xaxis.title.text or "")
-        ax.set_ylabel(layout.yaxis.title.text or "")
-        ax.set_title(title)
-        ax.grid(True, alpha=0.3)
-        traces = figure.data  # type: ignore[attr-defined]
-        if any(trace.name for trace in traces):
-            ax.legend(fontsize=7)
-        if not traces:  # nothing to draw: say so rather than leave an empty frame
-            ax.text(0.5, 0.5, "no curve to draw", ha="center", va="center", transform=ax.transAxes)
-        for ext in ("png", "svg"):
-            path = folder / f"{key}.{ext}"
-            fig.savefig(path, dpi=120)
-            written.append(path)
-        plt.close(fig)
-    return written
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows
+    for section in sections:
+        for item in section.all_figures():
+            item.html = pio.to_html(item.figure, include_plotlyjs=False, full_html=False,
+                                    div_id=item.key, config={"displaylogo": False})  # fmt: skip
+    template = (resources.files("torsionlab.reports") / "templates" / "report.html.j2").read_text(
+        encoding="utf-8"
     )
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-
-
-_STYLE = """
-body { font-family: sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
-table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }
-td, th { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
-th { background: #f3f3f3; } td:first-child, th:first-child { text-align: left; }
-.figure { margin: 1.5em 0; } code { font-size: 0.9em; }
-"""
-
-
-def _sweeps_section(measured: ResultsFile) -> str:
-    """The measurement's sweeps (direction, range, rate) and each one's resonances per
-    channel and order cut: what a tracked run-up / run-down shows."""
-    if not measured.sweeps:
-        return "<p>The measured results hold no sweep table (processed before sweeps).</p>"
-    table = _table(
-        ["sweep", "direction", "from (rpm)", "to (rpm)", "rate (rpm/s)", "time (s)"],
-        [[str(s.index + 1), s.direction, f"{s.rpm_start:.0f}", f"{s.rpm_stop:.0f}",
-          f"{s.rate_rpm_per_s:+.1f}", f"{s.t_start:.1f} - {s.t_stop:.1f}"]
-         for s in measured.sweeps],
-    )  # fmt: skip
-    rows = [
-        [str(found.sweep + 1), curve.name, f"{found.order:g}", f"{found.peak.rpm:.0f}",
-         f"{found.peak.frequency_hz:.2f}", f"{found.peak.amplitude:.4g} {curve.unit}"]
-        for curve in measured.stations.values()
-        for found in curve.sweep_peaks
-        if found.curve == "order_cut" and not found.peak.at_edge
-    ]  # fmt: skip
-    resonances = _table(
-        ["sweep", "channel", "order", "rpm", "frequency (Hz)", "amplitude (RMS)"], rows
+    environment = jinja2.Environment(
+        autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True
     )
-    return table + "<h3>Order-cut resonances per sweep</h3>" + resonances
+    return environment.from_string(template).render(
+        title=f"Validation report: {report.driveline.name} against the measurement",
+        sections=sections,
+        plotly_js=markupsafe.Markup(get_plotlyjs()),
+        software=f"torsionlab {torsionlab.__version__}",
+    )
 
 
 def write_report(
@@ -219,94 +422,39 @@ def write_report(
     driveline: Driveline,
     out: str | os.PathLike[str],
     *,
-    family: list[ResultsFile] | None = None,
+    family: Sequence[ResultsFile] = (),
+    options: ReportOptions | None = None,
     force: bool = False,
 ) -> tuple[Path, list[Path]]:
-    """Write the report (atomically) and its static figures into ``<out stem>_figures/``.
+    """Write the report (atomically) and, with ``options.static``, its PNG/SVG figures into
+    ``<out stem>_figures/`` (the page and the folder appear together).
 
     ``family``: further measured results (e.g. runs at other torque fluctuations) whose
     curves are drawn together per station (the paper's Figs. 12-13).
 
-    Returns the report's path and the figures'.
-    """
-    import plotly.io as pio
-    from plotly.offline import get_plotlyjs
+    Returns the report's path and the static figures'.
 
+    Raises
+    ------
+    TorsionlabError
+        The output exists (without ``force``), or static figures are asked for and there
+        is no Chrome or Chromium to render them.
+    """
+    options = options or ReportOptions()
     target = Path(out)
     check_output(target, force=force)
-    figures_dir = check_output_folder(target.with_name(f"{target.stem}_figures"), force=force)
-    figures = _figures(measured, simulated, comparison, driveline)
-    if family:
-        figures += _family(measured, family)
-    blocks = []
-    for key, title, figure in figures:
-        div = pio.to_html(figure, include_plotlyjs=False, full_html=False, div_id=key)
-        blocks.append(f'<div class="figure"><h3>{html.escape(title)}</h3>{div}</div>')
-    found = modes(driveline)
-    natural = _table(
-        ["natural frequency (Hz)", "damping ratio", "stations it moves most"],
-        [[f"{m.frequency_hz:.2f}", f"{m.damping_ratio:.4f}", ", ".join(m.dominant_stations)]
-         for m in found if m.frequency_hz > 0][:12],
-    )  # fmt: skip
-    errors = _table(
-        ["station", "measured channel", "quantity (unit)", "measured (Hz)", "model (Hz)",
-         "error (%)", "measured rpm", "model rpm", "amplitude ratio"],
-        [[m.station, m.channel, f"{m.quantity} ({m.unit})", f"{m.measured.frequency_hz:.2f}",
-          f"{m.simulated.frequency_hz:.2f}", f"{m.error_pct:+.2f}", f"{m.measured.rpm:.0f}",
-          f"{m.simulated.rpm:.0f}", f"{m.amplitude_ratio:.3g}"] for m in comparison.modes],
-    )  # fmt: skip
-    unmatched = _table(
-        ["side", "station", "measured channel", "quantity", "frequency (Hz)", "rpm"],
-        [[str(u["side"]), str(u["station"]), str(u["channel"]), str(u["quantity"]),
-          f"{u['frequency_hz']:.2f}", f"{u['rpm']:.0f}"] for u in comparison.unmatched],
-    )  # fmt: skip
-    pairs = _table(
-        ["station", "measured channel", "model curve", "quantity (unit)", "correlation"],
-        [[p.station, p.measured.name, p.simulated.name, f"{p.quantity} ({p.unit})",
-          "-" if p.correlation is None else f"{p.correlation:.3f}"] for p in comparison.pairs],
-    )  # fmt: skip
-    not_comparable = _table(
-        ["station", "measured channel", "quantity (unit)", "reason"],
-        [[n.measured.station, n.measured.name, f"{n.measured.quantity} ({n.measured.unit})",
-          n.reason] for n in comparison.not_comparable],
-    )  # fmt: skip
-    provenance = _table(
-        ["item", "value"],
-        [
-            ["measured results", f"{measured.path} (SHA-256 {sha256_file(measured.path)})"],
-            ["measured from", f"{measured.attributes.get('source_file', '')} "
-             f"(SHA-256 {measured.attributes.get('source_sha256', '')})"],
-            ["simulated results", f"{simulated.path} (SHA-256 {sha256_file(simulated.path)})"],
-            ["model", f"{driveline.name} ({driveline.source})"],
-            ["processing parameters", str(measured.attributes.get("parameters", ""))],
-            ["software", f"torsionlab {torsionlab.__version__}"],
-            ["written", dt.datetime.now(dt.UTC).isoformat(timespec="seconds")],
-        ],
-    )  # fmt: skip
-    assumptions = "".join(f"<li>{html.escape(a)}</li>" for a in driveline.assumptions)
-    sweeps = _sweeps_section(measured)
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>torsionlab validation report</title>
-<style>{_STYLE}</style>
-<script>{get_plotlyjs()}</script>
-</head><body>
-<h1>Validation report: {html.escape(driveline.name)} against the measurement</h1>
-<p>Each measured curve is compared with the model's curve of the same quantity at its
-station; matches within {100 * comparison.tolerance:g} % in frequency; error = (model -
-measured) / measured.</p>
-<h2>Measured sweeps</h2>{sweeps}
-<h2>Curves compared</h2>{pairs}
-<h2>Not comparable</h2>{not_comparable}
-<h2>Matched resonances</h2>{errors}
-<h2>Resonances without a partner</h2>{unmatched}
-<h2>Natural frequencies of the model</h2>{natural}
-<h2>Figures</h2>{"".join(blocks)}
-<h2>Provenance</h2>{provenance}
-<h2>Model assumptions</h2><ul>{assumptions}</ul>
-</body></html>
-"""
-    # figures and page appear together: a failure or a kill leaves neither half-written
+    figures_dir = target.with_name(f"{target.stem}_figures")
+    if options.static:
+        check_output_folder(figures_dir, force=force)
+        require_browser(str(target))
+    report = _Report(measured, simulated, comparison, driveline, family, options)
+    sections = report.sections()
+    page = _render(report, sections)
+    if not options.static:
+        return write_text_atomic(target, page, force=force), []
+    figures = [(f.key, f.figure) for s in sections for f in s.all_figures()]
     with atomic_folder(figures_dir, force=force) as folder:
-        static = [figures_dir / p.name for p in _static(figures, folder)]
+        written = write_static(figures, folder, where=figures_dir)
+        static = [figures_dir / p.name for p in written]
         write_text_atomic(target, page, force=force)
     return target, static

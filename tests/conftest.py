@@ -206,3 +206,23 @@ def measured(tmp_path_factory):
     path = tmp_path_factory.mktemp("calibrate") / "measured.h5"
     write_sweep(sweep, truth, path)
     return paper, path
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory):
+    """The demo end to end, once per session (the model swept every 250 rpm; static figures
+    where a browser can render them), and the progress lines it gave: tests read its files
+    and never write into its folder."""
+    from torsionlab.workflows import run_demo
+
+    steps: list[str] = []
+    result = run_demo(
+        tmp_path_factory.mktemp("demo") / "demo", sweep_step=250, progress=steps.append
+    )
+    return result, steps
+
+
+@pytest.fixture(scope="session")
+def demo(demo_run):
+    """The session's demo (:func:`demo_run`): its DemoResult."""
+    return demo_run[0]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import stat
 import subprocess
 import sys
@@ -56,6 +57,10 @@ def _commands(inputs, out: Path) -> dict[str, tuple[list[str], list[Path]]]:
         "report": (
             ["report", measured, simulated, "-o", str(out / "rep.html")],
             [out / "rep.html", out / "rep_figures"],
+        ),
+        "report-page": (
+            ["report", measured, simulated, "-o", str(out / "rep.html"), "--no-static"],
+            [out / "rep.html"],
         ),
     }
 
@@ -230,7 +235,14 @@ def _limited(size: int):
 
 
 @pytest.mark.parametrize(
-    ("command", "limit"), [("process", 4096), ("simulate", 4096), ("compare", 16), ("report", 4096)]
+    ("command", "limit"),
+    [
+        ("process", 4096),
+        ("simulate", 4096),
+        ("compare", 16),
+        ("report-page", 4096),
+        ("report", 4096),
+    ],
 )
 def test_a_full_disk_gives_one_line_and_leaves_nothing(tmp_path, inputs, command, limit):
     args, written = _commands(inputs, tmp_path)[command]
@@ -240,7 +252,9 @@ def test_a_full_disk_gives_one_line_and_leaves_nothing(tmp_path, inputs, command
     )  # fmt: skip
     assert done.returncode == 2, (done.returncode, done.stderr[-2000:])
     lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and "File too large" in lines[0]
+    # the static figures' browser may be the first to fail (it cannot start under the limit)
+    reason = "File too large|the browser could not render the static figures"
+    assert len(lines) == 1 and lines[0].startswith("error: ") and re.search(reason, lines[0])
     assert any(str(p) in lines[0] for p in written), lines
     assert [p for p in tmp_path.rglob("*") if p.is_file()] == []
 

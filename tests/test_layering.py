@@ -24,6 +24,7 @@ FORBIDDEN = {
     ),
     "reports": ("workflows", "cli"),
     "workflows": ("cli",),
+    "notebook": ("cli",),
 }
 
 

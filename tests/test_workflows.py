@@ -7,17 +7,17 @@ import json
 import numpy as np
 import pytest
 
+from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.errors import ModelError, RunFileError
 from torsionlab.model.description import load_driveline
 from torsionlab.processing.results import read_results
 from torsionlab.workflows import run_demo, simulate_sweep
 
 
-def test_run_demo_writes_every_file_and_compares(tmp_path):
+def test_run_demo_writes_every_file_and_compares(demo_run):
     """The whole pipeline (the model sweep coarse): files, comparison, steps, refusal."""
-    steps: list[str] = []
-    result = run_demo(tmp_path / "demo", sweep_step=250, progress=steps.append)
-    out = tmp_path / "demo"
+    result, steps = demo_run
+    out = result.out
     assert result.out == out
     assert result.run_path == out / "run.h5" and result.results_path == out / "results.h5"
     assert result.simulation.path == out / "simulated.h5"
@@ -26,6 +26,19 @@ def test_run_demo_writes_every_file_and_compares(tmp_path):
     )
     for path in (result.run_path, result.results_path, result.simulation.path):
         assert path.stat().st_size > 0
+
+    # the further runs: the bench at 50 and 150 N m of torque fluctuation, stored as recorded
+    assert [p.name for p in result.family_paths] == ["results-50Nm.h5", "results-150Nm.h5"]
+    with open_run(out / "run-50Nm.h5") as run:
+        assert "torque_amplitude = 50.0" in run.metadata.info.bench_config
+        assert "realtime = false" in run.metadata.info.bench_config
+        assert "fluctuation 50 N m" in run.metadata.info.notes
+    amplitude = {}
+    for path in (result.results_path, *result.family_paths):
+        curve = read_results(path).stations["acc_rear_axle"]
+        amplitude[path.name] = max(p.amplitude for p in curve.peaks)
+    assert amplitude["results-50Nm.h5"] / amplitude["results.h5"] == pytest.approx(0.5, rel=0.05)
+    assert amplitude["results-150Nm.h5"] / amplitude["results.h5"] == pytest.approx(1.5, rel=0.05)
     assert result.report_path.stat().st_size > 100_000 and result.figures
     assert result.run_summary.metadata.finalized and result.run_summary.all_problems == []
     assert result.simulation.mode == "stepped" and result.simulation.points == 11
@@ -39,9 +52,10 @@ def test_run_demo_writes_every_file_and_compares(tmp_path):
     assert len(result.comparison.not_comparable) == 5  # the accelerometers: no radius or axis
     assert read_results(result.results_path).stations  # the results file reads back
 
-    assert list(result.timings_s) == ["record", "process", "simulate", "compare", "report"]
+    assert list(result.timings_s) == ["record", "process", "family", "simulate", "compare",
+                                      "report"]  # fmt: skip
     assert all(s > 0 for s in result.timings_s.values())
-    assert len(steps) == 5 and steps[0].startswith("recording")
+    assert len(steps) == 6 and steps[0].startswith("recording")
 
     with pytest.raises(RunFileError, match="output exists; use --force"):
         run_demo(out, sweep_step=250)

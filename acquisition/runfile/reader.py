@@ -26,7 +26,7 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Generic, TypeVar
+from typing import TYPE_CHECKING, Generic, TypeVar
 
 import h5py
 import numpy as np
@@ -45,6 +45,9 @@ from torsionlab.acquisition.runfile import format as fmt
 from torsionlab.acquisition.runfile.appendtable import committed_rows
 from torsionlab.acquisition.runfile.chunkread import read_rows
 from torsionlab.errors import RunFileError
+
+if TYPE_CHECKING:  # xarray is imported when a labelled view is asked for
+    import xarray as xr
 
 __all__ = [
     "CanBusReader",
@@ -126,6 +129,23 @@ class _ChannelReader(Generic[_Spec]):
     def _refresh(self) -> None:
         _refresh_datasets(self.group)
 
+    def time_span(self) -> tuple[float, float] | None:
+        """First and last time of the channel's data, s (None without data); reads only
+        the ends (and a sampled channel's segment table)."""
+        raise NotImplementedError
+
+    def _describe(self) -> str:
+        """What the repr says after the name: the declaration and the amount of data."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        kind = type(self).__name__
+        if not self.group:  # the file was closed
+            return f"<{kind} {self.spec.name!r}: file closed>"
+        span = self.time_span()
+        held = "no data" if span is None else f"{span[0]:.3f}-{span[1]:.3f} s"
+        return f"<{kind} {self.spec.name!r}{self._describe()}, {held}>"
+
 
 def _refresh_datasets(group: h5py.Group) -> None:
     """Refresh every dataset below ``group`` (SWMR readers see newly flushed data)."""
@@ -163,6 +183,49 @@ class SampledReader(_ChannelReader[SampledChannel]):
     def n_samples(self) -> int:
         """Samples stored (committed at the last flush)."""
         return committed_rows(self.group)
+
+    def time_span(self) -> tuple[float, float] | None:
+        bounds = [(t0, end - start) for start, t0, end in self.segment_bounds() if end > start]
+        if not bounds:
+            return None
+        last_t0, last_n = bounds[-1]
+        return bounds[0][0], last_t0 + (last_n - 1) / self.spec.fs
+
+    def _describe(self) -> str:
+        spec = self.spec
+        where = f" at {spec.station!r}" if spec.station else ""
+        segments = _counted(len(self.segment_bounds()), "segment")
+        return (
+            f" ({spec.quantity} in {spec.unit}{where}): {spec.fs:g} Hz, {self.n_samples} samples "
+            f"in {segments}"
+        )
+
+    def to_xarray(self, t_start: float | None = None, t_stop: float | None = None) -> xr.DataArray:
+        """The samples within ``[t_start, t_stop)`` s as a DataArray over ``time`` (s, run
+        time), read into memory; a gap in the recording is a jump in ``time``.
+
+        Attributes ``units`` (the channel's unit), ``long_name``, ``channel``, ``quantity``,
+        ``station`` and ``fs_hz`` (the sample rate, Hz).
+        """
+        import xarray as xr
+
+        blocks = self.segments(t_start, t_stop)
+        spec = self.spec
+        samples = np.concatenate([b.samples for b in blocks]) if blocks else np.empty(0, spec.dtype)
+        t = np.concatenate([b.times() for b in blocks]) if blocks else np.empty(0)
+        where = f" at {spec.station}" if spec.station else ""
+        attrs = {
+            "units": spec.unit,
+            "long_name": f"{spec.quantity}{where} ({spec.name})",
+            "channel": spec.name,
+            "quantity": spec.quantity,
+            "station": spec.station,
+            "fs_hz": spec.fs,
+        }
+        time = ("time", t, {"units": "s", "long_name": "run time"})
+        return xr.DataArray(
+            samples, dims=("time",), coords={"time": time}, name=spec.name, attrs=attrs
+        )
 
     def segment_table(self) -> tuple[np.ndarray, np.ndarray]:
         """Start index and start time (s) of every contiguous segment, as stored.
@@ -269,6 +332,19 @@ class EncoderReader(_ChannelReader[EncoderChannel]):
         """Edges stored (committed at the last flush)."""
         return committed_rows(self.group)
 
+    def time_span(self) -> tuple[float, float] | None:
+        n = self.n_edges
+        if n == 0:
+            return None
+        return float(self.to_seconds(self.raw(0, 1))[0]), float(self.to_seconds(self.raw(n - 1))[0])
+
+    def _describe(self) -> str:
+        spec = self.spec
+        where = f" at {spec.station!r}" if spec.station else ""
+        ratio = f", speed ratio {spec.speed_ratio:g}" if spec.speed_ratio != 1.0 else ""
+        clock = f", {spec.timebase_hz / 1e6:g} MHz ticks" if spec.timebase_hz else ""
+        return f"{where}: {spec.ppr} ppr{ratio}{clock}, {self.n_edges} edges"
+
     def raw(self, start: int = 0, stop: int | None = None) -> np.ndarray:
         """Stored edges ``[start, stop)`` as written: ticks (int64) or seconds (float64)."""
         n = self.n_edges
@@ -303,6 +379,22 @@ class CanBusReader(_ChannelReader[CanBus]):
     def n_frames(self) -> int:
         """Frames stored (committed at the last flush)."""
         return committed_rows(self.group[fmt.FRAMES])
+
+    def time_span(self) -> tuple[float, float] | None:
+        n = self.n_frames
+        if n == 0:
+            return None
+        timestamps = self.group[fmt.FRAMES]["timestamp"]
+        return float(timestamps[0]), float(timestamps[n - 1])
+
+    def _describe(self) -> str:
+        spec = self.spec
+        rate = f", {spec.bitrate / 1000:g} kbit/s" if spec.bitrate else ""
+        names = _names([s.name for s in spec.signals])
+        return (
+            f" ({'CAN FD' if spec.fd else 'CAN'}{rate}): {self.n_frames} frames, "
+            f"{_counted(len(spec.signals), 'signal')}{f' ({names})' if names else ''}"
+        )
 
     def frames(self, start: int = 0, stop: int | None = None) -> np.ndarray:
         """Frames ``[start, stop)`` as an array of :data:`~.blocks.FRAME_DTYPE`."""
@@ -453,6 +545,31 @@ class RunReader:
     def __exit__(self, *exc_info: object) -> None:
         self.close()
 
+    def __repr__(self) -> str:
+        path = str(self.path)
+        if not self._file:
+            return f"<RunReader {path!r}: closed>"
+        spans = [s for r in (*self.channels.values(), *self.can.values()) if (s := r.time_span())]
+        duration = (
+            f"{max(s[1] for s in spans) - min(s[0] for s in spans):.1f} s" if spans else "no data"
+        )
+        groups = [
+            _counted(len(readers), one, more) + (f" ({_names(list(readers))})" if readers else "")
+            for one, more, readers in (
+                ("sampled", "sampled", self.sampled),
+                ("encoder", "encoders", self.encoders),
+                ("CAN bus", "CAN buses", self.can),
+            )
+        ]
+        flags = [] if self.metadata.finalized else ["unfinished"]
+        flags += ["recovered (SWMR)"] if self.recovered else []
+        if self.problems:
+            flags.append(f"damaged ({_counted(len(self.problems), 'problem')})")
+        return (
+            f"<RunReader {path!r}: run {self.metadata.run_id!r}, {duration}, {', '.join(groups)}"
+            f"{'; ' + ', '.join(flags) if flags else ''}>"
+        )
+
 
 @dataclass(frozen=True)
 class StructureProblem:
@@ -476,6 +593,16 @@ class StructureProblem:
 
     def __str__(self) -> str:
         return f"{self.member}: {self.what}"
+
+
+def _counted(n: int, one: str, more: str | None = None) -> str:
+    """``"1 segment"``, ``"3 segments"``: a count and its noun (a repr's)."""
+    return f"{n} {one if n == 1 else more or one + 's'}"
+
+
+def _names(names: list[str], shown: int = 4) -> str:
+    """The first ``shown`` names, then ``...`` (a repr's list)."""
+    return ", ".join(names[:shown]) + (", ..." if len(names) > shown else "")
 
 
 def _groups(file: h5py.File, parent: str) -> Iterator[tuple[str, h5py.Group]]:

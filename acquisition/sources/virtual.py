@@ -29,6 +29,8 @@ block_s              0.1          length of each block, s
 order                2.0          excitation order of the input shaft
 modes                see above    [{frequency_hz, damping_ratio, shape = {station = factor}}]
 static_amplitude_rad 2e-4         angular amplitude of each mode far below resonance
+                                  at 100 N m of torque fluctuation (the response is
+                                  linear in torque_amplitude)
 torque_mean          150.0        mean input torque, N m
 torque_amplitude     100.0        amplitude of the 2nd-order torque fluctuation, N m
 lever_m              0.05         radius at which accelerometers see the torsion, m
@@ -111,6 +113,9 @@ class Mode:
 
 
 PAPER_BENCH_MODES = (Mode(35.0, 0.05), Mode(55.7, 0.04), Mode(88.3, 0.04))
+
+#: The torque fluctuation at which ``static_amplitude_rad`` is given, N m (the paper's bench).
+REFERENCE_TORQUE_NM = 100.0
 
 
 @dataclass(frozen=True)
@@ -278,7 +283,9 @@ class VirtualBench(Source):
         except ValueError as exc:
             raise ConfigError(str(exc), where=config.where()) from None
         self._check_block_sizes(config)
-        self.model: ResponseModel = model or ModalStandIn(modes, order, static)
+        # a linear stand-in: its response scales with the torque fluctuation that drives it
+        scaled = static * abs(self.torque_amplitude) / REFERENCE_TORQUE_NM
+        self.model: ResponseModel = model or ModalStandIn(modes, order, scaled)
         self.rng = np.random.default_rng(seed)
         self._wheels = {
             s.name: WheelEdges(

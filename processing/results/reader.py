@@ -29,7 +29,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import h5py
 import numpy as np
@@ -43,6 +43,10 @@ from torsionlab.processing.results.data import OrderCut, SteadyResult, SweepCurv
 from torsionlab.processing.rpmbins import RpmCurve, RpmMapResult
 from torsionlab.processing.spectra import Line, SteadySegment
 from torsionlab.processing.sweeps import Sweep
+
+if TYPE_CHECKING:  # xarray and pandas are imported when a labelled view is asked for
+    import pandas as pd
+    import xarray as xr
 
 __all__ = ["ResultsFile", "StationCurve", "SweepPeak", "read_results"]
 
@@ -128,6 +132,11 @@ class ResultsFile:
 
     ``order`` is the primary order; ``speed_t`` (s) and ``speed_rpm`` the input speed;
     ``steady`` the steady stretches' spectra (each channel's in ``units``).
+
+    For notebooks, labelled views with units (:mod:`~torsionlab.processing.results.labelled`,
+    which imports xarray and pandas on first use): :meth:`rms`, :meth:`order_cuts`,
+    :meth:`order_map`, :meth:`frequency_map`, :meth:`spectra`, :meth:`spectrum`,
+    :meth:`peaks` and :meth:`sweep_table`.
     """
 
     path: Path
@@ -150,6 +159,66 @@ class ResultsFile:
             f"<ResultsFile {str(self.path)!r}: {len(self.stations)} stations ({names}), "
             f"order {self.order:g}, {len(self.sweeps)} sweeps, {len(self.steady)} steady>"
         )
+
+    def rms(self, *, counts: bool = False) -> xr.Dataset:
+        """Every channel's RMS per rpm in one dataset over ``rpm``, NaN where a channel has no
+        bin (``counts``: with ``<channel>_count``); see
+        :func:`~torsionlab.processing.results.labelled.rms`."""
+        from torsionlab.processing.results import labelled
+
+        return labelled.rms(self, counts=counts)
+
+    def order_cuts(self, channel: str) -> xr.Dataset:
+        """A channel's order cuts: ``magnitude`` and ``phase`` over (``order``, ``block``);
+        see :func:`~torsionlab.processing.results.labelled.order_cuts`."""
+        from torsionlab.processing.results import labelled
+
+        return labelled.order_cuts(self, channel)
+
+    def order_map(self, channel: str) -> xr.DataArray:
+        """A channel's rpm-order map over (``rpm``, ``order``); see
+        :func:`~torsionlab.processing.results.labelled.order_map`."""
+        from torsionlab.processing.results import labelled
+
+        return labelled.order_map(self, channel)
+
+    def frequency_map(
+        self, channel: str, *, resolution_hz: float | None = None, max_hz: float | None = None
+    ) -> xr.DataArray:
+        """A channel's map over (``rpm``, ``frequency``): the rpm-order map at
+        ``f = order * rpm / 60``; see
+        :func:`~torsionlab.processing.results.labelled.frequency_map`."""
+        from torsionlab.processing.results import labelled
+
+        return labelled.frequency_map(self, channel, resolution_hz=resolution_hz, max_hz=max_hz)
+
+    def spectra(self) -> list[xr.Dataset]:
+        """Every steady stretch's spectra over ``frequency``, one dataset each; see
+        :func:`~torsionlab.processing.results.labelled.spectrum`."""
+        from torsionlab.processing.results import labelled
+
+        return labelled.spectra(self)
+
+    def spectrum(self, k: int = 0) -> xr.Dataset:
+        """Steady stretch ``k``'s spectra; see
+        :func:`~torsionlab.processing.results.labelled.spectrum`."""
+        from torsionlab.processing.results import labelled
+
+        return labelled.spectrum(self, k)
+
+    def peaks(self) -> pd.DataFrame:
+        """Every resonance, one row each (the primary curves' with ``sweep`` -1, then each
+        sweep's); see :func:`~torsionlab.processing.results.labelled.peaks`."""
+        from torsionlab.processing.results import labelled
+
+        return labelled.peaks(self)
+
+    def sweep_table(self) -> pd.DataFrame:
+        """The sweeps, one row each; see
+        :func:`~torsionlab.processing.results.labelled.sweep_table`."""
+        from torsionlab.processing.results import labelled
+
+        return labelled.sweep_table(self)
 
 
 def read_results(path: str | os.PathLike[str]) -> ResultsFile:

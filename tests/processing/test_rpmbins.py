@@ -148,3 +148,43 @@ def test_too_many_bins_are_refused_before_they_are_allocated():
         RpmMap(np.arange(3.0), bin_rpm=25.0, rpm_min=0.0, rpm_max=float("inf"))
     assert info.value.where == "rpm_min" and "must be finite" in info.value.message
     assert RpmMap(np.arange(3.0), bin_rpm=0.1, rpm_min=0.0, rpm_max=1e5).bins.n == 1_000_001
+
+
+def _order_line_map(order: float, rpm: np.ndarray, *, max_order: float = 8.0, step: float = 0.25):
+    """A map whose every bin holds one line, at ``order`` (magnitude 1)."""
+    orders = np.arange(0.0, max_order + step / 2, step)
+    line = np.where(np.isclose(orders, order), 1.0, 0.0)
+    return RpmMap(orders, bin_rpm=100.0, rpm_min=rpm.min(), rpm_max=rpm.max()), line
+
+
+def test_an_order_line_lands_at_its_frequency_in_every_bin_of_the_frequency_map():
+    rpm = np.arange(1000.0, 3001.0, 100.0) + 10.0
+    accumulated, line = _order_line_map(2.0, rpm)
+    accumulated.add(rpm, np.tile(line, (rpm.size, 1)))
+    orders = accumulated.result()
+    hz = orders.to_frequency()
+    step = hz.axis[1] - hz.axis[0]
+    assert step == pytest.approx(orders.rpm.min() / 60 * 0.25)
+    assert hz.axis[-1] == pytest.approx(8.0 * orders.rpm.max() / 60, abs=step)
+    np.testing.assert_array_equal(hz.rpm, orders.rpm)
+    np.testing.assert_array_equal(hz.count, orders.count)
+    peaks = hz.axis[np.nanargmax(hz.magnitude, axis=1)]
+    np.testing.assert_allclose(peaks, 2.0 * orders.rpm / 60, atol=step)
+    for speed, row in zip(hz.rpm, hz.magnitude, strict=True):
+        reached = hz.axis <= 8.0 * speed / 60 + 1e-9
+        assert np.isfinite(row[reached]).all() and np.isnan(row[~reached]).all()
+
+
+def test_the_frequency_map_takes_a_resolution_and_a_top_and_refuses_nonsense():
+    rpm = np.array([1200.0, 2400.0])
+    accumulated, line = _order_line_map(2.0, rpm)
+    accumulated.add(rpm, np.tile(line, (rpm.size, 1)))
+    orders = accumulated.result()
+    hz = orders.to_frequency(resolution_hz=1.0, max_hz=100.0)
+    assert hz.axis.tolist() == [float(f) for f in range(101)]
+    assert hz.axis[np.nanargmax(hz.magnitude[0])] == pytest.approx(2 * orders.rpm[0] / 60, abs=1)
+    for bad in ({"resolution_hz": 0.0}, {"max_hz": float("nan")}, {"resolution_hz": -1.0}):
+        with pytest.raises(ProcessingError, match="positive number of Hz"):
+            orders.to_frequency(**bad)
+    with pytest.raises(ProcessingError, match="more than"):
+        orders.to_frequency(resolution_hz=1e-6)

@@ -1,6 +1,7 @@
 """compare: a synthetic measured/simulated pair with known frequency offsets; like with like on
 mixed stations (encoders, accelerometers with and without radius, a gear body, a station the
-model lacks, a unit that differs); files without the quantity attribute."""
+model lacks, a unit that differs); files without the quantity attribute; the pandas tables and
+the repr."""
 
 from __future__ import annotations
 
@@ -127,3 +128,41 @@ def test_files_without_the_quantity_attribute(tmp_path):
     assert [p.measured.name for p in result.pairs] == ["enc_input"]
     (lone,) = result.not_comparable
     assert lone.measured.name == "acc_input" and "without radius" in lone.reason
+
+
+def test_tables_have_a_row_per_mode_curve_and_lone_peak(mixed):
+    result = compare(*(read_results(p) for p in mixed), tolerance=0.1)
+    modes = result.modes_frame()
+    assert list(modes.columns) == list(result.modes[0].as_dict())
+    assert len(modes) == len(result.modes)
+    assert modes.error_pct.tolist() == pytest.approx([m.error_pct for m in result.modes])
+    assert modes.measured_hz.dtype == np.float64
+    pairs = result.pairs_frame()
+    assert len(pairs) == len(result.pairs) + len(result.not_comparable)
+    comparable = pairs[pairs.comparable]
+    assert comparable.measured.tolist() == [p.measured.name for p in result.pairs]
+    assert comparable.reason.isna().all()
+    lacking = pairs[~pairs.comparable].set_index("measured")
+    assert lacking.reason.to_dict() == {n.measured.name: n.reason for n in result.not_comparable}
+    assert lacking.simulated.isna().all() and lacking.correlation.isna().all()
+    unmatched = result.unmatched_frame()
+    assert unmatched.to_dict("records") == result.unmatched
+
+
+def test_tables_of_a_comparison_without_modes_are_typed_and_empty(pair):
+    measured, simulated = pair
+    tight = compare(read_results(measured), read_results(simulated), tolerance=0.03)
+    modes = tight.modes_frame()
+    assert modes.empty and modes.error_pct.dtype == np.float64
+    assert "measured_hz" in modes.columns and "simulated_damping" in modes.columns
+
+
+def test_the_repr_counts_and_lists_the_errors(pair):
+    measured, simulated = pair
+    result = compare(read_results(measured), read_results(simulated), tolerance=0.1)
+    assert repr(result) == (
+        "<Comparison: 1 pair, 0 not comparable, 3 modes matched (errors -4.9, -4.3, +5.7 %), "
+        "1 peak unmatched; tolerance 10 %>"
+    )
+    tight = compare(read_results(measured), read_results(simulated), tolerance=0.03)
+    assert "0 modes matched, 7 peaks unmatched; tolerance 3 %" in repr(tight)

@@ -210,7 +210,7 @@ class TestCommandLine:
 
 def test_results_file_reads_back_the_sweeps_and_the_report_lists_them(tmp_path):
     from torsionlab.processing.results import read_results
-    from torsionlab.reports.report import _sweeps_section
+    from torsionlab.reports.report import measured_run
 
     rig = Rig()
     results = process_run(rig.write(tmp_path / "run.h5", ppr=1), ORDERS)
@@ -221,8 +221,12 @@ def test_results_file_reads_back_the_sweeps_and_the_report_lists_them(tmp_path):
         p for p in read.stations["acc"].sweep_peaks if p.curve == "order_cut" and p.order == 4
     ]
     assert sorted({p.sweep for p in order4}) == [0, 1]
-    html = _sweeps_section(read)
-    assert "down" in html and "99.9" in html
+    sweeps, resonances = measured_run(read).tables
+    assert [row[1] for row in sweeps.rows] == ["up", "down"]
+    assert {(row[0], row[2], row[4][:4]) for row in resonances.rows} >= {
+        ("1", "4", "99.9"),
+        ("2", "4", "99.9"),
+    }
 
 
 class TestKeyphasorRepairs:

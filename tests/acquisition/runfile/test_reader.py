@@ -2,7 +2,8 @@
 structural damage (missing groups, members and attributes, datasets shorter than their
 rows) is one error naming the file and the member, or listed with ``allow_damage``; time
 slices and chunk iteration; channels without data; segments past the committed samples;
-older files without an accelerometer's radius and axis."""
+older files without an accelerometer's radius and axis; what the reprs say; a sampled channel
+as an xarray DataArray."""
 
 from __future__ import annotations
 
@@ -516,3 +517,55 @@ def test_labels_that_are_not_utf8_are_still_read(tmp_path):
         f["events/label"][0] = b"\xff\xfe"
     with open_run(path) as run:
         assert run.events()[1] == ["\ufffd\ufffd"]
+
+
+def test_reprs_say_what_a_run_and_its_channels_hold(tmp_path):
+    path = _damaged_run(tmp_path, lambda f: None)
+    with open_run(path) as run:
+        assert repr(run) == (
+            f"<RunReader {str(path)!r}: run {run.metadata.run_id!r}, 3.0 s, 1 sampled (acc), "
+            "1 encoder (enc), 1 CAN bus (can)>"
+        )
+        assert repr(run.sampled["acc"]) == (
+            "<SampledReader 'acc' (other in g): 100 Hz, 200 samples in 2 segments, 0.000-2.990 s>"
+        )
+        assert repr(run.encoders["enc"]) == (
+            "<EncoderReader 'enc': 10 ppr, 1 MHz ticks, 50 edges, 0.000-0.049 s>"
+        )
+        assert repr(run.can["can"]) == (
+            "<CanBusReader 'can' (CAN): 3 frames, 1 signal (M.speed), 0.000-0.200 s>"
+        )
+        bus = run.can["can"]
+    assert repr(run) == f"<RunReader {str(path)!r}: closed>"
+    assert repr(bus) == "<CanBusReader 'can': file closed>"
+
+
+def test_the_repr_of_an_empty_unfinished_or_damaged_run_says_so(tmp_path):
+    path = tmp_path / "run.h5"
+    RunWriter(path, [SampledChannel(name="acc", fs=100.0, unit="g", station="gearbox")]).close()
+    with open_run(path) as run:
+        assert "no data, 1 sampled (acc), 0 encoders, 0 CAN buses>" in repr(run)
+        assert repr(run.sampled["acc"]).endswith(
+            "at 'gearbox'): 100 Hz, 0 samples in 0 segments, no data>"
+        )
+    damaged = _damaged_run(tmp_path / "d", _delete("/channels/enc/counters"))
+    with open_run(damaged, allow_damage=True) as run:
+        assert repr(run).endswith("0 encoders, 1 CAN bus (can); damaged (1 problem)>")
+    with h5py.File(damaged, "r+") as f:
+        del f[fmt.FINISHED_UTC]
+    with open_run(damaged, allow_damage=True) as run:
+        assert repr(run).endswith("; unfinished, damaged (2 problems)>")
+
+
+def test_a_sampled_channel_as_a_dataarray_over_time(tmp_path):
+    path = _damaged_run(tmp_path, lambda f: None)
+    with open_run(path) as run:
+        da = run.sampled["acc"].to_xarray(0.5, 2.1)
+        whole = run.sampled["acc"].to_xarray()
+    assert da.dims == ("time",) and da.name == "acc"
+    np.testing.assert_allclose(
+        da.time, np.concatenate([np.arange(50, 100), np.arange(200, 210)]) / 100
+    )
+    np.testing.assert_array_equal(da, np.concatenate([np.arange(50.0, 100.0), np.arange(10.0)]))
+    assert (da.attrs["units"], da.attrs["fs_hz"], da.time.attrs["units"]) == ("g", 100.0, "s")
+    assert whole.size == 200

@@ -157,6 +157,18 @@ def test_modal_stand_in_peaks_at_its_modes():
     assert theta.size == rpm.size
 
 
+def test_the_stand_in_response_is_linear_in_the_torque_fluctuation():
+    """Half the torque fluctuation, half the vibration (the paper's Figs. 12-13 on the bench)."""
+    amplitudes = {}
+    for torque in (100.0, 50.0):
+        source = bench(f"profile = 'steady'\nrpm = 1500\nduration = 1.0\nnoise_rms = 0.0\n"
+                       f"torque_amplitude = {torque}")  # fmt: skip
+        samples = np.concatenate([b.samples for b in run(source)["acc"]])
+        amplitudes[torque] = np.ptp(samples)
+    assert amplitudes[100.0] > 0
+    assert amplitudes[50.0] / amplitudes[100.0] == pytest.approx(0.5, rel=1e-9)
+
+
 def test_real_time_pacing():
     import time
 
