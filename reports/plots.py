@@ -194,16 +194,20 @@ class Plots:
         title = f"Spectra at {steady.segment.rpm:.0f} rpm (counterpart of the paper's Fig. 6)"
         return spectra.spectrum(steady, title, self.scale, self.palette, stations)
 
-    def campbell(self, model: Driveline | str | None = None) -> Any:
-        """The model's Campbell diagram over this file's speed range."""
+    def campbell(self, model: Driveline | str | None = None, *, measured: bool = True) -> Any:
+        """The model's Campbell diagram over this file's speed range; with ``measured``, this
+        file's resonances (of every channel's RMS curve, not at a sweep's edge) over it."""
         driveline = self._driveline(model)
         if driveline is None:
             raise TorsionlabError("a Campbell diagram needs a model (model=...)")
         found = [m for m in modes(driveline) if m.frequency_hz > 0]
         span = speed_range(self.results)
         crossings = campbell(driveline, found, rpm_range=span)
+        points = sorted({(round(p.rpm), round(p.frequency_hz, 1))
+                         for c in self.results.stations.values() for p in c.peaks
+                         if not p.at_edge}) if measured else []  # fmt: skip
         return maps.campbell(excitation_orders(driveline), [m.frequency_hz for m in found],
-                             crossings, span)  # fmt: skip
+                             crossings, span, measured=points)  # fmt: skip
 
 
 class Results(ResultsFile):

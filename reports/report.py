@@ -26,7 +26,9 @@ image. The PNG/SVG files are Plotly's own export of the same figure objects (kal
 from __future__ import annotations
 
 import datetime as dt
+import math
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -79,6 +81,10 @@ class ReportOptions:
             raise ValueError(f"the acceptance tolerance must be > 0 %, not {self.accept_pct!r}")
 
 
+#: A table cell that holds a number (with or without a unit after it).
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)(e[+-]?\d+)?( \S+)?$")
+
+
 @dataclass
 class Table:
     """A table of the report: its header, rows of text and optional class per row."""
@@ -87,6 +93,17 @@ class Table:
     rows: list[list[str]]
     caption: str = ""
     row_classes: list[str] = field(default_factory=list)
+    #: fold a long table under its caption (the page stays readable; a click opens it)
+    fold: bool = False
+
+    @property
+    def numeric(self) -> list[bool]:
+        """Per column: whether it holds numbers (right-aligned), a dash standing for none."""
+        cells = list(zip(*self.rows, strict=True)) if self.rows else [()] * len(self.header)
+        return [
+            any(c != "-" for c in column) and all(c == "-" or _NUMBER.match(c) for c in column)
+            for column in cells
+        ]
 
 
 @dataclass
@@ -141,11 +158,12 @@ def measured_run(m: ResultsFile) -> Section:
               f"{f.peak.frequency_hz:.2f}", f"{f.peak.amplitude:.4g} {c.unit}"]
              for c in m.stations.values() for f in c.sweep_peaks
              if f.curve == "order_cut" and not f.peak.at_edge],
-            caption="Order-cut resonances per sweep."))  # fmt: skip
+            caption="Order-cut resonances per sweep.", fold=True))  # fmt: skip
     else:
         section.notes.append("No sweep table: the results were processed before sweeps "
                              "were recorded in them.")  # fmt: skip
-    section.notes += [f"warning: {w}" for w in m.warnings] + list(m.notes)
+    notes = [n for n in m.notes if not (m.sweeps and n.startswith("sweeps:"))]  # tabled above
+    section.notes += [f"warning: {w}" for w in m.warnings] + notes
     return section
 
 
@@ -168,33 +186,50 @@ class _Report:
     # -- sections -------------------------------------------------------------------------
 
     def summary(self) -> Section:
-        accept = self.options.accept_pct
-        matches = sorted(self.comparison.modes, key=lambda m: (m.measured.frequency_hz, m.station))
+        accept, c = self.options.accept_pct, self.comparison
+        order = f"{self.measured.order:g}"
+        correlation = {p.measured.name: p.correlation for p in c.pairs}
+        matches = sorted(c.modes, key=lambda m: (m.measured.frequency_hz, m.station))
         passed = [abs(m.error_pct) <= accept for m in matches]
+        rows = [
+            [("within" if ok else "outside") + f" \u00b1{accept:g} %", m.station, m.channel,
+             order, f"{m.measured.frequency_hz:.2f}", f"{m.simulated.frequency_hz:.2f}",
+             f"{m.error_pct:+.2f}", f"{m.measured.rpm:.0f}", f"{m.simulated.rpm:.0f}",
+             f"{20 * math.log10(m.amplitude_ratio):+.1f}", _ratio(correlation.get(m.channel))]
+            for m, ok in zip(matches, passed, strict=True)
+        ]  # fmt: skip
+        lone = sorted((u for u in c.unmatched if u["side"] == "measured"),
+                      key=lambda u: (u["frequency_hz"], u["station"]))  # fmt: skip
+        rows += [
+            ["no model partner", str(u["station"]), str(u["channel"]), order,
+             f"{u['frequency_hz']:.2f}", "-", "-", f"{u['rpm']:.0f}", "-", "-",
+             _ratio(correlation.get(str(u["channel"])))]
+            for u in lone
+        ]  # fmt: skip
         table = Table(
-            ["verdict", "station", "measured channel", "measured (Hz)", "model (Hz)",
-             "error (%)", "measured rpm", "model rpm"],
-            [[("within" if ok else "outside") + f" \u00b1{accept:g} %", m.station, m.channel,
-              f"{m.measured.frequency_hz:.2f}", f"{m.simulated.frequency_hz:.2f}",
-              f"{m.error_pct:+.2f}", f"{m.measured.rpm:.0f}", f"{m.simulated.rpm:.0f}"]
-             for m, ok in zip(matches, passed, strict=True)],
-            caption="Verdict per matched resonance: error = (model - measured) / measured.",
-            row_classes=["pass" if ok else "fail" for ok in passed],
+            ["verdict", "station", "measured channel", "order", "measured (Hz)", "model (Hz)",
+             "error (%)", "measured rpm", "model rpm", "amplitude model/measured (dB)",
+             "curve correlation"],
+            rows,
+            caption=("Verdict per resonance of the measurement: error = (model - measured) / "
+                     "measured in frequency; the amplitude ratio and the curves' correlation "
+                     "(Pearson, shape) are shown, not judged."),
+            row_classes=["pass" if ok else "fail" for ok in passed] + ["fail"] * len(lone),
         )  # fmt: skip
-        lone_m = sum(u["side"] == "measured" for u in self.comparison.unmatched)
-        lone_s = len(self.comparison.unmatched) - lone_m
+        lone_s = len(c.unmatched) - len(lone)
+        overall = "ACCEPTED" if matches and all(passed) and not lone else "NOT ACCEPTED"
         verdict = (
-            f"{sum(passed)} of {len(matches)} matched resonances within \u00b1{accept:g} % "
-            f"(the acceptance tolerance); {lone_m} measured and {lone_s} model resonances "
-            f"without a partner within {100 * self.comparison.tolerance:g} %; "
-            f"{len(self.comparison.pairs)} curves compared, "
-            f"{len(self.comparison.not_comparable)} not comparable (see Amplitude against speed)."
+            f"{overall} at \u00b1{accept:g} % in frequency: {sum(passed)} of {len(matches)} "
+            f"matched resonances within the tolerance, {len(lone)} measured resonances "
+            f"without a model partner within {100 * c.tolerance:g} % ({lone_s} of the model's "
+            f"without a measured one); {len(c.pairs)} curves compared, "
+            f"{len(c.not_comparable)} not comparable (see Amplitude against speed)."
         )
         section = Section("summary", "Summary", intro=verdict, tables=[table])
         if not matches:
             section.empty = (
                 "No resonance of the measurement matched one of the model within "
-                f"{100 * self.comparison.tolerance:g} % in frequency: nothing to judge."
+                f"{100 * c.tolerance:g} % in frequency: nothing to judge."
             )
         return section
 
@@ -321,8 +356,11 @@ class _Report:
             [[f"{m.frequency_hz:.2f}", f"{m.damping_ratio:.4f}", ", ".join(m.dominant_stations)]
              for m in self.modes[:_NATURAL_ROWS]],
             caption=f"The model's lowest {_NATURAL_ROWS} natural frequencies.")  # fmt: skip
+        assumptions = Table(["the model's assumptions"], [[a] for a in self.driveline.assumptions],
+                            caption="Where the paper is silent or ambiguous, what the model "
+                            "assumes (docs/model.md).")  # fmt: skip
         return Section("model", f"The model: {self.driveline.name}", figures=[
-            Figure("campbell", figure)], tables=[table])  # fmt: skip
+            Figure("campbell", figure)], tables=[table, assumptions])  # fmt: skip
 
     def family_section(self) -> Section:
         section = Section("family", "Runs compared")
@@ -368,18 +406,13 @@ class _Report:
             *[[f"further run {k + 1}", f"{r.path} (SHA-256 {sha256_file(r.path)})"]
               for k, r in enumerate(self.family)],
             ["model", f"{self.driveline.name} ({self.driveline.source})"],
-            ["processing parameters", str(m.attributes.get("parameters", ""))],
+            *[[f"processing: {key}", _text(value)] for key, value in m.parameters.items()],
             ["amplitude scale", self.scale.describe],
             ["acceptance tolerance", f"\u00b1{self.options.accept_pct:g} % in frequency"],
             ["software", f"torsionlab {torsionlab.__version__}"],
             ["written", dt.datetime.now(dt.UTC).isoformat(timespec="seconds")],
         ])  # fmt: skip
-        return Section(
-            "provenance",
-            "Provenance",
-            tables=[table],
-            notes=[f"assumption: {a}" for a in self.driveline.assumptions],
-        )
+        return Section("provenance", "Provenance", tables=[table])
 
     def sections(self) -> list[Section]:
         return [self.summary(), self.run(), self.amplitude(), self.orders_section(),
@@ -389,6 +422,15 @@ class _Report:
 
 def _ratio(value: float | None) -> str:
     return "-" if value is None else f"{value:.4f}"
+
+
+def _text(value: object) -> str:
+    """A parameter's value as a table shows it: lists joined, None as a dash."""
+    if value is None:
+        return "-"
+    if isinstance(value, list | tuple):
+        return ", ".join(_text(v) for v in value) or "-"
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def _render(report: _Report, sections: list[Section]) -> str:

@@ -54,7 +54,7 @@ def test_read_results_gives_results_with_plots(tmp_path):
     assert results.path == plain.path and list(results.stations) == list(plain.stations)
     assert isinstance(results.plot, Plots) and results.plot.results is results
     figure = results.plot.rms()
-    assert figure.layout.yaxis.title.text == "RMS angle (rad)"
+    assert figure.layout.yaxis.title.text == "overall RMS angle (rad)"
     assert [t.name for t in figure.data] == ["enc_rear_axle_input (rear_axle_input)"]
 
 

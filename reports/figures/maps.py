@@ -23,9 +23,9 @@ import numpy as np
 
 from torsionlab.model.modal import Crossing
 from torsionlab.processing.rpmbins import RpmMapResult
-from torsionlab.reports.figures.style import Scale, base_layout
+from torsionlab.reports.figures.style import FIGURE_WIDTH_PX, Scale, base_layout
 
-__all__ = ["MAP_RANGE_DB", "campbell", "frequency_map", "order_map", "waterfall"]
+__all__ = ["MAP_RANGE_DB", "campbell", "frequency_map", "order_map", "spread", "waterfall"]
 
 #: Range of colours of a dB map below its largest value, dB.
 MAP_RANGE_DB = 60.0
@@ -37,10 +37,17 @@ DISPLAY_MARGIN = 1.25
 #: Height of a colour map figure, px.
 MAP_HEIGHT_PX = 540
 
+#: Width of a map's plot area, px (the figure less its margins and colour bar), about.
+_PLOT_WIDTH_PX = FIGURE_WIDTH_PX - 280
+
 #: Spectra drawn at most in a waterfall.
 WATERFALL_SPECTRA = 30
 
-_LINE_COLOURS = ("#ffffff", "#ffd92f", "#66c2a5", "#fc8d62", "#e78ac3", "#a6d854")
+#: Colours of the excitation-order lines (seen on the colour maps and on white).
+_ORDER_COLOURS = ("#ff7f0e", "#e377c2", "#d62728", "#bcbd22", "#8c564b", "#ff9896")
+
+#: Colour of the model's natural frequencies (one legend entry, each labelled with its Hz).
+_MODE_COLOUR = "#17becf"
 
 
 def _levels(magnitude: np.ndarray, scale: Scale) -> tuple[np.ndarray, float, float, str]:
@@ -74,23 +81,47 @@ def _heatmap(x: np.ndarray, y: np.ndarray, z: np.ndarray, scale: Scale, unit: st
         zmin=low,
         zmax=high,
         colorscale="Viridis",
-        colorbar={"title": {"text": f"{prefix}{unit}", "side": "right"}},
+        colorbar={"title": {"text": f"order RMS, {prefix}{unit}", "side": "right"}},
         name="measured",
         hovertemplate="%{x:.4g}, %{y:.4g}: %{z:.3g}<extra></extra>",
     )
 
 
-def _line(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray, name: str, k: int,
-          dash: str) -> Any:  # fmt: skip
+def _order_line(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray, name: str,
+                k: int) -> Any:  # fmt: skip
     import plotly.graph_objects as go
 
-    return go.Scatter(
-        x=x,
-        y=y,
-        mode="lines",
-        name=name,
-        line={"color": _LINE_COLOURS[k % len(_LINE_COLOURS)], "dash": dash, "width": 1.5},
-    )
+    colour = _ORDER_COLOURS[k % len(_ORDER_COLOURS)]
+    return go.Scatter(x=x, y=y, mode="lines", name=name,
+                      line={"color": colour, "dash": "dash", "width": 2})  # fmt: skip
+
+
+def _mode_lines(figure: Any, lines: Sequence[tuple[np.ndarray, np.ndarray, float]],
+                label_at: str, gap: float) -> None:  # fmt: skip
+    """The model's natural frequencies as one dotted trace (``lines``: x, y and the Hz of
+    each), each labelled with its frequency at its last point (``label_at="top"``: the labels
+    in a row, spread along x at least ``gap`` apart) or its first (``"left"``: in a column,
+    spread along y)."""
+    import plotly.graph_objects as go
+
+    if not lines:
+        return
+    gap_ = [np.array([np.nan])]
+    figure.add_trace(go.Scatter(
+        x=np.concatenate([part for x, _, _ in lines for part in (x, *gap_)]),
+        y=np.concatenate([part for _, y, _ in lines for part in (y, *gap_)]),
+        mode="lines", name="model natural frequencies",
+        line={"color": _MODE_COLOUR, "dash": "dot", "width": 1.5},
+    ))  # fmt: skip
+    k = -1 if label_at == "top" else 0
+    along = [float((x if label_at == "top" else y)[k]) for x, y, _ in lines]
+    for (x, y, hz), place in zip(lines, spread(along, gap), strict=True):
+        at = (place, float(y[k])) if label_at == "top" else (float(x[k]), place)
+        figure.add_annotation(
+            x=at[0], y=at[1], text=f"{hz:.1f} Hz", showarrow=False, yanchor="bottom",
+            xanchor="center" if label_at == "top" else "left",
+            font={"size": 10, "color": _MODE_COLOUR},
+        )  # fmt: skip
 
 
 def order_map(
@@ -111,14 +142,14 @@ def order_map(
     top = _shown_order(found, orders)
     for k, (label, order) in enumerate(orders.items()):
         if 0 < order <= top:
-            figure.add_trace(_line([order, order], rpm[[0, -1]], label, k, "dash"))
-    for k, hz in enumerate(natural_hz):
+            figure.add_trace(_order_line([order, order], rpm[[0, -1]], label, k))
+    curves = []
+    for hz in natural_hz:
         follows = 60.0 * hz / rpm  # the order a natural frequency is at each speed
         inside = follows <= top
         if inside.any():
-            figure.add_trace(
-                _line(follows[inside], rpm[inside], f"model {hz:.1f} Hz", k + 1, "dot")
-            )
+            curves.append((follows[inside], rpm[inside], hz))
+    _mode_lines(figure, curves, label_at="top", gap=48 * top / _PLOT_WIDTH_PX)
     figure.update_layout(
         **base_layout(
             f"{channel}: rpm-order map (measured), orders and model natural frequencies",
@@ -152,9 +183,10 @@ def frequency_map(
     top = min(float(found.axis.max()), DISPLAY_MARGIN * max(orders.values(), default=np.inf)
               * float(rpm[-1]) / 60.0)  # fmt: skip
     for k, (label, order) in enumerate(orders.items()):
-        figure.add_trace(_line(rpm, order * rpm / 60.0, label, k, "dash"))
-    for k, hz in enumerate(h for h in natural_hz if 0 < h <= top):
-        figure.add_trace(_line(rpm, [hz, hz], f"model {hz:.1f} Hz", k + 1, "dot"))
+        figure.add_trace(_order_line(rpm, order * rpm / 60.0, label, k))
+    shown = [hz for hz in natural_hz if 0 < hz <= top]
+    _mode_lines(figure, [(rpm, np.array([hz, hz]), hz) for hz in shown], label_at="left",
+                gap=13 * top / (MAP_HEIGHT_PX - 200))  # fmt: skip
     figure.update_layout(
         **base_layout(
             f"{channel}: rpm-frequency map (measured Campbell diagram), orders and model "
@@ -208,6 +240,23 @@ def waterfall(
             )
         )
     full = f"{high - low:.0f} dB" if prefix else f"{high:.3g} {unit}"
+    right = 0.97 * _shown_order(found, orders or {})
+    bottom = float(found.rpm[chosen[0]])
+    figure.add_trace(  # the scale bar: what a spectrum's full height stands for
+        go.Scatter(x=[right, right], y=[bottom, bottom + height], mode="lines+markers",
+                   name=f"full height: {full}", line={"color": "#d62728", "width": 3},
+                   marker={"symbol": "line-ew", "size": 10, "line": {"width": 2}},
+                   showlegend=False, hoverinfo="skip")
+    )  # fmt: skip
+    figure.add_annotation(
+        x=right,
+        y=bottom + height,
+        text=full,
+        showarrow=False,
+        xanchor="right",
+        yanchor="bottom",
+        font={"color": "#d62728"},
+    )
     figure.update_layout(
         **base_layout(
             f"{channel}: waterfall of order spectra (each spectrum at its speed; "
@@ -221,14 +270,41 @@ def waterfall(
     return figure
 
 
+def spread(values: Sequence[float], gap: float, *, top: float | None = None) -> list[float]:
+    """Positions for labels at ``values`` (sorted or not) at least ``gap`` apart, each moved
+    up as little as it takes; with ``top``, a stack pushed above it is moved back down whole
+    (its spacing kept, its lowest labels then a little below their values).
+
+    Examples
+    --------
+    >>> spread([5.5, 8.3, 58.9], gap=10.0)
+    [5.5, 15.5, 58.9]
+    >>> spread([400.0, 405.0], gap=20.0, top=407.0)
+    [387.0, 407.0]
+    """
+    placed: list[float] = []
+    out = [0.0] * len(values)
+    for k in sorted(range(len(values)), key=lambda k: values[k]):
+        position = max(values[k], placed[-1] + gap) if placed else values[k]
+        placed.append(position)
+        out[k] = position
+    if top is not None and out and max(out) > top:  # the whole stack moved back down
+        excess = max(out) - top
+        out = [v - excess for v in out]
+    return out
+
+
 def campbell(
     orders: Mapping[str, float],
     natural_hz: Sequence[float],
     crossings: Sequence[Crossing],
     rpm_range: tuple[float, float],
+    *,
+    measured: Sequence[tuple[float, float]] = (),
 ) -> Any:
     """The model's Campbell diagram: the excitation lines ``f = order * rpm / 60``, the
-    natural frequencies (Hz) up to 10 % above the highest line, and the crossings."""
+    natural frequencies (Hz) up to 10 % above the highest line (labelled without overlap),
+    the crossings, and the ``measured`` resonances (rpm, Hz) over them."""
     import plotly.graph_objects as go
 
     low, high = rpm_range
@@ -238,7 +314,7 @@ def campbell(
     for k, (label, order) in enumerate(orders.items()):
         figure.add_trace(
             go.Scatter(x=rpm, y=order * rpm / 60, mode="lines", name=label,
-                       line={"color": _LINE_COLOURS[1:][k % 5], "width": 2})
+                       line={"color": _ORDER_COLOURS[k % len(_ORDER_COLOURS)], "width": 2})
         )  # fmt: skip
     shown = [hz for hz in natural_hz if 0 < hz <= top]
     figure.add_trace(
@@ -251,10 +327,21 @@ def campbell(
             hovertemplate="%{y:.1f} Hz<extra>natural frequency</extra>",
         )
     )
-    for hz in shown:
+    plot_px = base_layout("")["height"] - 115  # the plot area's height, about
+    for hz, y in zip(shown, spread(shown, gap=13 * top / plot_px, top=top), strict=True):
         figure.add_annotation(
-            x=high, y=hz, text=f"{hz:.1f} Hz", showarrow=False, xanchor="left", font={"size": 10}
+            x=high, y=y, text=f"{hz:.1f} Hz", showarrow=False, xanchor="left", font={"size": 10}
         )
+    if measured:
+        figure.add_trace(
+            go.Scatter(
+                x=[rpm for rpm, _ in measured], y=[hz for _, hz in measured], mode="markers",
+                name="measured resonances",
+                marker={"size": 10, "symbol": "circle-open", "color": "#111111",
+                        "line": {"width": 2}},
+                hovertemplate="%{x:.0f} rpm, %{y:.1f} Hz<extra>measured</extra>",
+            )
+        )  # fmt: skip
     figure.add_trace(
         go.Scatter(
             x=[c.rpm for c in crossings],

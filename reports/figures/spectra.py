@@ -71,6 +71,14 @@ def _y_range(peak: float, floor: float, scale: Scale) -> list[float] | None:
     return list(scale.values(low_top))
 
 
+def _axis_bottom(bottom: float, scale: Scale) -> float:
+    """The amplitude at the bottom of an axis whose range starts at ``bottom`` (log10 units
+    on a log axis, dB on a dB axis)."""
+    if scale.kind == "log":
+        return float(10**bottom)
+    return float(scale.reference * 10 ** (bottom / 20)) if scale.kind == "db" else bottom
+
+
 def spectrum(steady: SteadyResult, title: str, scale: Scale, palette: Palette,
              stations: dict[str, str] | None = None) -> Any:  # fmt: skip
     """The spectra of a steady stretch, one panel per channel, lines labelled, noise floors
@@ -103,14 +111,23 @@ def spectrum(steady: SteadyResult, title: str, scale: Scale, palette: Palette,
             row=row, col=1,
         )  # fmt: skip
         floor = noise_floor(f, amplitude, f_max)
-        figure.add_trace(
-            {"type": "scatter", "x": [0, f_max], "y": scale.values([floor, floor]),
-             "mode": "lines", "name": "noise floor (median)", "showlegend": row == 1,
-             "legendgroup": "floor", "line": {"color": "#888888", "dash": "dot", "width": 1}},
-            row=row, col=1,
-        )  # fmt: skip
         peak = float(np.nanmax(amplitude[keep & (f > 0)], initial=0.0))
-        figure.update_yaxes(**scale.axis("amplitude", unit), range=_y_range(peak, floor, scale),
+        y_range = _y_range(peak, floor, scale)
+        floor_text = f"noise floor (median) {floor:.2g} {unit}"
+        if y_range is None or floor >= _axis_bottom(y_range[0], scale):
+            figure.add_trace(
+                {"type": "scatter", "x": [0, f_max], "y": scale.values([floor, floor]),
+                 "mode": "lines", "name": "noise floor (median)", "showlegend": row == 1,
+                 "legendgroup": "floor", "hovertemplate": floor_text + "<extra></extra>",
+                 "line": {"color": "#555555", "dash": "dashdot", "width": 1}},
+                row=row, col=1,
+            )  # fmt: skip
+        else:  # said, not drawn: the axis stops above it
+            figure.add_annotation(text=f"{floor_text}: below the axis", x=1, y=0,
+                                  xref="x domain", yref="y domain", xanchor="right",
+                                  yanchor="bottom", showarrow=False, font={"size": 10},
+                                  row=row, col=1)  # fmt: skip
+        figure.update_yaxes(**scale.axis("amplitude", unit), range=y_range,
                             row=row, col=1)  # fmt: skip
     for k in shown:
         figure.add_vline(x=steady.lines[k].frequency_hz, line_dash="dot", line_width=1,

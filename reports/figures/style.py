@@ -156,7 +156,13 @@ def base_layout(
     carries it), tight margins (room for the panels' own titles with ``panel_titles``), a
     white template, the legend at the right."""
     return {
-        "title": {"text": title, "x": 0.0, "xanchor": "left", "font": {"size": 16}},
+        "title": {
+            "text": title,
+            "x": 0.0,
+            "xref": "paper",
+            "xanchor": "left",
+            "font": {"size": 16},
+        },
         "template": "plotly_white",
         "width": FIGURE_WIDTH_PX,
         "height": height or max(380, 60 + PANEL_HEIGHT_PX * rows),

@@ -4,7 +4,7 @@ model and palette on another scale; ``Results`` is a results file with ``plot``.
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -147,6 +147,10 @@ def test_the_figures_with_a_model_draw_its_orders_and_modes(measured, driveline)
     span = speed_range(measured)
     assert span == (RPM.min(), RPM.max())
     with_modes = [m for m in modes(driveline) if m.frequency_hz > 0]
+    model_only = maps.campbell(excitation_orders(driveline), natural,
+                               campbell(driveline, with_modes, rpm_range=span), span)  # fmt: skip
+    _same(plots.campbell(measured=False), model_only)
+    # this file's resonances over it: all three channels peak at 1650 rpm, 55 Hz (marked once)
     _same(
         plots.campbell(),
         maps.campbell(
@@ -154,6 +158,7 @@ def test_the_figures_with_a_model_draw_its_orders_and_modes(measured, driveline)
             natural,
             campbell(driveline, with_modes, rpm_range=span),
             span,
+            measured=[(1650, 55.0)],
         ),
     )
 
@@ -167,6 +172,19 @@ def test_the_model_as_a_name_or_a_description(measured, driveline):
           Plots(measured, model=driveline).order_map("enc_out"))  # fmt: skip
     _same(Plots(measured).campbell(model=driveline), by_name.campbell())
     assert Plots(measured).natural_hz("paper-2020") == by_name.natural_hz()
+
+
+def test_the_campbell_diagram_marks_the_resonances_not_at_an_edge(measured, driveline):
+    """Every channel's RMS-curve peaks, each (rpm, Hz) once, those at a sweep's edge left out."""
+    enc = measured.stations["enc_out"]
+    (peak,) = enc.peaks
+    second = replace(peak, rpm=2210.4, frequency_hz=73.68)
+    edge = replace(peak, rpm=2990.0, frequency_hz=99.7, at_edge=True)
+    stations = {**measured.stations, "enc_out": replace(enc, peaks=[peak, second, edge])}
+    figure = Plots(replace(measured, stations=stations), model=driveline).campbell()
+    (marks,) = [t for t in figure.data if t.name == "measured resonances"]
+    assert list(zip(marks.x, marks.y, strict=True)) == [(1650, 55.0), (2210, 73.7)]
+    assert marks.mode == "markers"
 
 
 def test_a_campbell_diagram_needs_a_model(measured):
@@ -204,8 +222,8 @@ def test_with_scale_keeps_the_model_and_the_colours(measured, driveline):
     db = plots.with_scale("db", 1e-3)
     assert db.scale == Scale("db", 1e-3) and plots.scale == Scale("log")
     assert db.model is driveline and db.palette is plots.palette and db.results is measured
-    assert db.rms().layout.yaxis.title.text == "RMS angle (dB re 0.001 rad)"
-    assert plots.rms().layout.yaxis.title.text == "RMS angle (rad)"
+    assert db.rms().layout.yaxis.title.text == "overall RMS angle (dB re 0.001 rad)"
+    assert plots.rms().layout.yaxis.title.text == "overall RMS angle (rad)"
     _same(db.bode("enc_out"), cuts.bode(measured.stations["enc_out"], Scale("db", 1e-3)))
     with pytest.raises(ValueError, match="scale must be one of"):
         plots.with_scale("decibel")

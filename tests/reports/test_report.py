@@ -5,6 +5,7 @@ figures as the page, empty sections saying why, options and refusals."""
 from __future__ import annotations
 
 import html
+import math
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -63,7 +64,7 @@ def test_report_is_self_contained_with_summary_first_and_provenance_last(small):
         for ext in ("png", "svg"):
             assert (small.parent / "report_figures" / f"{key}.{ext}").stat().st_size > 1000
     assert "td2-200: enc_rear_axle_input" in text  # the family figure's trace
-    assert "SHA-256" in text and "assumption:" in text
+    assert "SHA-256" in text and "the model&#39;s assumptions" in text
 
 
 def test_the_summary_judges_each_resonance_against_the_acceptance_tolerance(small):
@@ -71,7 +72,7 @@ def test_the_summary_judges_each_resonance_against_the_acceptance_tolerance(smal
     summary = text.split('<section id="summary">', 1)[1].split("</section>", 1)[0]
     # the support curves' offsets are -4.9, -4.3 and +5.7 %: all within +-10 %
     assert summary.count('<tr class="pass">') == 3 and 'class="fail"' not in summary
-    assert "3 of 3 matched resonances within \u00b110 %" in summary
+    assert "ACCEPTED at \u00b110 % in frequency: 3 of 3 matched resonances within" in summary
     for error in ("-4.86", "-4.31", "+5.66"):
         assert error in summary
 
@@ -235,3 +236,25 @@ def test_the_static_figures_are_the_figures_of_the_page(demo, demo_page):
                 f"{figure.div_id}: {traces} traces in the svg, {figure.trace_count} drawn"
             )
     assert differ == []
+
+
+def test_the_demo_summary_lists_the_resonances_the_model_lacks(demo):
+    text = html.unescape(demo.report_path.read_text())
+    summary = text.split('<section id="summary">', 1)[1].split("</section>", 1)[0]
+    assert "NOT ACCEPTED at \u00b15 % in frequency" in summary
+    lone = [u for u in demo.comparison.unmatched if u["side"] == "measured"]
+    assert lone and summary.count("no model partner") == len(lone)
+    for u in lone:
+        assert f"{u['frequency_hz']:.2f}" in summary
+    # every matched resonance with its amplitude ratio in dB and its curves' correlation
+    for m in demo.comparison.modes:
+        assert f"{20 * math.log10(m.amplitude_ratio):+.1f}" in summary
+
+
+def test_numbers_are_right_aligned_and_text_left(small):
+    text = small.read_text()
+    summary = text.split('<section id="summary">', 1)[1].split("</section>", 1)[0]
+    row = re.search(r'<tr class="pass">(.*?)</tr>', summary).group(1)
+    cells = re.findall(r"<td( class=\"num\")?>([^<]*)</td>", row)
+    assert [bool(numeric) for numeric, _ in cells[:5]] == [False, False, False, True, True]
+    assert cells[1][1] == "rear_axle_input" and float(cells[4][1]) == pytest.approx(35.0, abs=0.1)

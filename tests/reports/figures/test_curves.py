@@ -78,8 +78,13 @@ def test_overlay_one_panel_per_pair_one_colour_per_station(read_mixed, kind):
         np.testing.assert_allclose(measured_trace.y, scale.values(pair.measured.rms))
         np.testing.assert_allclose(model_trace.y, scale.values(pair.simulated.rms))
         # the resonances of both marked in the panel
-        markers = [t for t in figure.data if t.yaxis == measured_trace.yaxis and t.mode != "lines"]
+        markers = [t for t in figure.data if t.yaxis == measured_trace.yaxis
+                   and t.mode == "markers+text"]  # fmt: skip
         assert sorted(t.name for t in markers) == ["measured resonances", "model resonances"]
+        assert not any(t.showlegend for t in markers)  # one grey key per symbol instead
+    keys = [t for t in figure.data if t.mode == "markers"]
+    assert [t.name for t in keys] == ["measured resonances", "model resonances"]
+    assert {t.marker.color for t in keys} == {"#666666"}
     # no two stations share a colour
     assert len(set(colours.values())) == len(colours) == 3
     assert figure.layout["xaxis" + str(len(pairs))].title.text == RPM_TITLE
@@ -88,11 +93,43 @@ def test_overlay_one_panel_per_pair_one_colour_per_station(read_mixed, kind):
 def test_overlay_marks_the_resonances_with_their_frequencies(pair):
     measured, simulated = (read_results(p) for p in pair)
     figure = overlay(compare(measured, simulated), Scale("log"), Palette())
-    (marks,) = [t for t in figure.data if t.name == "measured resonances"]
+    (marks,) = [t for t in figure.data if t.name == "measured resonances" and t.text]
     assert [float(text.split()[0]) for text in marks.text] == pytest.approx(
         list(MEASURED_HZ), abs=0.1
     )
-    assert figure.layout.yaxis.title.text == "RMS angle (rad)"
+    assert figure.layout.yaxis.title.text == "overall RMS angle (rad)"
+
+
+@pytest.mark.parametrize("kind", ["log", "db"])
+def test_overlay_legend_keys_labels_and_headroom(pair, kind):
+    """Two grey legend-only keys stand for the marker symbols (the markers themselves are not
+    in the legend); model labels below their markers, measured above; a log panel has 0.35
+    decade above and below its curves, a dB panel its own range."""
+    measured, simulated = (read_results(p) for p in pair)
+    comparison = compare(measured, simulated)
+    figure = overlay(comparison, Scale(kind, reference=1e-6), Palette())
+    keys = [t for t in figure.data if t.mode == "markers"]
+    assert [(t.name, t.marker.symbol) for t in keys] == [
+        ("measured resonances", "circle"),
+        ("model resonances", "diamond-open"),
+    ]
+    for key in keys:
+        assert list(key.x) == [None] and list(key.y) == [None]  # draws nothing
+        assert key.showlegend is not False and key.legendgroup == key.name
+    in_legend = [t.name for t in figure.data if t.showlegend is not False]
+    assert in_legend.count("measured resonances") == in_legend.count("model resonances") == 1
+    (measured_marks,) = [t for t in figure.data if t.name == "measured resonances" and t.text]
+    (model_marks,) = [t for t in figure.data if t.name == "model resonances" and t.text]
+    assert measured_marks.textposition == "top center"
+    assert model_marks.textposition == "bottom center"
+    (shown,) = comparison.pairs
+    if kind == "log":
+        values = np.concatenate([shown.measured.rms, shown.simulated.rms])
+        values = values[np.isfinite(values) & (values > 0)]
+        low, high = np.log10(values.min()), np.log10(values.max())
+        assert list(figure.layout.yaxis.range) == pytest.approx([low - 0.35, high + 0.35])
+    else:
+        assert figure.layout.yaxis.range is None
 
 
 def test_measured_rms_never_puts_two_units_on_one_axis(read_mixed):
@@ -128,10 +165,10 @@ def test_model_rms_draws_every_station_of_the_quantity(read_mixed):
     assert [t.name for t in figure.data] == stations
     assert all(t.line.color == palette[t.name] for t in figure.data)
     assert len({t.line.color for t in figure.data}) == len(stations)
-    assert figure.layout.yaxis.title.text == "RMS angle (rad)"
+    assert figure.layout.yaxis.title.text == "overall RMS angle (rad)"
     assert figure.layout.xaxis.title.text == RPM_TITLE
     velocity = model_rms(simulated, Scale("db", 1e-2), palette, quantity="angular_velocity")
-    assert velocity.layout.yaxis.title.text == "RMS angular velocity (dB re 0.01 rad/s)"
+    assert velocity.layout.yaxis.title.text == "overall RMS angular velocity (dB re 0.01 rad/s)"
     assert "angular velocity" in velocity.layout.title.text
 
 
@@ -153,26 +190,27 @@ def runs(tmp_path):
     return found
 
 
-def _luminance(colour: str) -> float:
-    r, g, b = (float(v) for v in colour.removeprefix("rgb(").removesuffix(")").split(","))
-    return 0.2126 * r + 0.7152 * g + 0.0722 * b
-
-
-def test_family_one_trace_per_run_in_sequential_colours(runs):
+def test_family_one_trace_per_run_in_distinct_colours(runs):
     figure = family(runs, "transmission_output", Scale("log"))
     panels = _by_axis(figure)
     assert len(panels) == 2  # rad and m/s^2 apart
+    run_colours = Palette(["run 0", "run 1", "run 2"])
     for traces in panels.values():
         assert [t.name.split(":")[0] for t in traces] == ["td-0", "td-1", "td-2"]
         channel = {t.name.split(": ")[1] for t in traces}
         assert len(channel) == 1  # one curve per run in each panel
-        unit = "rad" if channel == {"enc_out"} else "m/s^2"
-        assert _axis(figure, traces[0]).title.text.endswith(f"({unit})")
-        # the runs in order along a sequential scale: lighter and lighter
-        lightness = [_luminance(t.line.color) for t in traces]
-        assert lightness == sorted(lightness) and len(set(lightness)) == 3
+        quantity, unit = ("angle", "rad") if channel == {"enc_out"} else ("acceleration", "m/s^2")
+        assert _axis(figure, traces[0]).title.text == f"overall RMS {quantity} ({unit})"
+        # one colour per run, the same in every panel, no two runs alike
+        colours = [t.line.color for t in traces]
+        assert colours == [run_colours[f"run {k}"] for k in range(3)]
+        assert len(set(colours)) == 3
     for run, trace in zip(runs, next(iter(panels.values())), strict=True):
         np.testing.assert_allclose(trace.y, run.stations["enc_out"].rms)
+    assert [a.text for a in figure.layout.annotations] == [
+        "overall RMS angle (rad)",
+        "overall RMS acceleration (m/s^2)",
+    ]
     assert "over 3 runs" in figure.layout.title.text
 
 
@@ -200,3 +238,6 @@ def test_speed_profile_shades_each_sweep():
     assert [a.text for a in figure.layout.annotations] == ["sweep 1 (up)", "sweep 2 (down)"]
     assert figure.layout.xaxis.title.text == "time (s)"
     assert figure.layout.yaxis.title.text == RPM_TITLE
+    # one trace, named in the title: no legend
+    assert figure.layout.showlegend is False
+    assert "(enc_input)" in figure.layout.title.text

@@ -1,5 +1,7 @@
-"""Order cuts: Bode (magnitude and unwrapped phase in degrees, one trace each per order and
-sweep, coast-downs dashed) and Nyquist on a single-degree-of-freedom cut with known answers."""
+"""Order cuts: Bode (magnitude and phase in degrees, one trace each per order and sweep,
+coast-downs dashed; the phase unwrapped where it turns at most MAX_BODE_TURNS, wrapped and drawn
+as points where it drifts from block to block) and Nyquist on a single-degree-of-freedom cut
+with known answers (noise spikes weaker than NYQUIST_MIN_SHARE draw no panel)."""
 
 from __future__ import annotations
 
@@ -12,9 +14,12 @@ from torsionlab.processing.peaks import Resonance
 from torsionlab.processing.results import OrderCut, StationCurve, SweepCurves
 from torsionlab.processing.sweeps import Sweep
 from torsionlab.reports.figures.cuts import (
+    MAX_BODE_TURNS,
     MAX_PHASE_TURNS,
+    NYQUIST_MIN_SHARE,
     NYQUIST_SPAN,
     bode,
+    bode_phase,
     nyquist,
     nyquist_resonances,
     phase_turns,
@@ -26,8 +31,9 @@ DOWN = Sweep(1, "down", 25.0, 45.0, 3000.0, 1000.0)
 
 
 def _ramp(rpm: np.ndarray, order: float) -> np.ndarray:
-    """A phase falling through many turns over the sweep, rad (unwrapped)."""
-    return -0.01 * order * (rpm - 1000.0)
+    """A phase falling over the 2000-rpm sweep by 0.76 turn (order 2) or 1.53 turns (order 4),
+    rad (unwrapped): stored wrapped it jumps, and it turns less than MAX_BODE_TURNS."""
+    return -0.0012 * order * (rpm - 1000.0)
 
 
 def _cut(order: float, sweep: Sweep) -> OrderCut:
@@ -80,21 +86,66 @@ def _cuts(curve: StationCurve) -> list[OrderCut]:
 
 def test_bode_phase_is_unwrapped_in_degrees():
     curve = _station()
-    _, phase = _rows(bode(curve, Scale("log")))
+    figure = bode(curve, Scale("log"))
+    _, phase = _rows(figure)
     for trace, cut in zip(phase, _cuts(curve), strict=True):
         assert np.ptp(cut.phase) > 6.0 and np.abs(np.diff(cut.phase)).max() > np.pi  # wraps
+        assert np.ptp(_ramp(cut.rpm, cut.order)) < MAX_BODE_TURNS * 2 * np.pi
+        assert trace.mode == "lines"
         drawn = np.asarray(trace.y)
         assert np.abs(np.diff(drawn)).max() < 90.0  # continuous: no 360-degree jumps
         # the ramp itself, from the first block's phase on (whole turns apart at most)
         turns = (drawn - np.degrees(_ramp(cut.rpm, cut.order))) / 360.0
         np.testing.assert_allclose(turns, np.round(turns[0]), atol=1e-9)
         assert -180.0 < drawn[0] <= 180.0
+    assert "drifts" not in figure.layout.title.text
 
 
 def test_bode_of_a_run_without_sweeps_draws_the_whole_cuts():
     magnitude, phase = _rows(bode(_station(sweeps=False), Scale("linear")))
     assert [t.name for t in magnitude] == [t.name for t in phase] == ["order 2", "order 4"]
     assert {t.line.dash for t in magnitude} == {"solid"}
+
+
+def _drifting(order: float, sweep: Sweep) -> OrderCut:
+    """A cut whose phase advances by 0.6 turn from each block to the next (an order not held
+    to an angle: no unwrapping can follow it)."""
+    held = _cut(order, sweep)
+    advance = 0.1 + 2 * np.pi * 0.6 * np.arange(held.rpm.size)
+    return replace(held, phase=np.angle(np.exp(1j * advance)))
+
+
+def test_a_drifting_phase_is_wrapped_and_drawn_as_points():
+    drifting = _drifting(2.0, UP)
+    # unwrapped, 0.6 turn a block reads as 0.4 turn back: 80 turns over the sweep
+    assert np.ptp(np.unwrap(drifting.phase)) / (2 * np.pi) == pytest.approx(0.4 * 200)
+    degrees, held = bode_phase(drifting)
+    assert not held
+    np.testing.assert_allclose(degrees, np.degrees(drifting.phase), atol=1e-9)
+    assert np.all((degrees > -180.0) & (degrees <= 180.0))
+    # in the figure: the drifting order as points, the held one a line; the title says why
+    curve = replace(_station(sweeps=False), cuts={2.0: drifting, 4.0: _cut(4.0, UP)})
+    figure = bode(curve, Scale("log"))
+    magnitude, phase = _rows(figure)
+    assert [t.name for t in phase] == ["order 2", "order 4"]
+    assert [t.mode for t in phase] == ["markers", "lines"]
+    assert [t.mode for t in magnitude] == ["lines", "lines"]
+    np.testing.assert_allclose(phase[0].y, degrees)
+    assert "the phase drifts from block to block" in figure.layout.title.text
+    # a run whose every cut holds its phase says nothing of it
+    assert "drifts" not in bode(_station(sweeps=False), Scale("log")).layout.title.text
+
+
+@pytest.mark.parametrize(("turns", "held"), [(0.5, True), (1.9, True), (2.1, False)])
+def test_the_phase_is_unwrapped_up_to_max_bode_turns(turns, held):
+    rpm = np.linspace(1000.0, 3000.0, 201)
+    falling = -2 * np.pi * turns * (rpm - 1000.0) / 2000.0 + 1.0
+    cut = OrderCut(2.0, np.linspace(0.0, 20.0, rpm.size), rpm, np.ones(rpm.size),
+                   np.angle(np.exp(1j * falling)))  # fmt: skip
+    degrees, unwrapped = bode_phase(cut)
+    assert MAX_BODE_TURNS == 2.0 and unwrapped is held
+    expected = falling if held else np.angle(np.exp(1j * falling))
+    np.testing.assert_allclose(degrees, np.degrees(expected), atol=1e-9)
 
 
 FN_HZ = 50.0
@@ -151,6 +202,7 @@ def test_nyquist_of_a_single_mode(zeta, damping, span):
     assert figure.layout.yaxis.scaleanchor == "x" and figure.layout.yaxis.scaleratio == 1
     assert figure.layout.xaxis.title.text == "real (rad)"
     assert figure.layout.yaxis.title.text == "imaginary (rad)"
+    assert figure.layout.xaxis.exponentformat == figure.layout.yaxis.exponentformat == "power"
 
 
 def test_the_span_follows_three_damping_ratios():
@@ -175,6 +227,23 @@ def test_one_panel_per_resonance():
         assert np.abs(np.asarray(trace.marker.color) - peak.rpm).max() <= NYQUIST_SPAN * peak.rpm
     assert figure.layout.yaxis2.scaleanchor == "x2"
     assert sum(bool(t.showlegend) for t in figure.data if t.name == "resonance") == 1
+
+
+def test_a_resonance_keeps_its_half_turn_unwrapped():
+    """A mode turns the phase by half a turn: the Bode phase holds it, unwrapped, even where
+    the stored phase wraps through 180 degrees."""
+    curve = _sdof(0.01, 0.01)
+    stored = np.angle(np.exp(1j * (curve.order_phase - 2.0)))  # from -2 rad down past -pi
+    assert np.abs(np.diff(stored)).max() > np.pi  # stored, it jumps by a turn
+    cut = OrderCut(ORDER, np.arange(stored.size, dtype=float), curve.order_rpm,
+                   curve.order_magnitude, stored)  # fmt: skip
+    degrees, held = bode_phase(cut)
+    assert held
+    # the mode's own phase, from the first block's stored angle on (whole turns apart)
+    turns = (degrees - np.degrees(curve.order_phase - 2.0)) / 360.0
+    np.testing.assert_allclose(turns, np.round(turns[0]), atol=1e-9)
+    assert np.abs(np.diff(degrees)).max() < 90.0
+    assert 170.0 < np.ptp(degrees) < 180.0  # a half turn
 
 
 def test_a_single_mode_turns_the_phase_by_half_a_turn():
@@ -217,3 +286,22 @@ def test_nyquist_draws_the_most_prominent_resonances_only():
     assert NYQUIST_PANELS == 3
     assert [p.prominence for p in kept] == [3.0, 4.0, 5.0]
     assert [p.rpm for p in kept] == sorted(p.rpm for p in kept)
+
+
+def test_a_weak_spike_draws_no_nyquist_panel():
+    """A resonance less prominent than NYQUIST_MIN_SHARE x the channel's strongest is left out
+    (a noise spike of the cut); one just as prominent is kept."""
+    (main,) = _sdof(0.02).order_peaks
+    strong = replace(main, prominence=1.0)
+    weak = Resonance(1300.0, ORDER * 1300 / 60, 0.09, 0.09, None)
+    share = Resonance(1800.0, ORDER * 1800 / 60, 0.1, NYQUIST_MIN_SHARE * 1.0, None)
+    assert NYQUIST_MIN_SHARE == 0.1
+    curve = _sdof(0.02, peaks=[weak, strong, share])
+    assert nyquist_resonances(curve) == [strong, share]
+    figure = nyquist(curve)
+    assert [a.text for a in figure.layout.annotations] == [
+        f"{main.frequency_hz:.1f} Hz at {main.rpm:.0f} rpm",
+        "60.0 Hz at 1800 rpm",
+    ]
+    # the weak spike alone is drawn: it is the strongest there is
+    assert nyquist_resonances(_sdof(0.02, peaks=[weak])) == [weak]

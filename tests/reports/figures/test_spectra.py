@@ -1,8 +1,11 @@
 """Fixed-speed spectra: label rows never overlap (any positions and widths), the noise floor is
-the band's median, and a simulated spectrum (numerical noise of 1e-15 and a few lines) is drawn
-down to DISPLAY_RANGE_DB below its largest line, every line once and labelled once."""
+the band's median (drawn where the amplitude axis holds it, else said in its panel), and a
+simulated spectrum (numerical noise of 1e-15 and a few lines) is drawn down to DISPLAY_RANGE_DB
+below its largest line, every line once and labelled once."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -105,6 +108,17 @@ def simulated_steady():
     return SteadyResult(SteadySegment(10.0, 20.0, 1500.0), LINES, found, UNITS)
 
 
+@pytest.fixture
+def measured_steady(simulated_steady):
+    """The same lines over a measurement's noise: 0.5e-3 to 2e-3 times each channel's largest
+    line (a floor some 58 dB down, inside the amplitude axis)."""
+    spectra = {}
+    for name, (f, amplitude) in simulated_steady.spectra.items():
+        noise = amplitude < 1e-12
+        spectra[name] = (f, np.where(noise, amplitude * 1e12 * PEAKS[name], amplitude))
+    return replace(simulated_steady, spectra=spectra)
+
+
 def _panels(figure):
     """Each channel's panel: name -> (its spectrum trace, its y axis's layout name)."""
     found = {}
@@ -148,16 +162,41 @@ def test_a_simulated_spectrum(simulated_steady, kind):
     assert list(bottom.range) == pytest.approx([0.0, 1.25 * 150.0])
 
 
-def test_the_noise_floor_is_drawn_at_the_median(simulated_steady):
-    figure = spectrum(simulated_steady, "t", Scale("log"), Palette())
+def test_the_noise_floor_is_drawn_at_the_median(measured_steady):
+    figure = spectrum(measured_steady, "t", Scale("log"), Palette())
     floors = [t for t in figure.data if t.name == "noise floor (median)"]
     assert len(floors) == len(UNITS)
     assert sum(bool(t.showlegend) for t in floors) == 1  # one legend entry for all panels
-    f, amplitude = simulated_steady.spectra["acc_gearbox"]
+    assert {t.line.dash for t in floors} == {"dashdot"}
+    f, amplitude = measured_steady.spectra["acc_gearbox"]
     (floor,) = [t for t in floors if t.yaxis == _panels(figure)["acc_gearbox"][0].yaxis]
     expected = noise_floor(f, amplitude, 1.25 * 150.0)
     assert list(floor.y) == pytest.approx([expected, expected])
-    assert 0.5e-15 <= expected <= 2e-15
+    assert 0.5e-3 * 0.4 <= expected <= 2e-3 * 0.4
+    assert list(floor.x) == pytest.approx([0.0, 1.25 * 150.0])
+    # inside the axis: the axis reaches a decade under the floor
+    assert figure.layout[_panels(figure)["acc_gearbox"][1]].range[0] == pytest.approx(
+        np.log10(expected / 10)
+    )
+    assert not [a for a in figure.layout.annotations if "noise floor" in a.text]
+
+
+@pytest.mark.parametrize("kind", ["log", "db"])
+def test_a_noise_floor_below_the_axis_is_said_in_its_panel(simulated_steady, kind):
+    """Numerical noise (1e-15) lies far below the axis (DISPLAY_RANGE_DB under the largest
+    line): no line for it, a note in the panel's lower right corner with its value."""
+    figure = spectrum(simulated_steady, "t", Scale(kind, reference=1e-6), Palette())
+    assert not [t for t in figure.data if t.name == "noise floor (median)"]
+    notes = {a.text: a for a in figure.layout.annotations if "noise floor" in a.text}
+    assert len(notes) == len(UNITS)
+    for name, (trace, _) in _panels(figure).items():
+        f, amplitude = simulated_steady.spectra[name]
+        floor = noise_floor(f, amplitude, 1.25 * 150.0)
+        assert 0.5e-15 <= floor <= 2e-15
+        note = notes[f"noise floor (median) {floor:.2g} {UNITS[name]}: below the axis"]
+        # in this channel's panel, at its lower right corner
+        assert (note.xref, note.yref) == (f"{trace.xaxis} domain", f"{trace.yaxis} domain")
+        assert (note.x, note.y, note.xanchor, note.yanchor) == (1, 0, "right", "bottom")
 
 
 def test_every_line_is_drawn_in_every_panel_and_labelled_once(simulated_steady):
