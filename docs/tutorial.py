@@ -149,7 +149,8 @@ print(f"resonances of {channel} (Hz): " + ", ".join(f"{f:.1f}" for f in resonanc
 # spectrum, or take the largest order of every bin to see where the channel is loudest.
 # Its orders are those of the input shaft; this encoder's shaft turns slower than the input
 # (through the transmission), so the map's order lines are closer than the processing's
-# block of revolutions alone would give, and order 2 may fall between two of them.
+# block of revolutions alone would give, and order 2 may fall between two of them: the map
+# spreads it over both, while the order cuts (`order_cuts`) evaluate it at order 2 itself.
 
 # %%
 order_map = results.order_map(channel)

@@ -153,10 +153,12 @@ class OrderSpectra:
     start_angle : numpy.ndarray or None
         Shaft angle of each block's first sample, rad (when the samples' angles were
         given): what :meth:`phase` refers to.
-    phase_lines : numpy.ndarray
-        Indices of the order lines whose phase was kept (see :meth:`phase`).
+    tracked_orders : numpy.ndarray
+        The orders evaluated exactly in every block (see :meth:`phase`, :meth:`tracked`).
     phases : numpy.ndarray or None
-        (blocks, phase_lines) phases, rad.
+        (blocks, tracked_orders) phases, rad.
+    tracked_magnitude : numpy.ndarray or None
+        (blocks, tracked_orders) magnitudes, scaled as ``magnitude``.
     """
 
     orders: np.ndarray
@@ -165,8 +167,17 @@ class OrderSpectra:
     scaling: str
     t: np.ndarray | None = None
     start_angle: np.ndarray | None = None
-    phase_lines: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))
+    tracked_orders: np.ndarray = field(default_factory=lambda: np.empty(0))
     phases: np.ndarray | None = field(default=None, repr=False)
+    tracked_magnitude: np.ndarray | None = field(default=None, repr=False)
+
+    def _tracked(self, order: float) -> int:
+        kept = np.flatnonzero(np.isclose(self.tracked_orders, order, rtol=0, atol=1e-9))
+        if self.phases is None or not kept.size:
+            raise ValueError(
+                f"no phase kept for order {order:g} (order_spectra(angle=, phase_orders=))"
+            )
+        return int(kept[0])
 
     def phase(self, order: float) -> np.ndarray:
         """Phase of one order in every block, rad in (-pi, pi]: the block's order ``o``
@@ -177,14 +188,16 @@ class OrderSpectra:
         ------
         ValueError
             If the spectra were made without the samples' angles, or without this order
-            among ``phase_orders``.
+            among ``phase_orders`` (every line of the spectra when those were not given).
         """
-        kept = np.flatnonzero(self.phase_lines == self.line(order))
-        if self.phases is None or not kept.size:
-            raise ValueError(
-                f"no phase kept for order {order:g} (order_spectra(angle=, phase_orders=))"
-            )
-        return self.phases[:, int(kept[0])]
+        return self.phases[:, self._tracked(order)]  # type: ignore[index]
+
+    def tracked(self, order: float) -> np.ndarray:
+        """Magnitude of one of the ``phase_orders`` in every block, evaluated at that very
+        order (not the nearest line: no scalloping loss for an order between the lines)."""
+        index = self._tracked(order)
+        assert self.tracked_magnitude is not None
+        return self.tracked_magnitude[:, index]
 
     def line(self, order: float) -> int:
         """Index of the order line nearest ``order``."""
@@ -227,9 +240,13 @@ def order_spectra(
         Time of each sample (s); the blocks' times (of their middle samples).
     angle : numpy.ndarray, optional
         Shaft angle of each sample (rad); the phase of the ``phase_orders`` (every order
-        when empty) in every block.
+        line when empty) in every block.
     phase_orders : sequence of float
-        The orders whose phase is kept.
+        The orders whose phase and magnitude are kept, each evaluated at that very order
+        (the windowed block's Fourier sum there): an order between the lines, such as the
+        input's order 2 on a shaft turning 1/1.35 as fast (order 2.7, between 2.625 and
+        2.75 of 8-revolution blocks), keeps its whole amplitude and a phase held to the
+        shaft angle.
     """
     samples_per_rev = positive_int("samples_per_rev", samples_per_rev)
     revolutions = positive_int("revolutions", revolutions)
@@ -252,17 +269,21 @@ def order_spectra(
     if scaling == "rms":
         spectrum[:, 1:] /= np.sqrt(2.0)
     orders = np.arange(spectrum.shape[1]) / revolutions
-    start_angle = phases = None
-    lines = np.empty(0, np.int64)
+    start_angle = phases = tracked_magnitude = None
+    tracked_orders = np.empty(0)
     if angle is not None:
         start_angle = np.asarray(angle, dtype=np.float64)[starts]
-        if phase_orders:
-            lines = np.array([int(np.argmin(np.abs(orders - o))) for o in phase_orders])
-        else:
-            lines = np.arange(orders.size)
-        # bin k of a block starting at angle a0 holds exp(i (o a0 + phase)), o = orders[k]
-        turn = np.exp(-1j * np.outer(start_angle, orders[lines]))
-        phases = np.angle(complex_spectrum[:, lines] * turn)
+        if phase_orders:  # the Fourier sum of each windowed block at each order itself
+            tracked_orders = np.asarray(phase_orders, dtype=np.float64)
+            values = _fourier_sums(blocks, complex_spectrum, tracked_orders, revolutions)
+            tracked_magnitude = np.abs(values) * (2.0 / window.sum())
+            tracked_magnitude[:, tracked_orders == 0] /= 2.0
+            if scaling == "rms":
+                tracked_magnitude[:, tracked_orders != 0] /= np.sqrt(2.0)
+        else:  # every line: the FFT's bins are those sums
+            tracked_orders, values, tracked_magnitude = orders, complex_spectrum, spectrum
+        # the sum at order o of a block starting at angle a0 holds exp(i (o a0 + phase))
+        phases = np.angle(values * np.exp(-1j * np.outer(start_angle, tracked_orders)))
     return OrderSpectra(
         orders,
         _block_means(rpm, starts, n),
@@ -270,9 +291,27 @@ def order_spectra(
         scaling,
         t=None if t is None else np.asarray(t, dtype=np.float64)[starts + n // 2],
         start_angle=start_angle,
-        phase_lines=lines,
+        tracked_orders=tracked_orders,
         phases=phases,
+        tracked_magnitude=tracked_magnitude,
     )
+
+
+def _fourier_sums(
+    blocks: np.ndarray, spectrum: np.ndarray, orders: np.ndarray, revolutions: int
+) -> np.ndarray:
+    """(blocks, orders) Fourier sums of the windowed ``blocks`` at ``orders`` (of the shaft;
+    ``revolutions`` per block): an order on a line is that bin of their FFT ``spectrum``, one
+    between the lines the sum itself (two real matrix products)."""
+    values = np.empty((blocks.shape[0], orders.size), complex)
+    bins = orders * revolutions
+    on_line = np.abs(bins - np.round(bins)) < 1e-9
+    values[:, on_line] = spectrum[:, np.round(bins[on_line]).astype(np.int64)]
+    if not on_line.all():
+        # exp(-i 2 pi k m / n) at a fractional bin k over the block's samples m
+        phase = 2 * np.pi * np.outer(np.arange(blocks.shape[1]) / blocks.shape[1], bins[~on_line])
+        values[:, ~on_line] = blocks @ np.cos(phase) - 1j * (blocks @ np.sin(phase))
+    return values
 
 
 def _block_means(values: np.ndarray | None, starts: np.ndarray, n: int) -> np.ndarray:

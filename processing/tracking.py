@@ -108,13 +108,12 @@ class OrderTracks:
     ) -> None:  # fmt: skip
         self.angle_to_time = angle_to_time
         self.half_block = np.pi * revolutions  # rad: from a block's first sample to its middle
-        own_orders = np.arange(samples_per_rev * revolutions // 2 + 1) / revolutions
-        shown = own_orders * ratio <= max_order + 1e-9
+        lines = np.arange(samples_per_rev * revolutions // 2 + 1) / revolutions  # this shaft's
+        shown = lines * ratio <= max_order + 1e-9
         low, high = reference.rpm_range
-        self.map = RpmMap(own_orders[shown] * ratio, bin_rpm=bin_rpm, rpm_min=low, rpm_max=high)
+        self.map = RpmMap(lines[shown] * ratio, bin_rpm=bin_rpm, rpm_min=low, rpm_max=high)
         self.orders = tuple(orders)
-        self.lines = [int(np.argmin(np.abs(own_orders * ratio - o))) for o in self.orders]
-        self.own_orders = own_orders[self.lines]  # the cut lines, in this shaft's orders
+        self.own_orders = [o / ratio for o in self.orders]  # the cuts, in this shaft's orders
         self.stream = OrderSpectraStream(
             samples_per_rev=samples_per_rev, revolutions=revolutions,
             phase_orders=tuple(self.own_orders),
@@ -136,13 +135,12 @@ class OrderTracks:
             assert self.angle_to_time is not None, "give t or angle_to_time"
             times = self.angle_to_time(spectra.start_angle + self.half_block)
         self.map.add(spectra.rpm, spectra.magnitude)
-        phases = [spectra.phase(o) for o in self.own_orders]
         self.parts.append(
             (
                 times,
                 spectra.rpm,
-                spectra.magnitude[:, self.lines].copy(),  # not views of the whole spectra
-                np.column_stack(phases),
+                np.column_stack([spectra.tracked(o) for o in self.own_orders]),
+                np.column_stack([spectra.phase(o) for o in self.own_orders]),
             )
         )
 

@@ -301,8 +301,7 @@ class _Report:
             turns = max(cuts.phase_turns(curve, p) for p in curve.order_peaks if not p.at_edge)
             child.notes.append(
                 f"No Nyquist plot: the order {curve.order:g} phase turns {turns:.0f} times "
-                "across its resonances (not held to a fixed shaft angle: the order falls "
-                "between the order lines of this station's blocks, see docs/report.md)."
+                "across its resonances (not held to a fixed shaft angle, see docs/report.md)."
             )
         else:
             child.notes.append(f"The order {curve.order:g} cut has no resonance inside the "

@@ -77,3 +77,36 @@ def test_peak_scaling_and_bad_input():
         )
     with pytest.raises(ProcessingError, match="at least 4 revolutions"):
         order_spectra(y[: spr * 3], samples_per_rev=spr, revolutions=4)
+
+
+def test_an_order_between_the_lines_keeps_its_amplitude_and_a_steady_phase():
+    """The input's order 2 seen on a shaft turning 1/1.35 as fast is order 2.7 of that shaft,
+    between the lines 2.625 and 2.75 of 8-revolution blocks: evaluated at 2.7 itself it keeps
+    its whole amplitude and a phase held to the shaft angle; the nearest line loses to the
+    window's scalloping and its phase turns from block to block."""
+    spr, order, amplitude, phase = 64, 2.7, 1e-3, 0.6
+    angle = 2 * np.pi * np.arange(spr * 200) / spr  # 200 revolutions
+    y = amplitude * np.cos(order * angle + phase)
+    found = order_spectra(y, samples_per_rev=spr, revolutions=8, angle=angle,
+                          phase_orders=[order])  # fmt: skip
+    np.testing.assert_allclose(found.tracked(order), amplitude / np.sqrt(2), rtol=1e-3)
+    np.testing.assert_allclose(found.phase(order), phase, atol=2e-3)
+    # the line's view of it: about 1 dB short (Hann, 0.4 of a line off), a drifting phase
+    line = found.cut(order)
+    assert np.all(line < 0.92 * amplitude / np.sqrt(2))
+    every_line = order_spectra(y, samples_per_rev=spr, revolutions=8, angle=angle)
+    assert np.ptp(np.unwrap(every_line.phase(2.75))) > 2 * np.pi
+
+
+def test_tracked_orders_on_the_lines_are_the_fft_bins():
+    spr = 32
+    angle = 2 * np.pi * np.arange(spr * 64) / spr
+    y = np.cos(2 * angle + 0.3) + 0.5 * np.cos(4 * angle - 1.0)
+    exact = order_spectra(y, samples_per_rev=spr, revolutions=8, angle=angle,
+                          phase_orders=[2.0, 4.0])  # fmt: skip
+    lines = order_spectra(y, samples_per_rev=spr, revolutions=8, angle=angle)
+    for o in (2.0, 4.0):
+        np.testing.assert_allclose(exact.tracked(o), lines.cut(o), rtol=1e-9)
+        np.testing.assert_allclose(exact.phase(o), lines.phase(o), atol=1e-9)
+    with pytest.raises(ValueError, match="no phase kept for order 3"):
+        exact.phase(3.0)
