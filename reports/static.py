@@ -69,9 +69,10 @@ def write_static(
     import kaleido
 
     paths = [folder / f"{key}.{ext}" for key, _ in figures for ext in formats]
+    data = {key: figure.to_dict() for key, figure in figures}  # once for both formats
     specs = [
         {
-            "fig": figure.to_dict(),
+            "fig": data[key],
             "path": folder / f"{key}.{ext}",
             "opts": {
                 "format": ext,
