@@ -19,7 +19,7 @@ from typing import Any
 
 from torsionlab.errors import TorsionlabError
 from torsionlab.model.description import Driveline, load_driveline
-from torsionlab.model.modal import campbell, excitation_orders, modes
+from torsionlab.model.modal import Mode, campbell, excitation_orders, modes
 from torsionlab.processing.results import ResultsFile, StationCurve
 from torsionlab.reports.compare import TOLERANCE, compare
 from torsionlab.reports.figures import curves, cuts, maps, spectra
@@ -32,8 +32,9 @@ def _model(model: Driveline | str | None) -> Driveline | None:
     return load_driveline(model) if isinstance(model, str) else model
 
 
-def _natural_hz(driveline: Driveline) -> list[float]:
-    return [m.frequency_hz for m in modes(driveline) if m.frequency_hz > 0]
+def _vibrating(driveline: Driveline) -> list[Mode]:
+    """A driveline's modes of non-zero frequency."""
+    return [m for m in modes(driveline) if m.frequency_hz > 0]
 
 
 def speed_range(results: ResultsFile) -> tuple[float, float]:
@@ -68,7 +69,7 @@ class Plots:
         self.model = _model(model)
         self.scale = Scale(scale, db_reference)
         self.palette = palette or Palette(sorted({c.station for c in results.stations.values()}))
-        self._natural_hz: list[float] | None = None
+        self._modes: list[Mode] | None = None
 
     def __repr__(self) -> str:
         names = [n for n in dir(self) if not n.startswith("_") and callable(getattr(self, n))]
@@ -102,15 +103,19 @@ class Plots:
         others = excitation_orders(driveline)
         return {**tracked, **{k: v for k, v in others.items() if v not in tracked.values()}}
 
-    def natural_hz(self, model: Driveline | str | None = None) -> list[float]:
-        """The model's non-zero natural frequencies, Hz (none without a model); those of
-        the model given at construction are computed once."""
+    def modes(self, model: Driveline | str | None = None) -> list[Mode]:
+        """The model's modes of non-zero frequency (none without a model); those of the model
+        given at construction are computed once."""
         if model is None and self.model is not None:
-            if self._natural_hz is None:
-                self._natural_hz = _natural_hz(self.model)
-            return self._natural_hz
+            if self._modes is None:
+                self._modes = _vibrating(self.model)
+            return self._modes
         driveline = self._driveline(model)
-        return [] if driveline is None else _natural_hz(driveline)
+        return [] if driveline is None else _vibrating(driveline)
+
+    def natural_hz(self, model: Driveline | str | None = None) -> list[float]:
+        """The model's non-zero natural frequencies, Hz (none without a model)."""
+        return [m.frequency_hz for m in self.modes(model)]
 
     def speed(self) -> Any:
         """The input speed against time with the sweeps."""
@@ -200,7 +205,7 @@ class Plots:
         driveline = self._driveline(model)
         if driveline is None:
             raise TorsionlabError("a Campbell diagram needs a model (model=...)")
-        found = [m for m in modes(driveline) if m.frequency_hz > 0]
+        found = self.modes() if model is None else _vibrating(driveline)
         span = speed_range(self.results)
         crossings = campbell(driveline, found, rpm_range=span)
         points = sorted({(round(p.rpm), round(p.frequency_hz, 1))

@@ -44,7 +44,7 @@ from torsionlab._files import (
     write_text_atomic,
 )
 from torsionlab.model.description import Driveline
-from torsionlab.model.modal import Mode, modes
+from torsionlab.model.modal import Mode
 from torsionlab.processing.results import ResultsFile, StationCurve
 from torsionlab.reports.compare import ACCEPT_PCT, Comparison
 from torsionlab.reports.figures import curves, cuts, maps, spectra
@@ -181,7 +181,7 @@ class _Report:
         self.plots = Plots(measured, model=driveline, scale=self.scale.kind,
                            db_reference=self.scale.reference, palette=palette)  # fmt: skip
         self.palette = palette
-        self.modes: list[Mode] = [m for m in modes(driveline) if m.frequency_hz > 0]
+        self.modes: list[Mode] = self.plots.modes()
 
     # -- sections -------------------------------------------------------------------------
 
