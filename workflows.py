@@ -8,8 +8,9 @@
     A driveline model through a speed sweep into a results file (stepped) or a processed
     run file (run-up) (``torsionlab simulate``).
 
-Nothing here prints: :func:`run_demo` reports its steps to an optional callback, and each
-function returns an object holding the paths it wrote and what it found.
+Nothing here prints: each function reports its progress to an optional ``progress``
+callable (:mod:`torsionlab._progress`: the demo's stages, each with the tasks of its work)
+and returns an object holding the paths it wrote and what it found.
 
 Examples
 --------
@@ -29,7 +30,7 @@ import dataclasses
 import os
 import re
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -38,6 +39,7 @@ from typing import Any, Literal
 import numpy as np
 
 from torsionlab._files import claim_output
+from torsionlab._progress import Progress, Task, track
 from torsionlab._validate import one_of, positive_finite
 from torsionlab.acquisition.acquire import acquire
 from torsionlab.acquisition.benchconfig import BenchConfig, load_bench_config, parse_bench_config
@@ -61,6 +63,7 @@ __all__ = [
     "DEMO_MODEL",
     "DEMO_RPM",
     "DEMO_SPECTRUM_RPM",
+    "DEMO_STAGES",
     "DemoResult",
     "SimulationResult",
     "run_demo",
@@ -159,6 +162,7 @@ def simulate_sweep(
     spectrum_rpm: float | None = DEMO_SPECTRUM_RPM,
     torque_amplitude: float | None = None,
     force: bool = False,
+    progress: Progress | None = None,
 ) -> SimulationResult:
     """Sweep a driveline model through input speeds and write what it does.
 
@@ -181,6 +185,9 @@ def simulate_sweep(
         Replaces the amplitude of the model's input torque harmonic, N m.
     force : bool
         Overwrite an existing ``out``.
+    progress : Progress, optional
+        Receives the progress of the integration (stepped: the spectra's seconds simulated,
+        then the speeds done; runup: its seconds simulated, then its processing).
 
     Returns
     -------
@@ -214,24 +221,27 @@ def simulate_sweep(
         spectra = None
         if spectrum_rpm is not None:  # first: the shorter job, refused before the sweep
             try:
-                found, window = steady_spectra(model, spectrum_rpm, equations=equations)
+                found, window = steady_spectra(
+                    model, spectrum_rpm, equations=equations, progress=progress
+                )
             except ModelError as exc:  # its limits: those of a run-up at that speed
                 if exc.where in ("rpm", "duration_s"):
                     raise ModelError(exc.message, where="spectrum_rpm") from None
                 raise
             spectra = (spectrum_rpm, window, found)
-        sweep = stepped_sweep(model, grid, equations=equations)
+        sweep = stepped_sweep(model, grid, equations=equations, progress=progress)
         path, results = write_sweep(sweep, model, out, spectra=spectra, force=force)
         return SimulationResult(
             path, "stepped", model.name, results, sweep.wall_s, sweep.rhs_evaluations,
             points=int(grid.size), settled=int(sweep.settled.sum()),
         )  # fmt: skip
     simulated = runup(
-        model, rpm_start=float(grid[0]), rpm_stop=float(grid[-1]), duration_s=duration_s
-    )
+        model, rpm_start=float(grid[0]), rpm_stop=float(grid[-1]), duration_s=duration_s,
+        progress=progress,
+    )  # fmt: skip
     path = write_runup(simulated, model, out, force=force)
     try:
-        results = process_run(path)
+        results = process_run(path, progress=progress)
     except BaseException:
         path.unlink(missing_ok=True)  # our own new file: nothing of the user's is lost
         raise
@@ -337,26 +347,52 @@ def _fast(bench: BenchConfig, **options: float) -> BenchConfig:
     return parse_bench_config(text, path=bench.path)
 
 
-class _Steps:
-    """Announces each step to the callback and times it."""
+#: The demo's stages, in order.
+DEMO_STAGES = ("record", "process", "family", "simulate", "compare", "report")
 
-    def __init__(self, progress: Callable[[str], None] | None) -> None:
-        self.progress = progress
+
+#: What the demo's first stage does (the detail its task starts with).
+_RECORDING = f"recording {DEMO_BENCH} from the virtual bench"
+
+
+class _Steps:
+    """Announces each step as the detail of the demo's task, counts and times it."""
+
+    def __init__(self, task: Task) -> None:
+        self.task = task
         self.timings: dict[str, float] = {}
         self._current: tuple[str, float] | None = None
 
     def start(self, name: str, what: str) -> None:
-        self.stop()
-        if self.progress is not None:
-            self.progress(what)
+        self._end()
+        self.task.update(done=len(self.timings), detail=what)  # one report: the next stage
         self._current = (name, time.perf_counter())
 
     def stop(self) -> dict[str, float]:
+        self._end()
+        self.task.update(done=len(self.timings))
+        return self.timings
+
+    def _end(self) -> None:
         if self._current is not None:
             name, started = self._current
             self.timings[name] = time.perf_counter() - started
             self._current = None
-        return self.timings
+
+
+def _record(
+    bench: BenchConfig, path: Path, *, force: bool, progress: Progress | None
+) -> tuple[Path, RecordingStats]:
+    """A run of the demo recorded, the values it holds (samples, edges, frames) counted to
+    ``progress`` (task ``record: <file>``)."""
+    with track(progress, f"record: {path.name}", unit="values") as task:
+
+        def counted(stats: RecordingStats) -> None:
+            task.update(done=stats.samples + stats.edges + stats.frames)
+
+        run_path, recording = acquire(bench, path, force=force, on_progress=counted)
+        counted(recording)
+    return run_path, recording
 
 
 def run_demo(
@@ -364,7 +400,7 @@ def run_demo(
     *,
     force: bool = False,
     sweep_step: float = 10.0,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> DemoResult:
     """Run the built-in default end to end into the folder ``out``.
 
@@ -385,8 +421,11 @@ def run_demo(
         Overwrite the files of an earlier demo.
     sweep_step : float
         Speed step of the model sweep, rpm; at most the sweep's span (2500).
-    progress : callable, optional
-        Called with a line saying what the next step does, before each step.
+    progress : Progress, optional
+        Receives the demo's progress (:mod:`torsionlab._progress`): the task ``demo`` counts
+        the stages of :data:`DEMO_STAGES`, its detail saying what the current one does; the
+        work of each stage (recording, processing, the sweep, the report) reports as its
+        parts.
 
     Returns
     -------
@@ -404,18 +443,25 @@ def run_demo(
     sweep_step = positive_finite("sweep_step", sweep_step)
     if sweep_step > high - low:
         raise ValueError(f"sweep_step={sweep_step!r} must be at most {high - low:g} rpm")
-    steps = _Steps(progress)
+    stages = len(DEMO_STAGES)
+    with track(progress, "demo", total=stages, unit="stages", detail=_RECORDING) as demo:
+        return _run_demo(out, force=force, sweep_step=sweep_step, demo=demo)
 
-    steps.start("record", f"recording {DEMO_BENCH} from the virtual bench")
+
+def _run_demo(out: Path, *, force: bool, sweep_step: float, demo: Task) -> DemoResult:
+    """The stages of :func:`run_demo` (its arguments checked), counted to ``demo``."""
+    low, high = DEMO_RPM
+    steps, inner = _Steps(demo), demo.inner()
+    steps.start("record", _RECORDING)
     with resources.as_file(resources.files("torsionlab") / "examples" / DEMO_BENCH) as path:
         bench = load_bench_config(path)  # and its variants, while the file (and DBC) exist
         others = {t: _fast(bench, torque_amplitude=t) for t in DEMO_FAMILY_NM}
         bench = _fast(bench)
-    run_path, recording = acquire(bench, out / "run.h5", force=force)
+    run_path, recording = _record(bench, out / "run.h5", force=force, progress=inner)
     run_summary = inspect_run(run_path)
 
     steps.start("process", f"processing {run_path}")
-    results = process_run(run_path)
+    results = process_run(run_path, progress=inner)
     results_path = write_results(results, out / "results.h5", force=force)
 
     torques = ", ".join(f"{t:g}" for t in DEMO_FAMILY_NM)
@@ -423,17 +469,17 @@ def run_demo(
     family_paths = []
     for torque, config in others.items():
         name = f"{torque:g}Nm"
-        other, _ = acquire(config, out / f"run-{name}.h5", force=force)
-        family_paths.append(
-            write_results(process_run(other), out / f"results-{name}.h5", force=force)
-        )
+        other, _ = _record(config, out / f"run-{name}.h5", force=force, progress=inner)
+        processed = process_run(other, progress=inner)
+        family_paths.append(write_results(processed, out / f"results-{name}.h5", force=force))
 
     grid = np.arange(low, high + sweep_step / 2, sweep_step)
     steps.start("simulate", f"sweeping the {DEMO_MODEL} model at {grid.size} speeds")
     model = load_driveline(DEMO_MODEL)
     simulation = simulate_sweep(
-        model, grid, out / "simulated.h5", spectrum_rpm=DEMO_SPECTRUM_RPM, force=force
-    )
+        model, grid, out / "simulated.h5", spectrum_rpm=DEMO_SPECTRUM_RPM, force=force,
+        progress=inner,
+    )  # fmt: skip
 
     steps.start("compare", "comparing the measurement with the model")
     measured, simulated = read_results(results_path), read_results(simulation.path)
@@ -445,7 +491,7 @@ def run_demo(
     family = [read_results(p) for p in family_paths]
     report_path, figures = write_report(
         measured, simulated, comparison, model, out / "report.html", family=family,
-        options=ReportOptions(static=static), force=force,
+        options=ReportOptions(static=static), force=force, progress=inner,
     )  # fmt: skip
     return DemoResult(
         out=out,

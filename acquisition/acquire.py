@@ -11,6 +11,12 @@ with everything up to that flush and a
 :class:`~torsionlab.acquisition.runfile.writer.DiskFullError` says what it keeps:
 ``disk full: recording stopped at 3.5 s; the run keeps 0.0-3.5 s (c.h5)``. A recording
 is refused at the start when the room left cannot hold :data:`MIN_RECORD_S` of its data.
+
+With a speed trigger (the configuration's ``[trigger]``,
+:mod:`~torsionlab.acquisition.trigger`) the run file holds what the trigger let through,
+from ``pre_s`` before its opening to ``post_s`` after its stop condition, and the recording
+ends when the trigger has closed: one trigger, one run. A trigger that never opened leaves
+no file: ``the trigger never opened (input stayed at 800-950 rpm); no run file is written``.
 """
 
 from __future__ import annotations
@@ -23,10 +29,12 @@ from pathlib import Path
 
 from torsionlab._attrs import utc_text
 from torsionlab.acquisition.benchconfig import BenchConfig
+from torsionlab.acquisition.channels import EncoderChannel
 from torsionlab.acquisition.recorder import Recorder, RecordingStats, Sink
 from torsionlab.acquisition.runfile.writer import DiskFullError, RunWriter
 from torsionlab.acquisition.sources import Source, open_source
-from torsionlab.errors import ConfigError
+from torsionlab.acquisition.trigger import speed_trigger
+from torsionlab.errors import ConfigError, TorsionlabError
 
 __all__ = ["MARGIN_FLUSHES", "MIN_RECORD_S", "acquire", "live_sources"]
 
@@ -74,7 +82,7 @@ def acquire(
     Parameters
     ----------
     config : BenchConfig
-        Sensors and sources.
+        Sensors and sources; its ``trigger`` (``[trigger]``) gates the recording.
     out : str or os.PathLike
         Run file to write (never overwritten without ``force``).
     duration : float, optional
@@ -102,7 +110,13 @@ def acquire(
         If the room left cannot hold :data:`MIN_RECORD_S` of data (nothing is written), or
         the disk filled up during the recording: the message says when it stopped and what
         the run file (named) keeps.
+    ConfigError
+        If the trigger names no encoder of the configuration (before anything is opened).
+    TorsionlabError
+        If the trigger never opened (no run file is left).
     """
+    encoders = {s.name: s.spec for s in config.sensors if isinstance(s.spec, EncoderChannel)}
+    trigger = speed_trigger(config.trigger, encoders)
     sources = live_sources(config)
     origin = time.time()
     info = dataclasses.replace(config.info, time_origin_utc=utc_text(origin))
@@ -116,7 +130,9 @@ def acquire(
         margin_s=MARGIN_FLUSHES * flush_interval,
         min_record_s=MIN_RECORD_S,
     )
-    recorder = Recorder(config, sources, [writer, *extra_sinks], origin_epoch=origin)
+    recorder = Recorder(
+        config, sources, [writer, *extra_sinks], origin_epoch=origin, trigger=trigger
+    )
     if on_start is not None:
         on_start(recorder)
     try:
@@ -133,6 +149,9 @@ def acquire(
     if full is not None and full.kept is None:  # nothing reached the disk: leave nothing
         writer.discard()
         raise _stopped(full, Path(out))
+    if trigger is not None and not trigger.opened:  # an empty run is not published
+        writer.discard()
+        raise TorsionlabError(f"{trigger.never_opened()}; no run file is written", where=out)
     path = writer.close()
     if writer.removed_leftover is not None:
         stats.warnings.append(

@@ -42,8 +42,8 @@ import hashlib
 import os
 import stat
 import tomllib
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -63,8 +63,11 @@ from torsionlab.acquisition.channels import (
     at_most,
     checked_ppr,
     checked_speed_ratio,
+    checked_tag,
 )
+from torsionlab.acquisition.limits import Limit
 from torsionlab.acquisition.shaftlayout import ShaftLayout, gear_stages
+from torsionlab.acquisition.trigger import TriggerSpec, trigger_encoder
 from torsionlab.errors import ConfigError
 
 __all__ = [
@@ -74,6 +77,7 @@ __all__ = [
     "Binding",
     "SensorConfig",
     "SourceConfig",
+    "check_limit",
     "load_bench_config",
     "parse_bench_config",
     "parse_shaft_layout",
@@ -88,7 +92,7 @@ MAX_FILE_BYTES = 16 * 2**20
 #: The kinds of sensor a bench configuration may declare.
 SENSOR_KINDS: tuple[str, ...] = ("encoder", "tacho", "accelerometer", "analog", "can")
 
-_RUN_KEYS = {"operator", "notes", "title"}
+_RUN_KEYS = {"operator", "notes", "title", "tags"}
 _SOURCE_KEYS = {"name", "type"}  # plus options of the source type
 _BINDING_KEYS = {"source", "channel", "column", "file"}
 _COMMON_KEYS = {"name", "kind", "station", "speed_ratio", "live", "replay"}
@@ -171,7 +175,7 @@ class BenchConfig:
     text : str
         Its text (stored in every run file it produces).
     info : RunInfo
-        Operator and notes for the run file.
+        Operator, notes and tags for the run file.
     title : str
         Name of the bench or run.
     shaft_layout : ShaftLayout
@@ -179,6 +183,10 @@ class BenchConfig:
         and the U-joints.
     sensors : tuple of SensorConfig
     sources : dict of str to SourceConfig
+    trigger : TriggerSpec or None
+        The speed trigger of live recordings (``[trigger]``), None without one.
+    limits : tuple of Limit
+        The limit alarms the live view watches (``[[limit]]``).
     """
 
     path: Path | None
@@ -188,10 +196,38 @@ class BenchConfig:
     shaft_layout: ShaftLayout
     sensors: tuple[SensorConfig, ...]
     sources: dict[str, SourceConfig]
+    trigger: TriggerSpec | None = None
+    limits: tuple[Limit, ...] = ()
 
     def channel_specs(self) -> list[ChannelSpec]:
         """The channel declarations for a run file, in configuration order."""
         return [s.spec for s in self.sensors]
+
+    def annotated(self, *, notes: Iterable[str] = (), tags: Iterable[str] = ()) -> BenchConfig:
+        """This configuration with more notes and tags for the runs it makes (what
+        ``acquire`` and ``import`` get as ``--note`` and ``--tag``), added to its ``[run]``
+        ones (:meth:`~torsionlab.acquisition.channels.RunInfo.annotated`).
+
+        Raises
+        ------
+        ValueError
+            If a tag is not a :func:`~torsionlab.acquisition.channels.checked_tag`.
+        """
+        return replace(self, info=self.info.annotated(notes=notes, tags=tags))
+
+    def with_trigger(self, trigger: TriggerSpec | None) -> BenchConfig:
+        """This configuration with another speed trigger (None: without one), such as
+        ``acquire --trigger`` gives (:func:`~torsionlab.acquisition.trigger.trigger_options`).
+        """
+        return replace(self, trigger=trigger)
+
+    def with_limits(self, limits: Iterable[Limit], *, where: str = "--limit") -> BenchConfig:
+        """This configuration with more limit alarms (``acquire --limit``), each checked
+        against its sensors (:func:`check_limit`; errors name ``where``)."""
+        added = tuple(limits)
+        for limit in added:
+            check_limit(limit, self.sensors, where=where)
+        return replace(self, limits=self.limits + added)
 
     def sensor(self, name: str) -> SensorConfig:
         """The sensor called ``name``."""
@@ -215,6 +251,19 @@ def _missing_teeth(value: object, ppr: int, check: _Checker, field_name: str) ->
     ):
         return tuple(value)
     raise check.fail(field_name, f"must be a count or a list of positions, got {value!r}")
+
+
+def _run_tags(run: Mapping[str, Any], check: _Checker) -> tuple[str, ...]:
+    """``[run] tags``: a list of tags (:func:`~torsionlab.acquisition.channels.checked_tag`)."""
+    tags = run.get("tags", [])
+    if not isinstance(tags, list):
+        raise check.fail("run.tags", f'must be a list of tags (tags = ["gear3"]), got {tags!r}')
+    for i, tag in enumerate(tags):
+        try:
+            checked_tag("tag", tag)
+        except ValueError as exc:
+            raise check.fail(f"run.tags[{i}]", str(exc)) from None
+    return tuple(tags)
 
 
 def _document(text: str, check: _Checker) -> dict[str, Any]:
@@ -493,13 +542,14 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
     file = Path(path) if path is not None else None
     check = _Checker(str(file) if file else "<bench config>")
     document = _document(text, check)
-    check.keys(document, {"run", "gear", "source", "sensor"}, "top level")
+    check.keys(document, {"run", "gear", "source", "sensor", "trigger", "limit"}, "top level")
     run = check.table(document.get("run", {}), "run")
     check.keys(run, _RUN_KEYS, "run")
     info = RunInfo(
         operator=check.string(run, "operator", "run", ""),
         notes=check.string(run, "notes", "run", ""),
         bench_config=text,
+        tags=_run_tags(run, check),
     )
     layout = _shaft_layout(document, check)
 
@@ -534,6 +584,8 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
                 f"{sensor.live.source!r} is not a declared [[source]] (declared: {declared})",
             )
         sensors.append(sensor)
+    trigger = _trigger(document, sensors, check) if "trigger" in document else None
+    limits = _limits(document, sensors, check)
     return BenchConfig(
         path=file,
         text=text,
@@ -542,7 +594,73 @@ def parse_bench_config(text: str, *, path: str | os.PathLike[str] | None = None)
         shaft_layout=layout,
         sensors=tuple(sensors),
         sources=sources,
+        trigger=trigger,
+        limits=limits,
     )
+
+
+#: Sensor kinds a limit can watch: an order of any processed channel, the twist of encoders.
+_LIMIT_SENSORS = {
+    "order": ("encoder", "tacho", "accelerometer", "analog"),
+    "twist": ("encoder", "tacho"),
+}
+
+
+def check_limit(limit: Limit, sensors: Iterable[SensorConfig], *, where: str) -> None:
+    """Refuse a limit on a channel the bench does not have, or cannot process for it.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``where`` and the channel.
+    """
+    kinds = {s.name: s.kind for s in sensors}
+    allowed = _LIMIT_SENSORS[limit.kind]
+    for name in (limit.channel, limit.other):
+        if name is None:
+            continue
+        if name not in kinds:
+            raise ConfigError(f"{limit.describe()}: no sensor {name!r}", where=where)
+        if kinds[name] not in allowed:
+            raise ConfigError(
+                f"{limit.describe()}: {name!r} is a {kinds[name]} sensor; {limit.kind} limits "
+                f"watch {', '.join(allowed)} sensors",
+                where=where,
+            )
+
+
+def _limits(
+    document: Mapping[str, Any], sensors: list[SensorConfig], check: _Checker
+) -> tuple[Limit, ...]:
+    """The ``[[limit]]`` tables, each on sensors the bench has."""
+    raw = document.get("limit", [])
+    if not isinstance(raw, list):
+        raise check.fail("limit", "must be an array of tables ([[limit]])")
+    limits = []
+    for i, item in enumerate(raw):
+        table = check.table(item, f"limit[{i}]")
+        try:
+            limit = Limit.from_table(table)
+        except ConfigError as exc:
+            field = f"limit[{i}]" + (f".{exc.where}" if exc.where else "")
+            raise check.fail(field, exc.message) from None
+        check_limit(limit, sensors, where=f"{check.where}: limit[{i}]")
+        limits.append(limit)
+    return tuple(limits)
+
+
+def _trigger(
+    document: Mapping[str, Any], sensors: list[SensorConfig], check: _Checker
+) -> TriggerSpec:
+    """The ``[trigger]`` table, its channel one of the encoders or tachos."""
+    table = check.table(document["trigger"], "trigger")
+    encoders = {s.name: s.spec for s in sensors if isinstance(s.spec, EncoderChannel)}
+    try:
+        spec = TriggerSpec.from_table(table)
+        trigger_encoder(spec, encoders)
+    except ConfigError as exc:  # named within the table: name the file too
+        raise check.fail(exc.where or "trigger", exc.message) from None
+    return spec
 
 
 def read_file(path: str | os.PathLike[str], *, what: str, limit: int = MAX_FILE_BYTES) -> bytes:

@@ -1,7 +1,9 @@
 """Typed blocks of data, as sources yield them and sinks (run writer, viewers) consume them.
 
 Times are run-relative seconds (float64). A block is immutable; its arrays are
-whatever the source handed over (the run writer copies what it keeps).
+whatever the source handed over (the run writer copies what it keeps). An
+:class:`EventBlock` is a marker (a trigger, a limit alarm) that a sink or any thread
+hands to every sink with :meth:`~torsionlab.acquisition.recorder.Recorder.post`.
 
 Examples
 --------
@@ -12,6 +14,8 @@ Examples
 0.6
 >>> EdgeBlock("enc", np.array([80_000_000, 160_000_000]), timebase_hz=80e6).timestamps()
 array([1., 2.])
+>>> EventBlock(2.5, "limit exceeded", channel="acc").text(256)
+'acc: limit exceeded'
 """
 
 from __future__ import annotations
@@ -20,17 +24,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from torsionlab._validate import finite
+
 __all__ = [
+    "DROP_COUNTERS",
     "FRAME_DTYPE",
     "FRAME_FLAGS",
     "Block",
     "CountBlock",
     "EdgeBlock",
+    "EventBlock",
     "FrameBlock",
     "SampledBlock",
     "SignalBlock",
     "block_channel",
     "block_size",
+    "drop_counter",
     "make_frames",
 ]
 
@@ -144,7 +153,74 @@ class CountBlock:
     n: int = 1
 
 
-Block = SampledBlock | EdgeBlock | FrameBlock | SignalBlock | CountBlock
+@dataclass(frozen=True)
+class EventBlock:
+    """A marker at run time ``t`` s: a trigger, a limit alarm, an operator's note.
+
+    Parameters
+    ----------
+    t : float
+        Run time of the event in s (finite).
+    label : str
+        What happened, e.g. ``"trigger start at 1503 rpm"``.
+    channel : str
+        The channel it concerns, ``""`` for the whole run.
+
+    Raises
+    ------
+    ValueError
+        If ``t`` is not a finite number (in the thread that makes the block, not in
+        the recording's).
+    """
+
+    t: float
+    label: str
+    channel: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "t", finite("t", self.t))
+
+    def text(self, max_bytes: int) -> str:
+        """The label, after ``"channel: "`` when it has one, cut to at most ``max_bytes``
+        UTF-8 bytes with an ellipsis (the run file's ``EVENT_LABEL_BYTES``).
+
+        Examples
+        --------
+        >>> EventBlock(1.0, "x" * 300).text(10)
+        'xxxxxxx…'
+        """
+        text = f"{self.channel}: {self.label}" if self.channel else self.label
+        if len(text.encode()) <= max_bytes:
+            return text
+        ellipsis = "…" if max_bytes >= len("…".encode()) else ""
+        room = max_bytes - len(ellipsis.encode())
+        # cut on a character boundary: the bytes of a character cut in two are dropped
+        return text.encode()[:room].decode(errors="ignore") + ellipsis
+
+
+Block = SampledBlock | EdgeBlock | FrameBlock | SignalBlock | CountBlock | EventBlock
+
+#: The run file counter of each kind of data block a full queue or buffer drops.
+_DROP_COUNTERS: dict[type, str] = {
+    SampledBlock: "dropped_samples",
+    EdgeBlock: "dropped_edges",
+    FrameBlock: "dropped_frames",
+}
+#: The counters of dropped data (:func:`drop_counter`).
+DROP_COUNTERS: frozenset[str] = frozenset(_DROP_COUNTERS.values())
+
+
+def drop_counter(block: Block) -> str | None:
+    """The counter a dropped block counts in (``dropped_samples``, ``dropped_edges``,
+    ``dropped_frames``); None for blocks whose loss is not counted (decoded signals follow
+    their frames; counter updates; events).
+
+    Examples
+    --------
+    >>> drop_counter(SampledBlock("acc", t0=0.0, fs=10.0, samples=np.zeros(3)))
+    'dropped_samples'
+    """
+    return _DROP_COUNTERS.get(type(block))
 
 
 def block_channel(block: Block) -> str:
@@ -153,7 +229,7 @@ def block_channel(block: Block) -> str:
 
 
 def block_size(block: Block) -> int:
-    """Samples, edges, frames or values in a block (0 for counter updates)."""
+    """Samples, edges, frames or values in a block (0 for counter updates and events)."""
     if isinstance(block, SampledBlock):
         return int(block.samples.shape[0])
     if isinstance(block, EdgeBlock):

@@ -28,7 +28,9 @@ Examples
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 import numpy as np
@@ -48,6 +50,7 @@ __all__ = [
     "MAX_FS_HZ",
     "MAX_PPR",
     "MAX_RADIUS_M",
+    "MAX_TAG_LENGTH",
     "MAX_TIMEBASE_HZ",
     "QUANTITIES",
     "SAMPLE_DTYPES",
@@ -61,6 +64,7 @@ __all__ = [
     "at_most",
     "checked_ppr",
     "checked_speed_ratio",
+    "checked_tag",
 ]
 
 #: Sample types a sampled channel can store.
@@ -109,6 +113,10 @@ MAX_BITRATE = 20_000_000
 #: The speed ratio of a shaft to the input shaft (and of a model's node to its frame), from
 #: 1/1000 to 1000: gear trains of every driveline lie well inside.
 SPEED_RATIO_RANGE = (1e-3, 1e3)
+
+#: Longest run tag, characters.
+MAX_TAG_LENGTH = 64
+_TAG_PATTERN = re.compile(rf"[A-Za-z0-9_.\-=:]{{1,{MAX_TAG_LENGTH}}}")
 
 
 def at_most(name: str, value: float, bound: float, unit: str) -> float:
@@ -159,6 +167,28 @@ def checked_speed_ratio(name: str, value: object) -> float:
     if not low <= ratio <= high:
         raise ValueError(f"{name}={value!r} must be in [{low:g}, {high:g}]")
     return ratio
+
+
+def checked_tag(name: str, value: object) -> str:
+    """``value`` as a run tag: 1 to :data:`MAX_TAG_LENGTH` letters, digits, ``_``, ``.``,
+    ``-``, ``=`` or ``:`` (``gear3``, ``hot``, ``torque=150Nm``: a ``key=value`` tag is
+    what campaign reports group by).
+
+    Examples
+    --------
+    >>> checked_tag("tag", "torque=150Nm")
+    'torque=150Nm'
+    >>> checked_tag("tag", "hot gear")
+    Traceback (most recent call last):
+    ...
+    ValueError: tag='hot gear' must be 1 to 64 letters, digits, '_', '.', '-', '=' or ':'
+    """
+    if not isinstance(value, str) or not _TAG_PATTERN.fullmatch(value):
+        raise ValueError(
+            f"{name}={value!r} must be 1 to {MAX_TAG_LENGTH} letters, digits, "
+            "'_', '.', '-', '=' or ':'"
+        )
+    return value
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -427,9 +457,46 @@ class RunInfo:
         Text of the bench configuration (TOML) that produced the run.
     time_origin_utc : str
         UTC time (ISO 8601) of run time 0, when an absolute clock is known.
+    tags : tuple of str
+        Short labels of the run (``gear3``, ``hot``, ``torque=150Nm``), each a
+        :func:`checked_tag`; kept in the order given, each once.
+
+    Raises
+    ------
+    ValueError
+        If a tag is not a :func:`checked_tag`, naming it.
+
+    Examples
+    --------
+    >>> info = RunInfo(notes="warm-up", tags=("gear3", "hot", "gear3"))
+    >>> info.tags
+    ('gear3', 'hot')
+    >>> more = info.annotated(notes=["oil 90 C"], tags=["torque=150Nm", "hot"])
+    >>> more.notes, more.tags
+    ('warm-up\\noil 90 C', ('gear3', 'hot', 'torque=150Nm'))
     """
 
     operator: str = ""
     notes: str = ""
     bench_config: str = ""
     time_origin_utc: str = ""
+    tags: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if isinstance(self.tags, str):
+            raise ValueError(f"tags={self.tags!r} must be a sequence of tags, not one text")
+        tags = tuple(checked_tag("tag", tag) for tag in self.tags)
+        object.__setattr__(self, "tags", tuple(dict.fromkeys(tags)))
+
+    def annotated(self, *, notes: Iterable[str] = (), tags: Iterable[str] = ()) -> RunInfo:
+        """This metadata with more ``notes`` (each a line after the notes it has) and more
+        ``tags`` (after its own; one already there is not repeated).
+
+        Raises
+        ------
+        ValueError
+            If a tag is not a :func:`checked_tag`.
+        """
+        lines = [self.notes] if self.notes else []
+        lines += [note for note in notes if note]
+        return replace(self, notes="\n".join(lines), tags=(*self.tags, *tags))

@@ -26,6 +26,10 @@ is in :attr:`ImportSummary.notes`.
 
 What files hold, and a bench configuration binding all of it (``torsionlab import
 --list`` and ``--starter-config``), are in :mod:`torsionlab.acquisition.replay.starter`.
+
+Its progress (``progress=``, :mod:`torsionlab._progress`): the task ``import: <run file>``
+counts the sensors done, each sensor's task (``import: <sensor>``) the samples, edges or
+frames read for it (how many there are is known only at the end).
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from torsionlab._attrs import utc_text
+from torsionlab._progress import Progress, Task, track
 from torsionlab.acquisition.benchconfig import BenchConfig, Binding, SensorConfig
 from torsionlab.acquisition.blocks import (
     Block,
@@ -194,6 +199,15 @@ def _sensor_blocks(sensor: SensorConfig, file: ReplayFile, offset: float) -> Ite
         )
 
 
+def _unit(sensor: SensorConfig) -> str:
+    """What is read for a sensor (as :func:`_sensor_blocks` reads it)."""
+    if sensor.kind == "can":
+        return "frames"
+    if isinstance(sensor.spec, EncoderChannel) and sensor.kind == "encoder":
+        return "edges"
+    return "samples"
+
+
 def _stored(
     samples: np.ndarray, spec: SampledChannel, sensor: SensorConfig, file: ReplayFile, done: int
 ) -> np.ndarray:
@@ -226,6 +240,32 @@ def _stored(
     return samples.astype(dtype) if np.dtype(dtype).kind in "iu" else samples
 
 
+def _import_sensor(
+    sensor: SensorConfig,
+    files: list[ReplayFile],
+    origin: float | None,
+    pipeline: SensorPipeline,
+    writer: RunWriter,
+    read: Task,
+) -> int:
+    """One sensor's data from its files (times shifted onto the run's, which starts at the
+    POSIX time ``origin`` where files record one) through the pipeline to the writer, the
+    values read counted to ``read``; returns the values (edges, frames) written."""
+    count = 0
+    for file in files:
+        offset = 0.0 if origin is None or file.start_epoch is None else file.start_epoch - origin
+        for block in _sensor_blocks(sensor, file, offset):
+            read.advance(block_size(block))
+            for processed in pipeline.process(block):
+                writer.write(processed)
+                if not isinstance(processed, SignalBlock):  # frames, not values
+                    count += block_size(processed)
+    for processed in pipeline.flush(sensor.name):  # edges a tacho held back
+        writer.write(processed)
+        count += block_size(processed)
+    return count
+
+
 def _too_little_room(exc: DiskFullError, out: str | os.PathLike[str]) -> DiskFullError:
     """The one line of an import the disk cannot hold."""
     return exc.restated(
@@ -239,6 +279,7 @@ def import_files(
     out: str | os.PathLike[str],
     *,
     force: bool = False,
+    progress: Progress | None = None,
 ) -> ImportSummary:
     """Import replay files into one run file.
 
@@ -250,6 +291,9 @@ def import_files(
         Sensors and their replay bindings.
     out : path
         Run file to write (never overwritten without ``force``).
+    progress : Progress, optional
+        Receives the sensors done and the values read for each (see the module
+        documentation).
 
     Raises
     ------
@@ -280,24 +324,18 @@ def import_files(
         summary.removed_leftover = writer.removed_leftover
         try:
             pipeline = SensorPipeline(config)
-            for sensor in config.sensors:
-                summary.sources[sensor.name] = [str(f.path) for f in assignment[sensor.name]]
-                count = 0
-                for file in assignment[sensor.name]:
-                    offset = (
-                        0.0
-                        if origin is None or file.start_epoch is None
-                        else file.start_epoch - origin
-                    )
-                    for block in _sensor_blocks(sensor, file, offset):
-                        for processed in pipeline.process(block):
-                            writer.write(processed)
-                            if not isinstance(processed, SignalBlock):  # frames, not values
-                                count += block_size(processed)
-                for processed in pipeline.flush(sensor.name):  # edges a tacho held back
-                    writer.write(processed)
-                    count += block_size(processed)
-                summary.counts[sensor.name] = count
+            sensors = track(
+                progress, f"import: {summary.path.name}", total=len(config.sensors), unit="sensors"
+            )
+            with sensors:
+                for sensor in config.sensors:
+                    summary.sources[sensor.name] = [str(f.path) for f in assignment[sensor.name]]
+                    name, unit = f"import: {sensor.name}", _unit(sensor)
+                    with track(sensors.inner(), name, unit=unit) as read:
+                        summary.counts[sensor.name] = _import_sensor(
+                            sensor, assignment[sensor.name], origin, pipeline, writer, read
+                        )
+                    sensors.advance()
             pipeline.finish()
             summary.notes = [note for file in files for note in file.notes]
             writer.flush()  # raises DiskFullError if the rest does not fit with the close

@@ -20,6 +20,7 @@ from torsionlab.acquisition.blocks import (
     Block,
     CountBlock,
     EdgeBlock,
+    EventBlock,
     FrameBlock,
     SampledBlock,
     SignalBlock,
@@ -61,6 +62,8 @@ class SensorPipeline:
             If the block is for a channel the configuration does not declare, or a
             tacho's pulses are not resolved by its sample rate.
         """
+        if isinstance(block, EventBlock):  # a source's marker: for the run, not a channel
+            return [block]
         channel = block_channel(block)
         if channel not in self.sensors:
             raise SourceError(

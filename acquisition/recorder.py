@@ -13,6 +13,14 @@ period to deliver what is in flight), when :meth:`Recorder.stop` is called
 (Ctrl-C in ``torsionlab acquire``), or when a sink refuses a block (the run
 writer on a full disk): nothing more is handed to any sink, the sources are
 stopped and the sink's error is raised.
+
+With a speed trigger (:mod:`~torsionlab.acquisition.trigger`) the sinks get only what
+the trigger lets through, and the recording also ends when the trigger has closed.
+
+Events (:class:`~torsionlab.acquisition.blocks.EventBlock`) reach the sinks through
+:meth:`Recorder.post`, from any thread or from a sink: the recording thread delivers them
+in the order they were posted, after the block it is writing. A sink with a method
+``bind(recorder)`` is given the recorder once, before the sources start, to post with.
 """
 
 from __future__ import annotations
@@ -20,23 +28,28 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
 from torsionlab.acquisition.benchconfig import BenchConfig
 from torsionlab.acquisition.blocks import (
+    DROP_COUNTERS,
     Block,
     CountBlock,
     EdgeBlock,
+    EventBlock,
     FrameBlock,
     SampledBlock,
     block_channel,
     block_size,
+    drop_counter,
 )
 from torsionlab.acquisition.channels import EncoderChannel
 from torsionlab.acquisition.pipeline import SensorPipeline
 from torsionlab.acquisition.sources import Source
+from torsionlab.acquisition.trigger import SpeedTrigger
 from torsionlab.errors import SourceError
 
 __all__ = ["Recorder", "RecordingStats", "Sink"]
@@ -44,15 +57,13 @@ __all__ = ["Recorder", "RecordingStats", "Sink"]
 #: Seconds live sources may still deliver after the finite sources finished.
 GRACE_S = 0.5
 
-_DROP_COUNTERS = {
-    SampledBlock: "dropped_samples",
-    EdgeBlock: "dropped_edges",
-    FrameBlock: "dropped_frames",
-}
-
 
 class Sink(Protocol):
-    """What the recorder hands blocks to (the run writer is one)."""
+    """What the recorder hands blocks to (the run writer is one).
+
+    A sink may also have a method ``bind(recorder)``: the recorder calls it once, before
+    the sources start, so that the sink can :meth:`Recorder.post` events.
+    """
 
     def write(self, block: Block) -> None:
         """Take one block."""
@@ -69,6 +80,8 @@ class RecordingStats:
     frames: int = 0
     dropped: int = 0
     input_rpm: float | None = None
+    #: The speed trigger's state (``"armed"``, ``"open"``, ...), ``""`` without a trigger.
+    trigger: str = ""
     warnings: list[str] = field(default_factory=list)
     per_channel: dict[str, int] = field(default_factory=dict)
 
@@ -79,6 +92,8 @@ class RecordingStats:
 
     def add(self, block: Block, specs: dict[str, EncoderChannel]) -> None:
         """Account for one block written to the sinks."""
+        if isinstance(block, CountBlock) and block.counter in DROP_COUNTERS:  # queue, buffer
+            self.dropped += block.n
         if not isinstance(block, SampledBlock | EdgeBlock | FrameBlock):
             return
         n = block_size(block)
@@ -112,6 +127,13 @@ class Recorder:
         Run time 0 as POSIX time (s); now when omitted.
     queue_blocks : int
         Capacity of the queue between reader threads and the recording thread.
+    trigger : SpeedTrigger, optional
+        The gate between the pipeline and the sinks; everything passes without it.
+
+    Attributes
+    ----------
+    late_events : int
+        Events posted after the recording ended, dropped.
     """
 
     def __init__(
@@ -122,6 +144,7 @@ class Recorder:
         *,
         origin_epoch: float | None = None,
         queue_blocks: int = 4096,
+        trigger: SpeedTrigger | None = None,
     ) -> None:
         self.config = config
         self.origin_epoch = time.time() if origin_epoch is None else origin_epoch
@@ -138,10 +161,43 @@ class Recorder:
         self._encoders = {
             s.name: s.spec for s in config.sensors if isinstance(s.spec, EncoderChannel)
         }
+        self.trigger = trigger
+        self.late_events = 0
+        self._posted: deque[EventBlock] = deque()
+        self._post_lock = threading.Lock()
+        self._ended = False
 
     def stop(self) -> None:
         """Ask the recording to end (from any thread or a signal handler)."""
         self._stop.set()
+
+    def post(self, block: EventBlock) -> None:
+        """Hand an event to every sink, from any thread (a sink's own too).
+
+        Never waits: the recording thread delivers posted events in order, after the
+        block it is writing, through the trigger like data. An event posted once the
+        recording has ended is dropped and counted (:attr:`late_events`).
+
+        Raises
+        ------
+        TypeError
+            If ``block`` is not an :class:`~torsionlab.acquisition.blocks.EventBlock`.
+        """
+        if not isinstance(block, EventBlock):
+            raise TypeError(f"post takes an EventBlock, not {type(block).__name__}")
+        with self._post_lock:
+            if self._ended:
+                self.late_events += 1
+            else:
+                self._posted.append(block)
+
+    def _deliver_posted(self, *, last: bool = False) -> None:
+        """Hand the events posted so far to the sinks; with ``last``, refuse later ones."""
+        with self._post_lock:
+            posted, self._posted = list(self._posted), deque()
+            self._ended = self._ended or last
+        if posted:
+            self._deliver(self._gated(posted))
 
     def _read(self, source: Source) -> None:
         try:
@@ -156,7 +212,7 @@ class Recorder:
             self._stop.set()
 
     def _count_drop(self, block: Block) -> None:
-        counter = _DROP_COUNTERS.get(type(block))
+        counter = drop_counter(block)
         if counter is None:
             return
         with self._drops_lock:
@@ -165,7 +221,20 @@ class Recorder:
 
     def _dispatch(self, block: Block) -> None:
         if self._sink_error is None:
-            self._deliver(self.pipeline.process(block))
+            self._deliver(self._gated(self.pipeline.process(block)))
+
+    def _gated(self, blocks: Sequence[Block]) -> list[Block]:
+        """What the trigger lets through of ``blocks`` (all of them without a trigger)."""
+        trigger = self.trigger
+        if trigger is None:
+            return list(blocks)
+        out = [passed for block in blocks for passed in trigger.feed(block)]
+        self.stats.trigger = trigger.state
+        if not trigger.opened:  # nothing reaches the statistics yet: the trigger's speed
+            self.stats.input_rpm = trigger.input_rpm
+        if trigger.closed:
+            self._stop.set()  # the run is complete
+        return out
 
     def _deliver(self, blocks: list[Block]) -> None:
         for out in blocks:
@@ -183,9 +252,9 @@ class Recorder:
     def _flush_drops(self) -> None:
         with self._drops_lock:
             drops, self._drops = self._drops, {}
-        for (channel, counter), n in drops.items():
-            self.stats.dropped += n
-            self._deliver([CountBlock(channel, counter, n)])
+        if drops:
+            counts: list[Block] = [CountBlock(c, counter, n) for (c, counter), n in drops.items()]
+            self._deliver(self._gated(counts))
 
     def run(
         self,
@@ -206,10 +275,16 @@ class Recorder:
             was handed to the sinks after it.
         """
         self.stats = RecordingStats()
+        for sink in self.sinks:
+            bind = getattr(sink, "bind", None)
+            if callable(bind):
+                bind(self)
         threads = []
         try:
             for source in self.sources:
                 source.start(self.origin_epoch)
+            # the duration counts from when every source is open (a DAQ may take a while)
+            self.stats = RecordingStats()
             for source in self.sources:
                 thread = threading.Thread(
                     target=self._read, args=(source,), name=f"source-{source.name}", daemon=True
@@ -236,6 +311,7 @@ class Recorder:
                     self._dispatch(block)
                     if done and self._queue.empty() and not any(t.is_alive() for t in threads):
                         break
+                self._deliver_posted()
                 self._flush_drops()
                 if (
                     on_progress is not None
@@ -252,8 +328,12 @@ class Recorder:
             while not self._queue.empty():  # what the readers delivered before they stopped
                 self._dispatch(self._queue.get_nowait())
             if self._sink_error is None:
-                self._deliver(self.pipeline.flush())  # edges a tacho held back
+                self._deliver(self._gated(self.pipeline.flush()))  # edges a tacho held back
             self._flush_drops()
+            self._deliver_posted(last=True)
+            if self.trigger is not None and self._sink_error is None:
+                self._deliver(self.trigger.finish())  # what an open trigger still holds
+                self.stats.trigger = self.trigger.state
         if self._sink_error is not None:
             raise self._sink_error
         if self._errors:

@@ -3,20 +3,25 @@
 Sampled channels go as columns per block (``send_columns``), decimated to at
 most ``max_rate_hz`` per channel so a viewer keeps up with 51.2 kHz channels;
 encoders as the input-referred speed (rpm) of each block; decoded CAN signals
-as scalars; drops as counters. Everything is on the ``time`` timeline (run
-time, s).
+as scalars; drops as counters; events (a trigger's, limit alarms) as text logs at
+``events``. Everything is on the ``time`` timeline (run time, s).
 
 The stream goes to a spawned viewer, an existing viewer at a URL
-(``rerun+http://127.0.0.1:9876/proxy``), and/or an ``.rrd`` file. torsionlab
-itself opens no listening socket; a spawned viewer listens on 127.0.0.1.
+(``rerun+http://127.0.0.1:9876/proxy``), Rerun's web viewer served on this
+machine (:func:`serve_web`: no display needed, open its page in a browser),
+and/or an ``.rrd`` file. torsionlab itself opens no listening socket; a spawned
+viewer and a served web viewer listen on 127.0.0.1 only, and both stay up after
+the command (they are stopped with ``kill PID``).
 
 Nothing here waits on Rerun without a bound:
 
 * before anything is streamed, :func:`viewer_target` finds out whether a viewer
   can be reached: a URL must accept a TCP connection within
-  :data:`CONNECT_TIMEOUT_S`; spawning needs the viewer program and a display and
-  the spawned viewer must listen within :data:`VIEWER_START_S`. Otherwise one
-  :class:`~torsionlab.errors.SourceError` says why, at once;
+  :data:`CONNECT_TIMEOUT_S`; spawning needs the viewer program and a display,
+  serving the web viewer needs the program and its two ports free (or a web
+  viewer serving on them already), and what is started must listen within
+  :data:`VIEWER_START_S`. Otherwise one :class:`~torsionlab.errors.SourceError`
+  says why, at once;
 * every call into Rerun runs in a sender thread per destination
   (:class:`RerunStream`), behind a bounded queue: a viewer that stops taking data
   never holds up the recording (its blocks are skipped and counted) nor a Ctrl-C;
@@ -27,8 +32,10 @@ Nothing here waits on Rerun without a bound:
 from __future__ import annotations
 
 import contextlib
+import http.client
 import os
 import queue
+import re
 import shutil
 import socket
 import subprocess
@@ -36,17 +43,26 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from functools import partial
 from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
-from urllib.parse import urlsplit
+from urllib.parse import quote, urlsplit
 
 import numpy as np
 
-from torsionlab.acquisition.blocks import Block, CountBlock, EdgeBlock, SampledBlock, SignalBlock
+from torsionlab.acquisition.blocks import (
+    Block,
+    CountBlock,
+    EdgeBlock,
+    EventBlock,
+    SampledBlock,
+    SignalBlock,
+)
 from torsionlab.acquisition.channels import EncoderChannel
+from torsionlab.acquisition.runfile.format import EVENT_LABEL_BYTES
 from torsionlab.errors import SourceError
 
 __all__ = [
@@ -57,12 +73,21 @@ __all__ = [
     "TIMELINE",
     "VIEWER_PORT",
     "VIEWER_START_S",
+    "WEB_GRPC_PORT",
+    "WEB_SERVER_MEMORY_LIMIT",
+    "WEB_VIEWER_PORT",
     "RerunSink",
     "RerunStream",
+    "WebViewer",
     "check_viewer",
     "check_viewer_url",
     "import_rerun",
+    "name_part",
+    "sensor_path",
+    "serve_web",
     "spawn_viewer",
+    "speed_path",
+    "unit_part",
     "viewer_target",
 ]
 
@@ -78,8 +103,24 @@ VIEWER_START_S = 5.0
 STALL_TIMEOUT_S = 10.0
 #: Seconds closing a stream waits for the end of it to reach every destination.
 CLOSE_TIMEOUT_S = 3.0
+#: Port of the web viewer's page (HTTP) on 127.0.0.1, Rerun's default (``--web-port``).
+WEB_VIEWER_PORT = 9090
+#: Port of the web viewer's gRPC proxy, which the stream goes to: the page's port + 1.
+WEB_GRPC_PORT = WEB_VIEWER_PORT + 1
+#: Memory the web viewer's server may hold (Rerun's ``--server-memory-limit``: a share of
+#: the machine's memory). The server keeps the stream for browsers that open the page later
+#: and drops its oldest data past this: a quarter of the bench PC at most (Rerun's own
+#: default is 1 GiB whatever the machine), three quarters left for the recorder, the
+#: processing and the browser, which keeps its own copy of what it shows.
+WEB_SERVER_MEMORY_LIMIT = "25%"
+#: The viewers other than a spawned or served one (the options of ``acquire`` and ``view``).
+_RECORD_OR_URL = "--rrd FILE to record, or --viewer-url URL for a running viewer"
 #: What to do instead when no viewer can be reached (the options of ``acquire`` and ``view``).
-NO_VIEWER_HINT = "use --rrd FILE to record, or --viewer-url URL for a running viewer"
+NO_VIEWER_HINT = f"use --web to serve the web viewer, {_RECORD_OR_URL}"
+#: What to do instead when the web viewer cannot be served.
+_NO_WEB_HINT = f"use {_RECORD_OR_URL}"
+#: The title of the page rerun-sdk's web viewer serves: how a running one is recognised.
+_WEB_PAGE_TITLE = b"<title>Rerun Viewer</title>"
 
 _SCHEMES = ("rerun", "rerun+http", "rerun+https")
 
@@ -103,7 +144,7 @@ def import_rerun() -> Any:
         import rerun as rr
     except ImportError:
         raise SourceError(
-            "the Rerun view needs rerun-sdk: pip install 'torsionlab[view]'"
+            "the Rerun view needs rerun-sdk, a dependency of torsionlab: pip install rerun-sdk"
         ) from None
     finally:
         if previous is None:
@@ -219,26 +260,228 @@ def _exit_reason(log: Any) -> str:
     return errors[-1].rsplit(": ", 1)[-1].strip()[:200]
 
 
-def _spawn_problem() -> str | None:
-    """Why no viewer can be spawned here (no display, no viewer program), or None."""
-    if _no_display():
-        return "no display"
+def _program_problem() -> str | None:
+    """Why the viewer program cannot be started (there is none), or None."""
     if _viewer_program() is None:
         return "no Rerun viewer program (rerun-sdk's rerun)"
     return None
 
 
-def _listening(port: int) -> bool:
-    """True when something (a viewer) accepts connections on 127.0.0.1:``port``."""
-    return _connect_problem("127.0.0.1", port, 0.2) is None
+def _spawn_problem() -> str | None:
+    """Why no viewer can be spawned here (no display, no viewer program), or None."""
+    if _no_display():
+        return "no display"
+    return _program_problem()
 
 
-def check_viewer(*, spawn: bool = False, url: str | None = None, where: str | None = None) -> None:
+def _listening(port: int, host: str = "127.0.0.1") -> bool:
+    """True when something (a viewer) accepts connections on ``host:port``."""
+    return _connect_problem(host, port, 0.2) is None
+
+
+def _start_detached(
+    arguments: Sequence[str],
+    ports: Sequence[int],
+    *,
+    what: str,
+    hint: str,
+    where: str | None,
+    host: str = "127.0.0.1",
+) -> int:
+    """Start the viewer program with ``arguments`` and wait until it listens on ``ports``.
+
+    The program runs in a session of its own, so it stays up after the command that
+    started it (and a Ctrl-C in the terminal does not reach it). Its messages go to a
+    temporary file, read only if it fails.
+
+    Parameters
+    ----------
+    arguments : sequence of str
+        The program's arguments.
+    ports : sequence of int
+        Ports on ``host`` it must all listen on within :data:`VIEWER_START_S`.
+    what : str
+        What the messages call it (``"the Rerun viewer"``).
+    hint : str
+        What to do instead, ending the messages.
+    where : str, optional
+        What an error names.
+    host : str
+        Address it listens on.
+
+    Returns
+    -------
+    int
+        Its process id.
+
+    Raises
+    ------
+    SourceError
+        If there is no viewer program; if it exits at start (its reason given) or does
+        not listen within :data:`VIEWER_START_S` (it is stopped).
+    """
+    program = _viewer_program()
+    if program is None:
+        raise SourceError(f"{what} cannot start here ({_program_problem()}); {hint}", where=where)
+    with tempfile.TemporaryFile() as log:
+        process = subprocess.Popen(
+            [program, *arguments],
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=log,
+            start_new_session=True,  # stays up after the command ends
+        )
+        deadline = time.monotonic() + VIEWER_START_S
+        while not all(_listening(port, host) for port in ports):
+            code = process.poll()
+            if code is not None:
+                raise SourceError(
+                    f"{what} stopped at start (exit {code}: {_exit_reason(log)}); {hint}",
+                    where=where,
+                )
+            if time.monotonic() > deadline:
+                process.kill()
+                process.wait(timeout=5.0)
+                raise SourceError(
+                    f"{what} did not start within {VIEWER_START_S:g} s; {hint}", where=where
+                )
+            time.sleep(0.05)
+    return process.pid
+
+
+@dataclass(frozen=True)
+class WebViewer:
+    """Rerun's web viewer served on this machine: where to stream, what to open.
+
+    Attributes
+    ----------
+    grpc_url : str
+        The server's gRPC proxy, where the stream goes
+        (``rerun+http://127.0.0.1:9091/proxy``).
+    browser_url : str
+        The page to open in a browser, connected to that proxy.
+    pid : int or None
+        The server's process id; None for a server found running whose process cannot
+        be seen (another user's).
+    started : bool
+        True when the server was started for this call, False when one was running.
+
+    Examples
+    --------
+    >>> web = WebViewer.at("127.0.0.1", grpc_port=9091, web_port=9090, pid=4242)
+    >>> web.grpc_url
+    'rerun+http://127.0.0.1:9091/proxy'
+    >>> web.browser_url
+    'http://127.0.0.1:9090/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A9091%2Fproxy'
+    """
+
+    grpc_url: str
+    browser_url: str
+    pid: int | None
+    started: bool = False
+
+    @classmethod
+    def at(
+        cls, host: str, *, grpc_port: int, web_port: int, pid: int | None, started: bool = False
+    ) -> WebViewer:
+        """The web viewer whose page is served on ``host:web_port``, its proxy on ``grpc_port``."""
+        netloc = f"[{host}]" if ":" in host else host  # an IPv6 address
+        grpc_url = f"rerun+http://{netloc}:{grpc_port}/proxy"
+        browser_url = f"http://{netloc}:{web_port}/?url={quote(grpc_url, safe='')}"
+        return cls(grpc_url=grpc_url, browser_url=browser_url, pid=pid, started=started)
+
+
+def _serves_web_viewer_page(host: str, port: int) -> bool:
+    """True when ``http://host:port/`` answers with the web viewer's page in time."""
+    connection = http.client.HTTPConnection(host, port, timeout=CONNECT_TIMEOUT_S)
+    try:
+        connection.request("GET", "/")
+        response = connection.getresponse()
+        page = response.read(1 << 16)
+    except (OSError, http.client.HTTPException):
+        return False
+    finally:
+        connection.close()
+    return response.status == 200 and _WEB_PAGE_TITLE in page
+
+
+def _listener_pid(host: str, port: int) -> int | None:
+    """The process listening on ``host:port``, None when it cannot be seen.
+
+    From psutil (a dependency of rerun-sdk): a process of another user, or a system where
+    listing connections needs privileges (macOS), gives None.
+    """
+    try:
+        import psutil
+    except ImportError:
+        return None
+    try:
+        connections = psutil.net_connections(kind="tcp")
+    except (psutil.Error, OSError):
+        return None
+    for connection in connections:
+        address = connection.laddr
+        if (
+            connection.status == psutil.CONN_LISTEN
+            and address
+            and address.port == port
+            and address.ip in (host, "0.0.0.0", "::")
+        ):
+            return connection.pid
+    return None
+
+
+def _check_web_ports(
+    host: str, grpc_port: int, web_port: int, *, where: str | None
+) -> WebViewer | None:
+    """The web viewer serving on both ports already, or None when both are free.
+
+    A web viewer is recognised by its page (:data:`_WEB_PAGE_TITLE`) on ``web_port``
+    and, where the processes can be seen, one process listening on both ports.
+
+    Raises
+    ------
+    SourceError
+        If a port is taken by another program, naming the ports and ``--web-port``.
+    """
+    if grpc_port == web_port:
+        raise ValueError(f"the gRPC and web ports must differ, got {web_port} for both")
+    taken = [port for port in (web_port, grpc_port) if _listening(port, host)]
+    if not taken:
+        return None
+    if len(taken) == 2 and _serves_web_viewer_page(host, web_port):
+        owners = {_listener_pid(host, port) for port in taken}
+        if len(owners) == 1:
+            return WebViewer.at(host, grpc_port=grpc_port, web_port=web_port, pid=owners.pop())
+    ports = " and ".join(f"{host}:{port}" for port in taken)
+    are = "is" if len(taken) == 1 else "are"
+    raise SourceError(
+        f"{ports} {are} in use by another program; "
+        "choose other ports with --web-port N, which takes N and N + 1",
+        where=where,
+    )
+
+
+def _local_host(bind: str) -> str:
+    """The address to reach a server bound to ``bind`` from this machine."""
+    return "127.0.0.1" if bind in ("", "0.0.0.0", "::") else bind
+
+
+def check_viewer(
+    *,
+    spawn: bool = False,
+    url: str | None = None,
+    web: bool = False,
+    web_port: int = WEB_VIEWER_PORT,
+    where: str | None = None,
+) -> None:
     """Refuse, at once and before any work, a viewer that cannot be reached.
 
     A ``url`` is checked by :func:`check_viewer_url`; spawning needs a display and
-    the viewer program, unless a viewer listens on :data:`VIEWER_PORT` already.
-    Nothing is started.
+    the viewer program, unless a viewer listens on :data:`VIEWER_PORT` already;
+    serving the web viewer (``web``) needs the viewer program and the ports
+    ``web_port`` and ``web_port + 1`` free, unless a web viewer serves on them
+    already. Nothing is started.
 
     Raises
     ------
@@ -251,6 +494,13 @@ def check_viewer(*, spawn: bool = False, url: str | None = None, where: str | No
     """
     if url is not None:
         check_viewer_url(url, where=where)
+    elif web:
+        running = _check_web_ports("127.0.0.1", web_port + 1, web_port, where=where)
+        problem = None if running else _program_problem()
+        if problem is not None:
+            raise SourceError(
+                f"the Rerun web viewer cannot start here ({problem}); {_NO_WEB_HINT}", where=where
+            )
     elif spawn and not _listening(VIEWER_PORT):
         problem = _spawn_problem()
         if problem is not None:
@@ -282,53 +532,142 @@ def spawn_viewer(*, where: str | None = None) -> str:
     if _listening(port):
         return url  # a viewer is open already: stream to it
     check_viewer(spawn=True, where=where)
-    program = _viewer_program()
-    assert program is not None  # checked above
-    with tempfile.TemporaryFile() as log:  # the viewer's messages, read only if it fails
-        process = subprocess.Popen(
-            [program, "--port", str(port), "--bind", "127.0.0.1"],
-            stdin=subprocess.DEVNULL,
-            stdout=log,
-            stderr=log,
-            start_new_session=True,  # the viewer stays open after the recording ends
-        )
-        deadline = time.monotonic() + VIEWER_START_S
-        while not _listening(port):
-            code = process.poll()
-            if code is not None:
-                raise SourceError(
-                    f"the Rerun viewer stopped at start (exit {code}: {_exit_reason(log)}); "
-                    f"{NO_VIEWER_HINT}",
-                    where=where,
-                )
-            if time.monotonic() > deadline:
-                process.kill()
-                process.wait(timeout=5.0)
-                raise SourceError(
-                    f"the Rerun viewer did not start within {VIEWER_START_S:g} s; {NO_VIEWER_HINT}",
-                    where=where,
-                )
-            time.sleep(0.05)
+    _start_detached(
+        ["--port", str(port), "--bind", "127.0.0.1"],
+        [port],
+        what="the Rerun viewer",
+        hint=NO_VIEWER_HINT,
+        where=where,
+    )
     return url
 
 
-def viewer_target(*, spawn: bool = False, url: str | None = None, where: str | None = None) -> str:
-    """The URL of a viewer that can be reached: ``url`` checked, or a spawned one.
+def serve_web(
+    *,
+    web_port: int = WEB_VIEWER_PORT,
+    grpc_port: int | None = None,
+    bind: str = "127.0.0.1",
+    memory_limit: str = WEB_SERVER_MEMORY_LIMIT,
+    where: str | None = None,
+) -> WebViewer:
+    """Rerun's web viewer served on 127.0.0.1, started unless one serves there already.
+
+    ``rerun --serve-web`` serves the viewer's page over HTTP on ``web_port`` and a gRPC
+    proxy on ``grpc_port``, which takes the stream and hands it to every browser that
+    opens the page, also later (it keeps up to ``memory_limit`` of it). No display is
+    needed. The server runs in a session of its own: it stays up after the command, so
+    the operator keeps the view, until it is stopped (``kill PID``). A web viewer found
+    serving on both ports is used as it is.
+
+    Parameters
+    ----------
+    web_port : int
+        Port of the page (HTTP).
+    grpc_port : int, optional
+        Port of the gRPC proxy; ``web_port + 1`` when omitted (:data:`WEB_GRPC_PORT`
+        by default).
+    bind : str
+        Address the server listens on: 127.0.0.1, this machine only.
+    memory_limit : str
+        Most memory the server may hold, in Rerun's notation (``"25%"`` of the
+        machine's, ``"2GiB"``; :data:`WEB_SERVER_MEMORY_LIMIT`).
+    where : str, optional
+        What an error names (the option that asked for it).
+
+    Returns
+    -------
+    WebViewer
+        Where to stream, the page to open, the server's process id.
+
+    Raises
+    ------
+    SourceError
+        At once if a port is taken by another program (naming ``--web-port``) or there
+        is no viewer program; if the server exits at start (its reason given), or does
+        not listen on both ports within :data:`VIEWER_START_S` (it is stopped).
+    ValueError
+        If both ports are the same.
+    """
+    grpc_port = web_port + 1 if grpc_port is None else grpc_port
+    host = _local_host(bind)
+    running = _check_web_ports(host, grpc_port, web_port, where=where)
+    if running is not None:
+        return running  # the operator's page stays connected to it
+    arguments = ["--serve-web", "--bind", bind, "--port", str(grpc_port)]
+    arguments += ["--web-viewer-port", str(web_port), "--server-memory-limit", memory_limit]
+    pid = _start_detached(
+        arguments,
+        [grpc_port, web_port],
+        what="the Rerun web viewer",
+        hint=_NO_WEB_HINT,
+        where=where,
+        host=host,
+    )
+    return WebViewer.at(host, grpc_port=grpc_port, web_port=web_port, pid=pid, started=True)
+
+
+def viewer_target(
+    *,
+    spawn: bool = False,
+    url: str | None = None,
+    web: bool = False,
+    web_port: int = WEB_VIEWER_PORT,
+    where: str | None = None,
+) -> str:
+    """The URL of a viewer that can be reached: ``url`` checked, a spawned or a served one.
 
     Raises
     ------
     SourceError
         Within about two seconds when no viewer can be reached (see
-        :func:`check_viewer_url` and :func:`spawn_viewer`); a spawned viewer gets
-        :data:`VIEWER_START_S` to start.
+        :func:`check_viewer_url`, :func:`spawn_viewer` and :func:`serve_web`); a
+        started viewer gets :data:`VIEWER_START_S` to listen.
     ValueError
-        If neither ``spawn`` nor ``url`` is given.
+        If none of ``spawn``, ``url`` and ``web`` is given.
     """
     if url is not None:
         return check_viewer_url(url, where=where)
+    if web:
+        return serve_web(web_port=web_port, where=where).grpc_url
     if spawn:
         return spawn_viewer(where=where)
-    raise ValueError("give spawn=True or a url")
+    raise ValueError("give spawn=True, web=True or a url")
+
+
+# -- where data go ---------------------------------------------------------------------------
+
+
+def unit_part(unit: str) -> str:
+    """A unit as an entity path part: ``"m/s^2"`` -> ``"m_s2"``, ``""`` -> ``"1"``.
+
+    Examples
+    --------
+    >>> unit_part("m/s^2"), unit_part("rad"), unit_part("")
+    ('m_s2', 'rad', '1')
+    """
+    part = re.sub(r"[^0-9A-Za-z]+", "_", unit.replace("^", "")).strip("_")
+    return part or "1"
+
+
+def name_part(name: str) -> str:
+    """A channel or signal name as one entity path part (no ``/``, no spaces).
+
+    Examples
+    --------
+    >>> name_part("acc gearbox/x")
+    'acc_gearbox_x'
+    """
+    return re.sub(r"[/\s]+", "_", name)
+
+
+def speed_path(channel: str) -> str:
+    """Where an encoder's speed goes (rpm, referred to the input shaft)."""
+    return f"speed/{name_part(channel)}"
+
+
+def sensor_path(unit: str, channel: str) -> str:
+    """Where a sampled channel goes: with the other channels of its unit."""
+    return f"sensors/{unit_part(unit)}/{name_part(channel)}"
 
 
 # -- streaming ------------------------------------------------------------------------------
@@ -514,6 +853,9 @@ class RerunSink:
     ----------
     encoders : mapping of str to EncoderChannel
         Encoder declarations (pulses per revolution and speed ratio give the rpm).
+    units : mapping of str to str, optional
+        Unit of each sampled channel: channels of one unit go together
+        (:func:`sensor_path`).
     spawn : bool
         Start a local viewer and stream to it.
     url : str, optional
@@ -539,6 +881,7 @@ class RerunSink:
         self,
         encoders: Mapping[str, EncoderChannel],
         *,
+        units: Mapping[str, str] | None = None,
         spawn: bool = False,
         url: str | None = None,
         rrd: str | os.PathLike[str] | None = None,
@@ -550,6 +893,7 @@ class RerunSink:
         rr = import_rerun()
         self.rr = rr
         self.encoders = dict(encoders)
+        self.units = dict(units or {})
         self.max_rate_hz = max_rate_hz
         self.stream = RerunStream(rr, application_id, url=target, rrd=rrd)
         self._drops: dict[str, int] = {}
@@ -562,7 +906,9 @@ class RerunSink:
             step = max(1, int(np.ceil(block.fs / self.max_rate_hz)))
             values = np.asarray(block.samples[::step], dtype=np.float64)
             times = block.t0 + np.arange(values.size) * step / block.fs
-            self._columns(f"sensors/{block.channel}", times, values)
+            self._columns(
+                sensor_path(self.units.get(block.channel, ""), block.channel), times, values
+            )
         elif isinstance(block, EdgeBlock):
             spec = self.encoders.get(block.channel)
             if spec is None:
@@ -574,7 +920,8 @@ class RerunSink:
             self._edge_tail[block.channel] = edges[-spec.pulses_per_rev :]
             times, rpm = spec.revolution_rpm(edges)
             step = max(1, rpm.size // 50)  # about 50 speed points per block
-            self._columns(f"speed/{block.channel}", times[::step], rpm[::step] / spec.speed_ratio)
+            entity = speed_path(block.channel)
+            self._columns(entity, times[::step], rpm[::step] / spec.speed_ratio)
         elif isinstance(block, SignalBlock):
             self._columns(
                 f"can/{block.bus}/{block.signal}", block.t, np.asarray(block.values, np.float64)
@@ -585,6 +932,13 @@ class RerunSink:
             self.stream.offer(
                 partial(_log_count, self.rr, f"counters/{key}", self._last_t, self._drops[key])
             )
+        elif isinstance(block, EventBlock):  # the label as the run file keeps it
+            self.stream.offer(partial(_log_event, self.rr, block.t, block.text(EVENT_LABEL_BYTES)))
+
+    @property
+    def last_t(self) -> float:
+        """The latest run time sent, s."""
+        return self._last_t
 
     def _columns(self, entity: str, times: np.ndarray, values: np.ndarray) -> None:
         if values.size == 0:
@@ -617,3 +971,8 @@ def _send_scalars(
 def _log_count(rr: Any, entity: str, t: float, count: int, *, recording: Any) -> None:
     recording.set_time(TIMELINE, duration=t)  # the time is per thread: set in the sender's
     rr.log(entity, rr.Scalars(float(count)), recording=recording)
+
+
+def _log_event(rr: Any, t: float, text: str, *, recording: Any) -> None:
+    recording.set_time(TIMELINE, duration=t)
+    rr.log("events", rr.TextLog(text, level=rr.TextLogLevel.INFO), recording=recording)

@@ -7,6 +7,8 @@ Modules
 -------
 run
     ``acquire``, ``import``, ``inspect``, ``view``: run files.
+catalog
+    ``runs``: the run files of a folder, one row each.
 analysis
     ``process``, ``compare``, ``report``: results.
 model
@@ -30,7 +32,7 @@ import typer
 
 import torsionlab
 from torsionlab._files import command_scope
-from torsionlab.cli import analysis, demo, model, run
+from torsionlab.cli import analysis, catalog, demo, model, run
 from torsionlab.cli._common import CommandGroup, Settings, print_line, set_debug
 from torsionlab.errors import TorsionlabError
 
@@ -73,7 +75,7 @@ def _root(
     """Torsional vibration of powertrain test benches."""
 
 
-for _commands in (demo, run, analysis, model):
+for _commands in (demo, run, catalog, analysis, model):
     app.add_typer(_commands.app)
 
 
@@ -162,4 +164,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)"
         )
         return 1
+    if result == 130:  # Typer's answer to a Ctrl-C within a command: say so
+        _error("interrupted")
     return int(result) if isinstance(result, int) else 0

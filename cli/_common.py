@@ -26,10 +26,11 @@ from __future__ import annotations
 import copy
 import json
 import math
+import re
 import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -40,10 +41,12 @@ from rich.markup import escape
 from rich.table import Table
 from typer.core import TyperGroup
 
+from torsionlab.acquisition.channels import checked_tag
 from torsionlab.acquisition.kinematics import MAX_RPM
 from torsionlab.errors import TorsionlabError
 
 if TYPE_CHECKING:
+    from torsionlab.acquisition.benchconfig import BenchConfig
     from torsionlab.acquisition.runfile.inspection import RunSummary
 
 __all__ = [
@@ -53,8 +56,11 @@ __all__ = [
     "OrderList",
     "RpmGrid",
     "RpmRange",
+    "RunNotes",
+    "RunTags",
     "Settings",
     "Tolerance",
+    "ask_notes_and_tags",
     "console",
     "fmt",
     "fraction",
@@ -72,6 +78,9 @@ __all__ = [
     "rpm_range",
     "settings",
     "shown",
+    "stdin_is_terminal",
+    "tag_list",
+    "terminal_only",
     "within",
 ]
 
@@ -178,6 +187,33 @@ def one_of(
         return value
 
     return check
+
+
+def tag_list(param: typer.CallbackParam, values: list[str] | None) -> list[str] | None:
+    """A callback refusing a ``--tag`` that is no run tag
+    (:func:`~torsionlab.acquisition.channels.checked_tag`), naming the option."""
+    for value in values or ():
+        try:
+            checked_tag("tag", value)
+        except ValueError as exc:
+            raise TorsionlabError(str(exc), where=_option(param)) from None
+    return values
+
+
+def stdin_is_terminal() -> bool:
+    """Whether the standard input is a terminal (someone can answer a question)."""
+    return sys.stdin is not None and sys.stdin.isatty()
+
+
+def terminal_only(param: typer.CallbackParam, value: bool) -> bool:
+    """A callback refusing a flag that asks questions when no terminal can answer them."""
+    if value and not stdin_is_terminal():
+        raise TorsionlabError(
+            "needs a terminal to answer its questions (give notes and tags with --note and "
+            "--tag instead)",
+            where=_option(param),
+        )
+    return value
 
 
 #: A percentage strictly between 0 and 100 (tolerances).
@@ -325,6 +361,25 @@ Tolerance = Annotated[
         "--tolerance", callback=percent, help="Largest frequency difference of a match, %."
     ),
 ]
+RunNotes = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--note",
+        metavar="TEXT",
+        help="A note for the run file, after the bench configuration's run notes "
+        "(repeatable: a line each).",
+    ),
+]
+RunTags = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--tag",
+        metavar="TAG",
+        callback=tag_list,
+        help="A tag for the run file (gear3, hot, torque=150Nm), after the bench "
+        "configuration's run tags (repeatable).",
+    ),
+]
 MeasuredResults = Annotated[
     Path, typer.Argument(metavar="MEASURED", help="Results file of a measurement (process).")
 ]
@@ -364,6 +419,38 @@ def print_line(line: str, *, err: bool = False) -> None:
     print(shown(line, markup=False), file=sys.stderr if err else sys.stdout)
 
 
+def _answered_tags(text: str) -> tuple[str, ...]:
+    """The tags of an answer (separated by spaces or commas), each checked."""
+    tags = tuple(part for part in re.split(r"[\s,]+", text) if part)
+    for tag in tags:
+        try:
+            checked_tag("tag", tag)
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc)) from None
+    return tags
+
+
+def ask_notes_and_tags(bench: BenchConfig) -> BenchConfig:
+    """Ask on the terminal (stderr) for the notes and tags of the run ``bench`` makes, each
+    time with what it has now: Enter keeps that, an answer replaces it. Tags are separated by
+    spaces or commas; a tag that is none is refused and asked again."""
+    info = bench.info
+    notes = typer.prompt(
+        f"notes [{shown(info.notes, markup=False)}]",
+        default=info.notes,
+        show_default=False,
+        err=True,
+    )
+    tags = typer.prompt(
+        f"tags [{' '.join(info.tags)}]",
+        default=" ".join(info.tags),
+        show_default=False,
+        value_proc=_answered_tags,
+        err=True,
+    )
+    return replace(bench, info=replace(info, notes=notes, tags=tags))
+
+
 def console() -> Console:
     """A console that does not squeeze tables into 80 columns when output is piped."""
     shown = Console()
@@ -400,6 +487,8 @@ def print_run_summary(summary: RunSummary, out: Console) -> None:
         out.print(
             f"operator: {shown(meta.info.operator or '-')}; notes: {shown(meta.info.notes or '-')}"
         )
+    if meta.info.tags:
+        out.print(f"tags: {shown(' '.join(meta.info.tags))}")
     table = Table(show_header=True, header_style="bold")
     for column in (
         "channel",

@@ -26,6 +26,7 @@ from torsionlab.cli._common import (
     print_line,
     print_peaks,
 )
+from torsionlab.cli._progress import shown_progress
 from torsionlab.reports.compare import ACCEPT_PCT
 from torsionlab.reports.figures.style import SCALES, Scale
 
@@ -98,7 +99,8 @@ def process(
         )
     claim_output(out, force=force)  # before the work, not after it
     layout = load_bench_config(config).shaft_layout if config is not None else None
-    results = process_run(run, parameters, layout=layout)
+    with shown_progress() as progress:
+        results = process_run(run, parameters, layout=layout, progress=progress)
     path = write_results(results, out, force=force)
     for warning in results.warnings:
         print_line(f"warning: {warning}", err=True)
@@ -229,8 +231,10 @@ def report(
     driveline = load_driveline(model)
     comparison = compare_results(m, s, tolerance=tolerance / 100)
     others = [read_results(f) for f in family or []]
-    path, figures = write_report(
-        m, s, comparison, driveline, out, family=others, options=options, force=force
-    )
+    with shown_progress() as progress:
+        path, figures = write_report(
+            m, s, comparison, driveline, out, family=others, options=options, force=force,
+            progress=progress,
+        )  # fmt: skip
     print_line(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB, {len(figures)} static "
                f"figures in {figures[0].parent if figures else '-'})")  # fmt: skip

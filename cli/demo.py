@@ -6,9 +6,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
-from rich.console import Console
 
 from torsionlab.cli._common import Force, console, print_peaks, print_run_summary, within
+from torsionlab.cli._progress import shown_progress
 
 if TYPE_CHECKING:
     from torsionlab.workflows import DemoResult
@@ -39,13 +39,8 @@ def demo(
     """
     from torsionlab.workflows import run_demo
 
-    status = Console(stderr=True).status("starting")
-    if status.console.is_terminal:
-        status.start()
-    try:
-        result = run_demo(out, force=force, sweep_step=sweep_step, progress=status.update)
-    finally:
-        status.stop()
+    with shown_progress() as progress:
+        result = run_demo(out, force=force, sweep_step=sweep_step, progress=progress)
     _print_demo(result)
 
 

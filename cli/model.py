@@ -26,6 +26,7 @@ from torsionlab.cli._common import (
     rpm_grid,
     rpm_range,
 )
+from torsionlab.cli._progress import shown_progress
 from torsionlab.errors import TorsionlabError
 
 PANEL = "Model"
@@ -152,10 +153,11 @@ def simulate(
     from torsionlab.workflows import simulate_sweep
 
     driveline = load_driveline(model)
-    with naming_options(SIMULATE_OPTIONS):  # the limits of the sweep, named by their option
+    # the limits of the sweep named by their option; its progress on stderr
+    with naming_options(SIMULATE_OPTIONS), shown_progress() as progress:
         result = simulate_sweep(
             driveline, rpm.speeds(), out, mode=mode.value, duration_s=duration,
-            spectrum_rpm=spectrum_rpm, torque_amplitude=td2, force=force,
+            spectrum_rpm=spectrum_rpm, torque_amplitude=td2, force=force, progress=progress,
         )  # fmt: skip
     if as_json:
         print_json(result.summary())

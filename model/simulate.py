@@ -22,6 +22,10 @@ station angles sampled evenly in time (for virtual encoders).
 
 Speeds are input rpm at the edges, rad/s inside.
 
+**Progress** (``progress=``, :mod:`torsionlab._progress`): a stepped sweep counts its speeds
+done (its points integrated in batches of a few per thread, each point exactly as alone), a
+run-up its simulated seconds (integrated in stretches that continue one another exactly).
+
 **Limits** (docs/model.md, "Limits"): every speed is 0 ... 100 000 rpm
 (:data:`~torsionlab.acquisition.kinematics.MAX_RPM`), every duration at most
 :data:`~torsionlab.acquisition.kinematics.MAX_DURATION_S`; a stepped sweep has at most
@@ -35,13 +39,20 @@ the argument (``rpm``, ``duration_s``, ...).
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from fractions import Fraction
+from types import FrameType
 
+import numba
 import numpy as np
 from numba import njit, prange
 
+from torsionlab._progress import Progress, track
 from torsionlab.acquisition.channels import MAX_FS_HZ
 from torsionlab.acquisition.kinematics import MAX_RPM, checked_duration, checked_rpm
 from torsionlab.errors import ModelError
@@ -79,6 +90,54 @@ MAX_RUNUP_STEPS = 1e9
 MAX_RUNUP_VALUES = 1e8
 #: Most windows per point of a stepped sweep, and most periods of a steady spectrum.
 MAX_WINDOWS = 100
+#: A stepped sweep's points are integrated in about this many batches, and a run-up in
+#: this many stretches: what their progress counts (a few calls of a compiled kernel more).
+PROGRESS_STEPS = 100
+
+
+def _batches(points: int) -> Iterator[slice]:
+    """The points of a stepped sweep in batches of a multiple of the kernel's threads (none
+    idles in a batch), about :data:`PROGRESS_STEPS` of them."""
+    threads = max(1, numba.get_num_threads())
+    size = threads * max(1, math.ceil(points / (threads * PROGRESS_STEPS)))
+    return (slice(lo, min(lo + size, points)) for lo in range(0, points, size))
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """Ctrl-C and SIGTERM held while a compiled kernel runs, acted on when it returns.
+
+    numba hands a kernel's results back through Python, so a signal's Python handler would
+    run there and leave its exception behind (a ``SystemError``, at worst a crash). Held, the
+    handler runs once the kernel is back: a sweep or a run-up stops after its current batch
+    or stretch. (Handlers are set in the main thread only: elsewhere this holds nothing.)
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[tuple[int, FrameType | None]] = []
+    previous = {
+        signum: handler
+        for signum in (signal.SIGINT, signal.SIGTERM)
+        if (handler := signal.getsignal(signum)) is not None
+    }
+
+    def hold(signum: int, frame: FrameType | None) -> None:
+        caught.append((signum, frame))
+
+    for held in previous:
+        signal.signal(held, hold)
+    try:
+        yield
+    finally:
+        for held, handler in previous.items():
+            signal.signal(held, handler)
+        for signum, frame in caught[:1]:
+            handler = previous[signal.Signals(signum)]
+            if callable(handler):
+                handler(signum, frame)  # Ctrl-C: KeyboardInterrupt; the CLI's SIGTERM: its own
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)  # what it would have done (SIGTERM ends the process)
 
 
 def _rpm(name: str, value: object, *, zero: bool = False) -> float:
@@ -349,6 +408,7 @@ def stepped_sweep(
     tolerance: float = 0.005,
     max_windows: int = 6,
     equations: Equations | None = None,
+    progress: Progress | None = None,
 ) -> SweepResult:
     """RMS torsional angle, angular velocity and acceleration of every station and the gear
     bodies' translation accelerations at each input speed, at steady state.
@@ -368,6 +428,10 @@ def stepped_sweep(
         back (their values may still carry a trace of the slow transients).
     max_windows : int
         Windows at most per point.
+    equations : Equations, optional
+        The driveline's compiled equations (compiled here when not given).
+    progress : Progress, optional
+        Receives the speeds done (task ``simulate: stepped sweep``).
 
     Raises
     ------
@@ -411,11 +475,20 @@ def stepped_sweep(
     translations = [name for name in bodies if name.rsplit(".", 1)[1] in ("x", "y", "z")]
     body_coordinates = np.array([bodies.index(name) for name in translations], dtype=np.int64)
     start = time.perf_counter()
-    rms, velocity, acceleration, body_acceleration, windows, settled = _sweep_kernel(
-        y0, steps_settle, steps_window, h, runs, max_windows, tolerance, station_nodes,
-        station_ratio, body_coordinates, equations.work_size(), *equations.params,
-    )  # fmt: skip
+    parts = []
+    with track(progress, "simulate: stepped sweep", total=rpm.size, unit="speeds") as task:
+        for batch in _batches(rpm.size):  # each point on its own: the same numbers in batches
+            with _signals_held():
+                parts.append(_sweep_kernel(
+                    y0[batch], steps_settle[batch], steps_window[batch], h[batch], runs[batch],
+                    max_windows, tolerance, station_nodes, station_ratio, body_coordinates,
+                    equations.work_size(), *equations.params,
+                ))  # fmt: skip
+            task.advance(batch.stop - batch.start)
     wall = time.perf_counter() - start
+    rms, velocity, acceleration, body_acceleration, windows, settled = (
+        np.concatenate(part) for part in zip(*parts, strict=True)
+    )
     evaluations = int(4 * np.sum(steps_settle + windows * steps_window))
     return SweepResult(
         rpm, stations, rms, windows, settled, evaluations, wall, h, velocity, acceleration,
@@ -501,11 +574,15 @@ class RunupResult:
 @njit(cache=True)
 def _runup_kernel(
     y,
+    t,
+    first,
+    last,
     h,
-    steps,
     every,
     run,
     station_nodes,
+    out,
+    k,
     work_size,
     ng,
     nj,
@@ -523,16 +600,17 @@ def _runup_kernel(
     mb,
     dm,
 ):
+    """Steps ``first + 1`` ... ``last`` of a run-up from state ``y`` at time ``t``, the
+    stations' angles every ``every`` steps into ``out`` from row ``k`` (and the start's, when
+    ``first`` is 0); returns the time and row reached, so a stretch continues exactly."""
     k1, k2, k3, k4, tmp, work, theta, rate, d1, d2 = _scratch(y.size, ng.size, work_size)
     params = (ng, nj, cl, ch, si, sf, mi, mf, ti, tf, bm, bk, bc, mb, dm, run)
-    samples = steps // every + 1
-    out = np.empty((samples, station_nodes.size))
-    node_state(y, ng, cl, ch, theta, rate, d1, d2, 0.0)
-    for s in range(station_nodes.size):
-        out[0, s] = theta[station_nodes[s]]
-    t = 0.0
-    k = 1
-    for step in range(1, steps + 1):
+    if first == 0:
+        node_state(y, ng, cl, ch, theta, rate, d1, d2, 0.0)
+        for s in range(station_nodes.size):
+            out[0, s] = theta[station_nodes[s]]
+        k = 1
+    for step in range(first + 1, last + 1):
         _rk4_step(t, y, h, k1, k2, k3, k4, tmp, work, params)
         t += h
         if step % every == 0:
@@ -543,7 +621,7 @@ def _runup_kernel(
             for s in range(station_nodes.size):
                 out[k, s] = theta[station_nodes[s]]
             k += 1
-    return out[:k]
+    return t, k
 
 
 def runup(
@@ -555,9 +633,11 @@ def runup(
     sample_rate: float = 10_000.0,
     ramp_s: float = 0.5,
     equations: Equations | None = None,
+    progress: Progress | None = None,
 ) -> RunupResult:
     """A continuous run-up (or coast-down) of the nominal input speed from ``rpm_start``
-    to ``rpm_stop`` over ``duration_s``, station angles at ``sample_rate`` Hz.
+    to ``rpm_stop`` over ``duration_s``, station angles at ``sample_rate`` Hz; ``progress``
+    receives the seconds simulated (task ``simulate: run-up``).
 
     Raises
     ------
@@ -566,6 +646,26 @@ def runup(
         :data:`MAX_RUNUP_STEPS` steps or :data:`MAX_RUNUP_VALUES` samples; ``where`` names
         the argument.
     """
+    return _runup(
+        driveline, rpm_start=rpm_start, rpm_stop=rpm_stop, duration_s=duration_s,
+        sample_rate=sample_rate, ramp_s=ramp_s, equations=equations, progress=progress,
+        task="simulate: run-up",
+    )  # fmt: skip
+
+
+def _runup(
+    driveline: Driveline,
+    *,
+    rpm_start: float,
+    rpm_stop: float,
+    duration_s: float,
+    sample_rate: float,
+    ramp_s: float,
+    equations: Equations | None,
+    progress: Progress | None,
+    task: str,
+) -> RunupResult:
+    """The work of :func:`runup`, its progress reported as the task named ``task``."""
     rpm_start = _rpm("rpm_start", rpm_start, zero=True)
     rpm_stop = _rpm("rpm_stop", rpm_stop, zero=rpm_start > 0)
     duration_s, ramp_s = _duration("duration_s", duration_s), _duration("ramp_s", ramp_s)
@@ -591,10 +691,19 @@ def runup(
     station_nodes = np.array([equations.station_nodes[s] for s in stations], dtype=np.int64)
     run = equations.run_vector(omega0, alpha, ramp_s)
     start = time.perf_counter()
-    frames = _runup_kernel(
-        _initial_state(equations, omega0), h, steps, every, run, station_nodes,
-        equations.work_size(), *equations.params,
-    )  # fmt: skip
+    y, t_reached, rows = _initial_state(equations, omega0), 0.0, 0
+    frames = np.empty((steps // every + 1, station_nodes.size))
+    stretch = max(1, math.ceil(steps / PROGRESS_STEPS))
+    with track(progress, task, total=steps * h, unit="s simulated") as counted:
+        for first in range(0, max(steps, 1), stretch):  # a run-up of no steps: its start
+            last = min(first + stretch, steps)
+            with _signals_held():
+                t_reached, rows = _runup_kernel(
+                    y, t_reached, first, last, h, every, run, station_nodes, frames, rows,
+                    equations.work_size(), *equations.params,
+                )  # fmt: skip
+            counted.update(done=last * h)
+    frames = frames[:rows]
     wall = time.perf_counter() - start
     t = np.arange(frames.shape[0]) * every * h
     input_rpm = rpm_start + (rpm_stop - rpm_start) * t / duration_s
@@ -624,11 +733,13 @@ def steady_spectra(
     sample_rate: float | None = None,
     settle_s: float = 1.0,
     equations: Equations | None = None,
+    progress: Progress | None = None,
 ) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], float]:
     """Amplitude spectra (peak, rad) of every station's torsional angle at a steady input
     speed, over ``periods`` common periods after ``settle_s``: resolution 1 / period, so
     that every excitation line falls on a bin. Also returns the window
-    length, s."""
+    length, s. ``progress`` receives the seconds simulated (task ``simulate: spectra at
+    <rpm> rpm``)."""
     from torsionlab.processing.spectra import amplitude_spectrum
 
     rpm = _rpm("rpm", rpm)
@@ -639,9 +750,10 @@ def steady_spectra(
     # a whole number of samples per common period: every line exactly on a bin
     rate = sample_rate or math.ceil(8 * fastest * period) / period
     window = periods * period
-    result = runup(
+    result = _runup(
         driveline, rpm_start=rpm, rpm_stop=rpm, duration_s=settle_s + window,
-        sample_rate=rate, equations=equations,
+        sample_rate=rate, ramp_s=0.5, equations=equations, progress=progress,
+        task=f"simulate: spectra at {rpm:g} rpm",
     )  # fmt: skip
     keep = result.t >= result.t[-1] - window
     t = result.t[keep] - result.t[keep][0]

@@ -63,6 +63,10 @@ __all__ = [
 
 #: Edges per piece by default: about 75 s of a 60-tooth wheel at 3500 rpm.
 PIECE_EDGES = 1 << 18
+#: Fewest revolutions of a piece: more than the margins the default smoothing needs on
+#: each side (``2 * 4`` revolutions and two edges, see :func:`torsional_pieces`), so a
+#: live view can take pieces this short.
+MIN_PIECE_REVOLUTIONS = 10
 #: An edge interval this many times as long as both beside it is a pause (a stop, a gap).
 PAUSE_FACTOR = 4.0
 
@@ -99,7 +103,7 @@ def shaft_pieces(
         As for :func:`~torsionlab.processing.encoder.edge_angles`.
     piece_edges : int
         Edges per piece (all but the last piece have at least this many; at least
-        20 revolutions).
+        ``MIN_PIECE_REVOLUTIONS`` revolutions).
 
     Yields
     ------
@@ -111,7 +115,9 @@ def shaft_pieces(
     missing = tuple(sorted(int(m) for m in missing_teeth))
     window = positive_int("window", window) if window is not None else 2 * ppr + 1
     # a piece holds at least the margins the smoothing needs (see torsional_pieces)
-    piece_edges = max(positive_int("piece_edges", piece_edges), 2 * window, 20 * ppr)
+    piece_edges = max(
+        positive_int("piece_edges", piece_edges), 2 * window, MIN_PIECE_REVOLUTIONS * ppr
+    )
     context_t = np.empty(0)
     context_count = np.empty(0, dtype=np.int64)
     tooth_of_first = 0
@@ -305,7 +311,9 @@ def survey_record(
             counts += c
         edges += own.stop - own.start
         pauses.append(_pauses(joined, own))
-        mean = _own_mean_rotation(joined, own, revolutions, first_piece=not grids)
+        mean = _own_mean_rotation(
+            joined, _own_span(joined, own), revolutions, first_piece=not grids
+        )
         if mean is not None:
             grid, smooth_t, mine = mean
             kept = mine & (np.rint(grid / pitch).astype(np.int64) % keep_every == 0)
@@ -347,20 +355,29 @@ def _smoothing_margin(revolutions: int, ppr: int) -> int:
     return 2 * revolutions * ppr + 2
 
 
+def _own_span(joined: ShaftAngle, own: slice) -> tuple[float, float]:
+    """A joined piece's own share of the angle: from its first edge to the next piece's
+    (rad). Taken before tooth errors are compensated, the edges' counted angles are
+    whole pitches, so neighbouring pieces share each grid point out exactly, whatever
+    errors each was compensated with (a live view refines them as it goes)."""
+    start = float(joined.angle[own.start])
+    stop = float(joined.angle[own.stop]) if own.stop < joined.t.size else np.inf
+    return start, stop
+
+
 def _own_mean_rotation(
-    joined: ShaftAngle, own: slice, revolutions: int, *, first_piece: bool
+    joined: ShaftAngle, span: tuple[float, float], revolutions: int, *, first_piece: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The mean rotation of a joined piece (angle grid, times) and which of its points
-    are the piece's own share (from its first edge to the next piece's), or None for
-    a last piece too short to smooth (the record's end)."""
+    are the piece's own share (``span``, :func:`_own_span`), or None for a last piece
+    too short to smooth (the record's end)."""
     try:
         grid, smooth_t = mean_rotation(joined, revolutions=revolutions)
     except ProcessingError:
         if first_piece:
             raise
         return None
-    start = float(joined.angle[own.start])
-    stop = float(joined.angle[own.stop]) if own.stop < joined.t.size else np.inf
+    start, stop = span
     keep = (grid >= start - 1e-9) & (grid < stop - 1e-9)
     return grid, smooth_t, keep
 
@@ -431,9 +448,10 @@ def torsional_pieces(
     produced = False
     margin = _smoothing_margin(revolutions, first.ppr)
     for piece, joined, own in with_margins(iterator, margin=margin):
+        span = _own_span(joined, own)
         if errors is not None:
             joined = compensate_teeth(joined, errors, zero_tooth=zero_tooth)
-        mean = _own_mean_rotation(joined, own, revolutions, first_piece=not produced)
+        mean = _own_mean_rotation(joined, span, revolutions, first_piece=not produced)
         if mean is None:  # a short last piece: only its repairs are left to count
             empty = np.empty(0)
             yield TorsionalPiece(

@@ -63,7 +63,7 @@ class RunPlan:
         reference = self.reference
         return OrderTracks(
             samples_per_rev=samples_per_rev, ratio=ratio, orders=p.orders,
-            revolutions=p.revolutions, max_order=p.max_order, reference=reference,
+            revolutions=p.revolutions, max_order=p.max_order, rpm_range=reference.rpm_range,
             bin_rpm=p.bin_rpm,
             angle_to_time=(lambda a: np.interp(a, reference.angle, reference.t))
             if input_angle else None,

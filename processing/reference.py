@@ -32,12 +32,14 @@ Times are s, angles rad, speeds rpm where named so.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from torsionlab.acquisition.channels import EncoderChannel
 from torsionlab.acquisition.runfile.reader import EncoderReader, RunReader
 from torsionlab.processing.orders import angle_from_rpm
 from torsionlab.processing.pieces import RecordSurvey
@@ -49,7 +51,10 @@ __all__ = [
     "SpeedReference",
     "can_reference",
     "encoder_reference",
+    "profile_points",
     "reference_encoder",
+    "reference_spec",
+    "samples_per_rev",
 ]
 
 #: Points per revolution the input speed profile keeps (it is smooth over revolutions).
@@ -120,13 +125,24 @@ class SpeedReference:
         return float(np.nanmin(self.rpm)), float(np.nanmax(self.rpm))
 
     def samples_per_rev(self, max_order: float) -> int:
-        """Angle-domain rate for order tracking over the whole run (see
-        :func:`~torsionlab.processing.orders.angle_resample`): enough for ``max_order``
-        over the run's speed range, which counts from its 1st percentile and at most
-        ``MAX_SPEED_SPAN`` to one (slower stretches keep fewer orders)."""
-        low, high = float(np.nanpercentile(self.rpm, 1)), self.rpm_range[1]
-        span = min(high / max(low, 1e-9), MAX_SPEED_SPAN)
-        return 1 << int(np.ceil(np.log2(2.5 * max_order * span)))
+        """Angle-domain rate for order tracking over the whole run: see
+        :func:`samples_per_rev`, the range counted from the profile's 1st percentile."""
+        return samples_per_rev(max_order, float(np.nanpercentile(self.rpm, 1)), self.rpm_range[1])
+
+
+def samples_per_rev(max_order: float, rpm_low: float, rpm_high: float) -> int:
+    """Angle-domain rate for order tracking (see
+    :func:`~torsionlab.processing.orders.angle_resample`): enough for ``max_order`` over
+    speeds from ``rpm_low`` to ``rpm_high``, at most ``MAX_SPEED_SPAN`` to one (slower
+    stretches keep fewer orders).
+
+    Examples
+    --------
+    >>> samples_per_rev(20.0, 1000.0, 3500.0)
+    256
+    """
+    span = min(rpm_high / max(rpm_low, 1e-9), MAX_SPEED_SPAN)
+    return 1 << int(np.ceil(np.log2(2.5 * max_order * span)))
 
 
 def encoder_reference(encoder: EncoderReader, survey: RecordSurvey) -> SpeedReference:
@@ -136,7 +152,33 @@ def encoder_reference(encoder: EncoderReader, survey: RecordSurvey) -> SpeedRefe
     around a pause of the record (:attr:`RecordSurvey.pauses`), the profile has a gap:
     nothing is interpolated across it."""
     spec = encoder.spec
-    grid, t = survey.grid, survey.smooth_t
+    return SpeedReference(
+        spec.name, *profile_points(survey.grid, survey.smooth_t, speed_ratio=spec.speed_ratio)
+    )
+
+
+def profile_points(
+    grid: np.ndarray, t: np.ndarray, *, speed_ratio: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A speed profile from a shaft's mean rotation: the angles ``grid`` (rad) reached at
+    times ``t`` (s), referred to the input shaft by ``speed_ratio``.
+
+    A wheel of fewer than ``PROFILE_POINTS_PER_REV`` points per revolution is densified
+    along a cubic spline of time against angle; a break in the grid (points left out
+    around a pause) is a gap: nothing is interpolated across it.
+
+    Returns
+    -------
+    (t, rpm, angle)
+        Times (s), input speed (rpm) and input angle (rad).
+
+    Examples
+    --------
+    >>> grid = np.arange(200) * 2 * np.pi / 4  # 4 points per revolution, 1500 rpm
+    >>> t, rpm, angle = profile_points(grid, grid / (2 * np.pi * 25.0), speed_ratio=1.0)
+    >>> float(rpm.min().round(6)), float(rpm.max().round(6))
+    (1500.0, 1500.0)
+    """
     step = float(np.median(np.diff(grid))) if grid.size > 1 else 2 * np.pi
     breaks = np.flatnonzero(np.diff(grid) > 1.5 * step) + 1
     angles, times, omegas = [], [], []
@@ -153,9 +195,12 @@ def encoder_reference(encoder: EncoderReader, survey: RecordSurvey) -> SpeedRefe
         angles.append(g)
         times.append(tg)
         omegas.append(omega)
-    angle = np.concatenate(angles) / spec.speed_ratio
-    rpm = np.concatenate(omegas) / spec.speed_ratio * 60 / (2 * np.pi)
-    return SpeedReference(spec.name, np.concatenate(times), rpm, angle)
+    if not angles:
+        empty = np.empty(0)
+        return empty, empty, empty
+    angle = np.concatenate(angles) / speed_ratio
+    rpm = np.concatenate(omegas) / speed_ratio * 60 / (2 * np.pi)
+    return np.concatenate(times), rpm, angle
 
 
 def can_reference(run: RunReader) -> SpeedReference | None:
@@ -174,11 +219,20 @@ def can_reference(run: RunReader) -> SpeedReference | None:
     return None
 
 
-def reference_encoder(run: RunReader) -> EncoderReader | None:
-    """The encoder the speed reference comes from (see the module notes), or None."""
-    if not run.encoders:
+def reference_spec(specs: Iterable[EncoderChannel]) -> EncoderChannel | None:
+    """Of a run's encoders, the one the speed reference comes from (see the module notes):
+    the first on the input station, else the one whose speed ratio is closest to 1; None
+    without encoders."""
+    specs = list(specs)
+    if not specs:
         return None
-    on_input = [e for e in run.encoders.values() if e.spec.station == "input"]
+    on_input = [s for s in specs if s.station == "input"]
     if on_input:
         return on_input[0]
-    return min(run.encoders.values(), key=lambda e: abs(np.log(e.spec.speed_ratio)))
+    return min(specs, key=lambda s: abs(np.log(s.speed_ratio)))
+
+
+def reference_encoder(run: RunReader) -> EncoderReader | None:
+    """The encoder the speed reference comes from (see :func:`reference_spec`), or None."""
+    spec = reference_spec(e.spec for e in run.encoders.values())
+    return None if spec is None else run.encoders[spec.name]

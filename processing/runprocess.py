@@ -12,18 +12,25 @@ with the speed ratio closest to 1, referred to the input); a run without encoder
 speed signal (unit rpm). Other CAN signals in rpm are compared with it and a disagreement
 above 1 % is reported. The channels are processed in parallel threads, each in pieces
 (:mod:`~torsionlab.processing.streams`) against one plan (:mod:`~torsionlab.processing.plan`).
+
+Its progress (``progress=``, :mod:`torsionlab._progress`): the task ``process: <run file>``
+counts the channels done, each channel's task (``process: <channel>``) its edges or samples
+read (an encoder's edges twice: its tooth errors first, then its vibration).
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
 from typing import TypeVar
 
 import numpy as np
 
 from torsionlab._files import sha256_file
+from torsionlab._progress import Progress, Task, track
 from torsionlab.acquisition.benchconfig import parse_shaft_layout
 from torsionlab.acquisition.runfile.reader import EncoderReader, RunReader, SampledReader, open_run
 from torsionlab.acquisition.shaftlayout import ShaftLayout
@@ -52,11 +59,14 @@ def process_run(
     parameters: ProcessingParameters | None = None,
     *,
     layout: ShaftLayout | None = None,
+    progress: Progress | None = None,
 ) -> RunResults:
     """Process a run file (see the module documentation).
 
     ``layout`` (meshes and U-joints, for the excitation lines of fixed-speed spectra)
     defaults to the shaft layout of the bench configuration stored in the run.
+    ``progress`` receives the channels done and each channel's pieces
+    (:mod:`torsionlab._progress`).
 
     Raises
     ------
@@ -70,7 +80,7 @@ def process_run(
         concerned).
     """
     try:
-        return _process(Path(path), parameters or ProcessingParameters(), layout)
+        return _process(Path(path), parameters or ProcessingParameters(), layout, progress)
     except ProcessingError as exc:
         run = os.fspath(path)
         if exc.where is not None and run in str(exc.where):
@@ -79,12 +89,45 @@ def process_run(
         raise ProcessingError(exc.message, where=where) from exc
 
 
-def _process(source: Path, p: ProcessingParameters, layout: ShaftLayout | None) -> RunResults:
+def _process(
+    source: Path, p: ProcessingParameters, layout: ShaftLayout | None, progress: Progress | None
+) -> RunResults:
     """The work of :func:`process_run`."""
-    with open_run(source) as run, ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+    with (
+        open_run(source) as run,
+        track(
+            progress,
+            f"process: {source.name}",
+            total=len(run.encoders) + len(run.sampled),
+            unit="channels",
+        ) as channels,
+        ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool,
+    ):
         digest = pool.submit(sha256_file, source)
+        # an encoder is read twice where its vibration resolves (its tooth errors first)
+        resolving = {name: pickup_notes(e.spec, p)[1] for name, e in run.encoders.items()}
+        sizes = {
+            **{
+                n: ((2 if resolving[n] else 1) * e.n_edges, "edges read")
+                for n, e in run.encoders.items()
+            },
+            **{n: (c.n_samples, "samples") for n, c in run.sampled.items()},
+        }
+        tasks = {
+            name: track(channels.inner(), f"process: {name}", total=total, unit=unit)
+            for name, (total, unit) in sizes.items()
+        }
         # every encoder's geometry at once (the reference's is needed first)
-        surveys = {name: pool.submit(survey_encoder, e, p) for name, e in run.encoders.items()}
+        surveys = {
+            name: pool.submit(
+                _channel_job,
+                tasks[name],
+                channels,
+                partial(survey_encoder, e, p, task=tasks[name]),
+                last=not resolving[name],
+            )
+            for name, e in run.encoders.items()
+        }
         reference, warnings = _speed_reference(run, surveys)
         plan, notes, bin_warnings = plan_run(reference, p)
         warnings += bin_warnings
@@ -104,12 +147,25 @@ def _process(source: Path, p: ProcessingParameters, layout: ShaftLayout | None) 
 
         def torsional(e: EncoderReader) -> StationResult | None:
             errors = surveys[e.spec.name].result().errors if p.compensates(e.spec.ppr) else None
-            return torsional_station(e, errors, plan)
+            return torsional_station(e, errors, plan, task=tasks[e.spec.name])
 
         # channels in parallel: filtering, interpolation, inflating and FFTs release the GIL;
         # the longest jobs first, so that neither thread is left with a long one at the end
-        sampled = {c.spec.name: pool.submit(sampled_station, c, plan) for c in run.sampled.values()}
-        encoders = {e.spec.name: pool.submit(torsional, e) for e in torsional_encoders}
+        sampled = {
+            name: pool.submit(
+                _channel_job,
+                tasks[name],
+                channels,
+                partial(sampled_station, c, plan, task=tasks[name]),
+            )
+            for name, c in run.sampled.items()
+        }
+        encoders = {
+            e.spec.name: pool.submit(
+                _channel_job, tasks[e.spec.name], channels, partial(torsional, e)
+            )
+            for e in torsional_encoders
+        }
         stations = []
         for name, job in (encoders | sampled).items():
             result = _named(job, run, run.channels[name])
@@ -154,6 +210,22 @@ def _speed_reference(
 
 
 _T = TypeVar("_T")
+
+
+def _channel_job(task: Task, channels: Task, work: Callable[[], _T], *, last: bool = True) -> _T:
+    """A channel's job, its task started and (after its ``last`` job, or an error) finished
+    and counted as a channel done."""
+    task.start()
+    try:
+        result = work()
+    except BaseException:
+        task.finish(failed=True)
+        channels.advance()
+        raise
+    if last:
+        task.finish()
+        channels.advance()
+    return result
 
 
 def _named(job: Future[_T], run: RunReader, channel: EncoderReader | SampledReader) -> _T:

@@ -15,26 +15,42 @@ the order cuts (one value per block of revolutions) and the steady stretches' sa
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 
+from torsionlab._progress import Task
+from torsionlab.acquisition.channels import EncoderChannel
 from torsionlab.acquisition.runfile.reader import EncoderReader, SampledReader
 from torsionlab.errors import ProcessingError
 from torsionlab.processing.encoder import ShaftAngle
 from torsionlab.processing.orders import angle_resample
 from torsionlab.processing.parameters import ProcessingParameters
 from torsionlab.processing.peaks import NOISE_FACTOR
-from torsionlab.processing.pieces import RecordSurvey, shaft_pieces, survey_record, torsional_pieces
+from torsionlab.processing.pieces import (
+    RecordSurvey,
+    TorsionalPiece,
+    shaft_pieces,
+    survey_record,
+    torsional_pieces,
+)
 from torsionlab.processing.plan import ANTI_ALIAS_MARGIN, RunPlan
 from torsionlab.processing.quantities import channel_attributes
 from torsionlab.processing.reference import PROFILE_POINTS_PER_REV, SpeedReference
 from torsionlab.processing.results import StationResult
 from torsionlab.processing.rpmbins import RpmCurve
 from torsionlab.processing.spectra import SteadySegment, amplitude_spectrum
-from torsionlab.processing.tracking import SweepBins
+from torsionlab.processing.tracking import Bins, OrderTracks, SweepBins
 
-__all__ = ["sampled_station", "survey_encoder", "torsional_station"]
+__all__ = [
+    "SampledTrack",
+    "excluded_orders",
+    "sampled_station",
+    "survey_encoder",
+    "survey_shaft",
+    "torsional_station",
+    "track_piece",
+]
 
 
 #: Edges of an encoder read at a time (memory does not grow with the run).
@@ -52,38 +68,76 @@ CHUNK_S = 40.0
 ENERGY_BLOCK = 64
 
 
-def _pieces(encoder: EncoderReader) -> Iterator[ShaftAngle]:
+def _counted(chunks: Iterator[np.ndarray], task: Task | None) -> Iterator[np.ndarray]:
+    """The chunks, each counted to ``task`` (its values) once the next one is asked for."""
+    for chunk in chunks:
+        yield chunk
+        if task is not None:
+            task.advance(chunk.size)
+
+
+def _pieces(encoder: EncoderReader, task: Task | None = None) -> Iterator[ShaftAngle]:
+    """An encoder's pieces, the edges read counted to ``task``."""
     spec = encoder.spec
     return shaft_pieces(
-        encoder.iter_chunks(CHUNK_EDGES), ppr=spec.ppr, missing_teeth=spec.missing_teeth
+        _counted(encoder.iter_chunks(CHUNK_EDGES), task),
+        ppr=spec.ppr,
+        missing_teeth=spec.missing_teeth,
     )
 
 
-def survey_encoder(encoder: EncoderReader, p: ProcessingParameters) -> RecordSurvey:
-    """An encoder's tooth errors (kept out of the excitation orders of this shaft; none for a wheel
-    too coarse to estimate them) and mean rotation."""
-    spec = encoder.spec
+def survey_encoder(
+    encoder: EncoderReader, p: ProcessingParameters, *, task: Task | None = None
+) -> RecordSurvey:
+    """An encoder's tooth errors and mean rotation (see :func:`survey_shaft`); the edges
+    read are counted to ``task``."""
+    return survey_shaft(_pieces(encoder, task), encoder.spec, p)
+
+
+def excluded_orders(spec: EncoderChannel, p: ProcessingParameters) -> list[int]:
+    """The whole orders of an encoder's shaft kept out of its tooth-error estimate: the
+    excitation orders that fall on whole orders of this shaft, and twice them (the
+    vibration there is not the wheel's geometry)."""
     exclude = []
     for order in p.orders:
         own = order / spec.speed_ratio  # the excitation order on this shaft
         if abs(own - round(own)) < 0.05 and round(own):
             exclude += [k * round(own) for k in (1, 2)]
+    return sorted(set(exclude))
+
+
+def survey_shaft(
+    pieces: Iterable[ShaftAngle], spec: EncoderChannel, p: ProcessingParameters
+) -> RecordSurvey:
+    """A shaft's tooth errors (kept out of the excitation orders of this shaft; none for a
+    wheel too coarse to estimate them) and mean rotation, from its pieces."""
     return survey_record(
-        _pieces(encoder),
-        exclude_orders=sorted(set(exclude)),
+        pieces,
+        exclude_orders=excluded_orders(spec, p),
         keep_every=max(1, spec.ppr // PROFILE_POINTS_PER_REV),
         geometry=p.compensates(spec.ppr),
     )
+
+
+def track_piece(
+    piece: TorsionalPiece, bins: Bins, tracks: OrderTracks, reference: SpeedReference
+) -> None:
+    """Add a piece of an encoder station's torsional vibration to its RMS per rpm (at the
+    edges) and its order tracks (at every pitch of the mean rotation: even in the
+    shaft's angle), against the speed ``reference``."""
+    bins.add(piece.theta, piece.t)
+    tracks.add(piece.theta_grid, reference.rpm_at(piece.smooth_t), piece.grid, piece.smooth_t)
 
 
 _NO_CURVE = RpmCurve(np.empty(0), np.empty(0), np.empty(0, np.int64), np.empty(0), 1.0, "up")
 
 
 def torsional_station(
-    encoder: EncoderReader, errors: np.ndarray | None, plan: RunPlan
+    encoder: EncoderReader, errors: np.ndarray | None, plan: RunPlan, *, task: Task | None = None
 ) -> StationResult | None:
     """RMS per rpm, order cuts, rpm-order map and steady-speed spectra of an encoder
-    station's torsional vibration, piece by piece, per sweep."""
+    station's torsional vibration, piece by piece, per sweep; the edges read are counted to
+    ``task``."""
     spec = encoder.spec
     reference, segments, p = plan.reference, plan.segments, plan.p
     bins = SweepBins(reference, plan.sweeps, p.bin_rpm)
@@ -91,13 +145,12 @@ def torsional_station(
     tracks = plan.tracks(spec.ppr, spec.speed_ratio, input_angle=False)
     windows = _SteadyWindows(segments)
     dropouts = double_triggers = 0
-    for piece in torsional_pieces(_pieces(encoder), errors=errors):
+    for piece in torsional_pieces(_pieces(encoder, task), errors=errors):
         dropouts += piece.dropouts
         double_triggers += piece.double_triggers
         if piece.t.size == 0:
             continue
-        bins.add(piece.theta, piece.t)
-        tracks.add(piece.theta_grid, reference.rpm_at(piece.smooth_t), piece.grid, piece.smooth_t)
+        track_piece(piece, bins, tracks, reference)
         windows.add(piece.smooth_t, piece.theta_grid)
     spectra = {}
     for k, (t, theta) in windows.signals().items():
@@ -225,76 +278,115 @@ def _near_lost(x: np.ndarray, fs: float) -> np.ndarray | None:
     return (cumulative[high] - cumulative[low]) > 0
 
 
-def sampled_station(channel: SampledReader, plan: RunPlan) -> StationResult | None:
-    """RMS per rpm, order cut and rpm-order map of a sampled channel, chunk by chunk.
+class SampledTrack:
+    """What a sampled channel's chunks accumulate into: its RMS per rpm (``bins``) and its
+    order tracks, the chunks resampled in the input angle against a speed reference.
 
-    Each chunk is filtered and resampled with margins of its neighbours' samples
-    and keeps the even angles of its own time span, so the angle-domain signal
-    continues from chunk to chunk as if resampled whole (it restarts after a gap).
+    Each chunk is filtered and resampled with margins of its neighbours' samples and
+    keeps the even angles of its own samples, so the angle-domain signal continues from
+    chunk to chunk as if resampled whole (it restarts after a gap). ``process`` feeds it
+    a recording's chunks against the whole run's reference; a live view feeds it chunks
+    as they arrive, against the reference known so far.
+
+    Parameters
+    ----------
+    bins : SweepBins or LiveBins
+        Takes the RMS per speed bin (anything with ``add(x, t, samples_per_value=)``).
+    tracks : OrderTracks
+        Takes the angle-domain signal.
+    samples_per_rev : int
+        Angle-domain rate, samples per input revolution.
+    max_order : float
+        Highest input order resampled.
     """
-    reference, segments, p = plan.reference, plan.segments, plan.p
-    bins = SweepBins(reference, plan.sweeps, p.bin_rpm)
-    spr = reference.samples_per_rev(p.max_order)
-    tracks = plan.tracks(spr, 1.0, input_angle=True)
-    previous_stop: tuple[float, float] | None = None  # (time, angle) where the last span ended
-    chunk = max(1 << 16, min(CHUNK_SAMPLES, round(channel.spec.fs * CHUNK_S)))
-    for block, own in channel.iter_chunks_with_margins(chunk, MARGIN_SAMPLES):
-        fs = block.fs
-        x = np.asarray(block.samples, dtype=np.float64)
-        spans = reference.spans(block.t0, fs, own)
+
+    def __init__(
+        self, bins: Bins, tracks: OrderTracks, *, samples_per_rev: int, max_order: float
+    ) -> None:
+        self.bins = bins
+        self.tracks = tracks
+        self.spr = samples_per_rev
+        self.max_order = max_order
+        self._previous_stop: tuple[float, float] | None = None  # (time, angle) of the last span
+
+    def _restart(self) -> None:
+        self._previous_stop = None
+        self.tracks.reset()
+
+    def add(
+        self, x: np.ndarray, t0: float, fs: float, own: slice, reference: SpeedReference
+    ) -> None:
+        """Add a chunk: samples ``x`` from ``t0`` (s) at ``fs`` (Hz), of which ``own`` are its
+        own (the rest margins), against the speed ``reference``."""
+        spr = self.spr
+        x = np.asarray(x, dtype=np.float64)
+        spans = reference.spans(t0, fs, own)
         for lo, hi, _ in spans:
             if hi - lo >= 2:
-                bins.add(
-                    *_mean_square_blocks(x[lo:hi], block.t0 + lo / fs, fs),
+                self.bins.add(
+                    *_mean_square_blocks(x[lo:hi], t0 + lo / fs, fs),
                     samples_per_value=ENERGY_BLOCK,
                 )
         lost = _near_lost(x, fs)
         x = np.where(np.isfinite(x), x, 0.0)  # a lost sample must not spread through the filter
         for lo, hi, near in spans:
             if hi - lo < 2:
-                previous_stop = None
-                tracks.reset()
+                self._restart()
                 continue
-            t_start, t_stop = block.t0 + lo / fs, block.t0 + hi / fs
-            if previous_stop is not None and abs(previous_stop[0] - t_start) < 0.5 / fs:
-                start = previous_stop[1]
+            t_start, t_stop = t0 + lo / fs, t0 + hi / fs
+            previous = self._previous_stop
+            if previous is not None and abs(previous[0] - t_start) < 0.5 / fs:
+                start = previous[1]
             else:  # after a gap, or the first chunk
                 start = -np.inf
-                tracks.reset()
+                self.tracks.reset()
             ends = t_stop < float(reference.t[near][-1])
             stop = (
                 float(np.interp(t_stop, reference.t[near], reference.angle[near]))
                 if ends
                 else np.inf
             )
-            previous_stop = (t_stop, stop)
+            self._previous_stop = (t_stop, stop)
             # at the lowest speeds of a run (a start from rest) fewer orders are alias-free
             profile_rpm = reference.rpm[near]
             if profile_rpm.size < 2 or not np.all(profile_rpm > 0):
-                previous_stop = None
-                tracks.reset()
+                self._restart()
                 continue
             # (5 % short of the limit: the resampler judges the speed between profile points)
-            orders = min(p.max_order, 0.38 * spr * float(profile_rpm.min() / profile_rpm.max()))
+            orders = min(self.max_order, 0.38 * spr * float(profile_rpm.min() / profile_rpm.max()))
             try:
                 theta, y = angle_resample(
-                    x, fs, t0=block.t0, t_angle=reference.t[near],
+                    x, fs, t0=t0, t_angle=reference.t[near],
                     angle=reference.angle[near], max_order=orders, samples_per_rev=spr,
                 )  # fmt: skip
             except ProcessingError:  # too short a stretch of the speed profile
-                previous_stop = None
-                tracks.reset()
+                self._restart()
                 continue
             mine = (theta >= start) & (theta < stop)
             theta, y = theta[mine], y[mine]
             rpm = np.interp(theta, reference.angle[near], reference.rpm[near])
             if lost is not None:  # blocks touching lost samples have no known speed: left out
                 t_theta = np.interp(theta, reference.angle[near], reference.t[near])
-                position = np.clip(
-                    np.rint((t_theta - block.t0) * fs).astype(np.int64), 0, x.size - 1
-                )
+                position = np.clip(np.rint((t_theta - t0) * fs).astype(np.int64), 0, x.size - 1)
                 rpm[lost[position]] = np.nan
-            tracks.add(y, rpm, theta)
+            self.tracks.add(y, rpm, theta)
+
+
+def sampled_station(
+    channel: SampledReader, plan: RunPlan, *, task: Task | None = None
+) -> StationResult | None:
+    """RMS per rpm, order cut and rpm-order map of a sampled channel, chunk by chunk
+    (see :class:`SampledTrack`); each chunk's own samples are counted to ``task``."""
+    reference, segments, p = plan.reference, plan.segments, plan.p
+    bins = SweepBins(reference, plan.sweeps, p.bin_rpm)
+    spr = reference.samples_per_rev(p.max_order)
+    tracks = plan.tracks(spr, 1.0, input_angle=True)
+    track = SampledTrack(bins, tracks, samples_per_rev=spr, max_order=p.max_order)
+    chunk = max(1 << 16, min(CHUNK_SAMPLES, round(channel.spec.fs * CHUNK_S)))
+    for block, own in channel.iter_chunks_with_margins(chunk, MARGIN_SAMPLES):
+        track.add(block.samples, block.t0, block.fs, own, reference)
+        if task is not None:
+            task.advance(own.stop - own.start)
     if not tracks.parts:  # no block of the channel completed
         return None
     spectra = {}

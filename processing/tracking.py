@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+from typing import Protocol
 
 import numpy as np
 
@@ -27,7 +28,16 @@ from torsionlab.processing.results.data import OrderCut, SweepCurves
 from torsionlab.processing.rpmbins import RpmBinner, RpmCurve, RpmMap, RpmMapResult
 from torsionlab.processing.sweeps import Sweep
 
-__all__ = ["OrderTracks", "SweepBins", "sweep_curves"]
+__all__ = ["Bins", "OrderTracks", "SweepBins", "sweep_curves"]
+
+
+class Bins(Protocol):
+    """What takes a channel's values for its RMS per rpm (:class:`SweepBins`, or a live
+    view's bins)."""
+
+    def add(self, x: np.ndarray, t: np.ndarray, *, samples_per_value: int = 1) -> None:
+        """Add values ``x`` at times ``t`` (s, increasing)."""
+        ...
 
 
 class SweepBins:
@@ -92,8 +102,8 @@ class OrderTracks:
         Block length, revolutions of the signal's shaft.
     max_order : float
         Highest input order in the map.
-    reference : SpeedReference
-        Sets the map's speed range.
+    rpm_range : (float, float)
+        The map's speed range, rpm.
     bin_rpm : float
         Map's bin width, rpm.
     angle_to_time : callable, optional
@@ -103,14 +113,14 @@ class OrderTracks:
 
     def __init__(
         self, *, samples_per_rev: int, ratio: float, orders: Sequence[float], revolutions: int,
-        max_order: float, reference: SpeedReference, bin_rpm: float,
+        max_order: float, rpm_range: tuple[float, float], bin_rpm: float,
         angle_to_time: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> None:  # fmt: skip
         self.angle_to_time = angle_to_time
         self.half_block = np.pi * revolutions  # rad: from a block's first sample to its middle
         lines = np.arange(samples_per_rev * revolutions // 2 + 1) / revolutions  # this shaft's
         shown = lines * ratio <= max_order + 1e-9
-        low, high = reference.rpm_range
+        low, high = rpm_range
         self.map = RpmMap(lines[shown] * ratio, bin_rpm=bin_rpm, rpm_min=low, rpm_max=high)
         self.orders = tuple(orders)
         self.own_orders = [o / ratio for o in self.orders]  # the cuts, in this shaft's orders

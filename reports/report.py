@@ -29,7 +29,7 @@ import datetime as dt
 import math
 import os
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -43,6 +43,7 @@ from torsionlab._files import (
     sha256_file,
     write_text_atomic,
 )
+from torsionlab._progress import Progress, Task, track
 from torsionlab.model.description import Driveline
 from torsionlab.model.modal import Mode
 from torsionlab.processing.results import ResultsFile, StationCurve
@@ -413,10 +414,20 @@ class _Report:
         ])  # fmt: skip
         return Section("provenance", "Provenance", tables=[table])
 
-    def sections(self) -> list[Section]:
-        return [self.summary(), self.run(), self.amplitude(), self.orders_section(),
-                self.spectra_section(), self.model_section(), self.family_section(),
-                self.resonances(), self.provenance()]  # fmt: skip
+    def makers(self) -> tuple[Callable[[], Section], ...]:
+        """What makes each section of the page, in order."""
+        return (self.summary, self.run, self.amplitude, self.orders_section,
+                self.spectra_section, self.model_section, self.family_section,
+                self.resonances, self.provenance)  # fmt: skip
+
+    def sections(self, task: Task | None = None) -> list[Section]:
+        """The page's sections in order, each counted to ``task`` when its figures are drawn."""
+        made = []
+        for make in self.makers():
+            made.append(make())
+            if task is not None:
+                task.advance()
+        return made
 
 
 def _ratio(value: float | None) -> str:
@@ -466,12 +477,15 @@ def write_report(
     family: Sequence[ResultsFile] = (),
     options: ReportOptions | None = None,
     force: bool = False,
+    progress: Progress | None = None,
 ) -> tuple[Path, list[Path]]:
     """Write the report (atomically) and, with ``options.static``, its PNG/SVG figures into
     ``<out stem>_figures/`` (the page and the folder appear together).
 
     ``family``: further measured results (e.g. runs at other torque fluctuations) whose
-    curves are drawn together per station (the paper's Figs. 12-13).
+    curves are drawn together per station (the paper's Figs. 12-13). ``progress`` receives
+    the sections drawn (task ``report: sections``, their figures with them) and the static
+    files written (``report: static files``).
 
     Returns the report's path and the static figures'.
 
@@ -489,13 +503,15 @@ def write_report(
         check_output_folder(figures_dir, force=force)
         require_browser(str(target))
     report = _Report(measured, simulated, comparison, driveline, family, options)
-    sections = report.sections()
-    page = _render(report, sections)
+    count = len(report.makers())
+    with track(progress, "report: sections", total=count, unit="sections") as task:
+        sections = report.sections(task)
+        page = _render(report, sections)
     if not options.static:
         return write_text_atomic(target, page, force=force), []
     figures = [(f.key, f.figure) for s in sections for f in s.all_figures()]
     with atomic_folder(figures_dir, force=force) as folder:
-        written = write_static(figures, folder, where=figures_dir)
+        written = write_static(figures, folder, where=figures_dir, progress=progress)
         static = [figures_dir / p.name for p in written]
         write_text_atomic(target, page, force=force)
     return target, static

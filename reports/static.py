@@ -3,17 +3,22 @@ objects the HTML draws, so a document shows exactly what the page shows.
 
 Kaleido renders in a headless Chrome or Chromium: the one on ``PATH`` (``chromium``,
 ``google-chrome``, ...), at ``BROWSER_PATH``, or one fetched once with ``plotly_get_chrome``.
-:func:`find_browser` says whether there is one, before any work is done.
+:func:`find_browser` says whether there is one, before any work is done. The figures render
+in one browser session, a few tabs at once; each file is counted to ``progress`` when it is
+written (task ``report: static files``).
 """
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import os
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from torsionlab._progress import Progress, Task, track
 from torsionlab.errors import TorsionlabError
 
 __all__ = ["FORMATS", "find_browser", "write_static"]
@@ -55,9 +60,11 @@ def write_static(
     formats: Sequence[str] = FORMATS,
     *,
     where: str | os.PathLike[str] | None = None,
+    progress: Progress | None = None,
 ) -> list[Path]:
     """Write ``folder/<key>.<format>`` of every ``(key, figure)``, in one browser session;
-    ``where`` is what errors name (the figures' final folder; ``folder`` by default).
+    ``where`` is what errors name (the figures' final folder; ``folder`` by default);
+    ``progress`` receives the files written.
 
     Returns the paths written, in the order of ``figures`` and ``formats``.
 
@@ -66,8 +73,6 @@ def write_static(
     TorsionlabError
         The browser failed (it did not start, closed, or a figure did not render).
     """
-    import kaleido
-
     paths = [folder / f"{key}.{ext}" for key, _ in figures for ext in formats]
     data = {key: figure.to_dict() for key, figure in figures}  # once for both formats
     specs = [
@@ -94,8 +99,8 @@ def write_static(
     from kaleido.errors import KaleidoError
 
     try:
-        # no MathJax: the figures hold no LaTeX, and kaleido would fetch it from a CDN
-        kaleido.write_fig_from_object_sync(specs, kopts={"n": TABS, "mathjax": False})
+        with track(progress, "report: static files", total=len(specs), unit="files") as task:
+            _render(specs, task)
     except (RuntimeError, KaleidoError, ChannelClosedError) as exc:  # the browser's failures
         first = exc.args[0] if exc.args else ""
         reason = str(first).split("\n", 1)[0].strip()[:160] or type(exc).__name__
@@ -108,3 +113,35 @@ def write_static(
         for log, level in zip(quiet, levels, strict=True):
             log.setLevel(level)
     return paths
+
+
+def _render(specs: list[dict[str, Any]], task: Task) -> None:
+    """Render kaleido's ``specs`` in one browser of :data:`TABS` tabs, each file counted to
+    ``task`` when written; in a thread of its own, as kaleido's blocking calls do (a
+    notebook's running event loop is no obstacle)."""
+    import kaleido
+
+    async def render_all() -> None:
+        # no MathJax: the figures hold no LaTeX, and kaleido would fetch it from a CDN
+        async with kaleido.Kaleido(n=TABS, mathjax=False) as browser:
+
+            async def render(spec: dict[str, Any]) -> None:
+                # a figure that fails is an error, not a file missing from the folder
+                await browser.write_fig_from_object(spec, cancel_on_error=True)
+                task.advance()
+
+            await asyncio.gather(*(render(spec) for spec in specs))
+
+    failure: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            asyncio.run(render_all())
+        except BaseException as exc:  # raised again in the caller's thread
+            failure.append(exc)
+
+    thread = threading.Thread(target=run, name="static-figures")
+    thread.start()
+    thread.join()
+    if failure:
+        raise failure[0]

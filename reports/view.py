@@ -1,17 +1,20 @@
 """Recorded runs and their results in the Rerun viewer, sent in bulk.
 
 :func:`view` sends a run file or a results file to a spawned viewer, a running
-viewer at a URL, and/or an ``.rrd`` file:
+viewer at a URL, the web viewer, and/or an ``.rrd`` file, in the entity layout of
+:mod:`~torsionlab.reports.rerun_layout` and with its blueprint:
 
-* a **run file**: every sampled channel (decimated to at most ``max_rate_hz``),
-  every encoder's input-referred speed per revolution and every decoded CAN signal,
-  each as whole columns (``send_columns``) on the ``time`` timeline (run time) and
-  on an ``rpm`` timeline (the input speed, rounded to whole rpm, from the encoder
-  on the input station or closest to it);
-* a **results file**: every station's RMS and order cut against speed on the
-  ``rpm`` timeline, its rpm-order map as a tensor (speed bins x orders), its
-  resonances as text on the rpm timeline, and the steady-speed spectra as bar
-  charts (one bar per frequency line) with their excitation lines as text.
+* a **run file**: every sampled channel (decimated to at most ``max_rate_hz``, with
+  the other channels of its unit), every encoder's input-referred speed per
+  revolution, every decoded CAN signal and the run's events, each as whole columns
+  (``send_columns``) on the ``time`` timeline (run time) and on an ``rpm`` timeline
+  (the input speed, rounded to whole rpm, from the encoder on the input station or
+  closest to it); the viewer opens on ``time``;
+* a **results file**: every station's RMS per speed bin and its order cuts on the
+  ``rpm`` timeline (grouped by unit), its rpm-order map as a colour image with speed
+  and order labels and a colour bar, its resonances as text on the rpm timeline, and
+  the steady-speed spectra as bar charts over their frequencies (Hz) with the
+  excitation lines found; the viewer opens on ``rpm``.
 
 No wait is unbounded: a viewer that cannot be reached is refused before anything is
 sent (:func:`~torsionlab.acquisition.rerun_sink.viewer_target`), a destination that
@@ -23,6 +26,7 @@ the view, and the end of the stream gets
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -35,47 +39,29 @@ from torsionlab.acquisition.rerun_sink import (
     STALL_TIMEOUT_S,
     RerunStream,
     import_rerun,
+    name_part,
+    sensor_path,
+    speed_path,
     viewer_target,
 )
 from torsionlab.acquisition.runfile import format as fmt
 from torsionlab.acquisition.runfile.reader import open_hdf5, open_run
 from torsionlab.errors import RunFileError, SourceError
 from torsionlab.processing.results import is_results_file, read_results
+from torsionlab.reports.rerun_layout import (
+    RPM,
+    TIME,
+    blueprint,
+    cut_path,
+    log_at,
+    map_archetypes,
+    map_path,
+    rms_path,
+    send_series,
+    spectrum_path,
+)
 
-__all__ = ["RPM_TIMELINE", "TIMELINE", "view"]
-
-TIMELINE = "time"
-RPM_TIMELINE = "rpm"
-
-
-def _columns(
-    rr: Any,
-    stream: RerunStream,
-    entity: str,
-    values: np.ndarray,
-    *,
-    t: np.ndarray | None = None,
-    rpm: np.ndarray | None = None,
-) -> None:
-    """One entity's scalars in bulk, on the time and/or rpm timelines."""
-    if values.size == 0:
-        return
-    indexes = []
-    if t is not None:
-        indexes.append(rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64)))
-    if rpm is not None:
-        finite = np.nan_to_num(np.asarray(rpm, dtype=np.float64), nan=0.0)
-        indexes.append(rr.TimeColumn(RPM_TIMELINE, sequence=np.rint(finite).astype(np.int64)))
-    stream.send(
-        partial(
-            rr.send_columns, entity, indexes=indexes, columns=rr.Scalars.columns(scalars=values)
-        )
-    )
-
-
-def _log_at_rpm(rr: Any, entity: str, rpm: int, entry: Any, *, recording: Any) -> None:
-    recording.set_time(RPM_TIMELINE, sequence=rpm)  # the time is per thread: the sender's
-    rr.log(entity, entry, recording=recording)
+__all__ = ["view"]
 
 
 def _send_run(rr: Any, stream: RerunStream, path: Path, max_rate_hz: float) -> int:
@@ -89,7 +75,7 @@ def _send_run(rr: Any, stream: RerunStream, path: Path, max_rate_hz: float) -> i
             rpm = rpm / encoder.spec.speed_ratio  # referred to the input
             if k == 0:
                 speed_t, speed_rpm = t, rpm
-            _columns(rr, stream, f"speed/{encoder.spec.name}", rpm, t=t, rpm=rpm)
+            send_series(rr, stream, speed_path(encoder.spec.name), rpm, t=t, rpm=rpm)
             sent += rpm.size
 
         def speed_at(times: np.ndarray) -> np.ndarray | None:
@@ -98,45 +84,75 @@ def _send_run(rr: Any, stream: RerunStream, path: Path, max_rate_hz: float) -> i
             return np.interp(times, speed_t, speed_rpm)
 
         for channel in run.sampled.values():
+            entity = sensor_path(channel.spec.unit, channel.spec.name)
             for block in channel.iter_chunks(1 << 20):
                 step = max(1, int(np.ceil(block.fs / max_rate_hz)))
                 values = np.asarray(block.samples[::step], dtype=np.float64)
                 times = block.t0 + np.arange(values.size) * step / block.fs
-                _columns(rr, stream, f"sensors/{channel.spec.name}", values, t=times,
-                         rpm=speed_at(times))  # fmt: skip
+                send_series(rr, stream, entity, values, t=times, rpm=speed_at(times))
                 sent += values.size
         for bus in run.can.values():
             for signal in bus.spec.signals:
                 t, values = bus.signal(signal.name)
-                _columns(rr, stream, f"can/{bus.spec.name}/{signal.name}",
-                         np.asarray(values, np.float64), t=t, rpm=speed_at(t))  # fmt: skip
+                send_series(rr, stream, f"can/{name_part(bus.spec.name)}/{name_part(signal.name)}",
+                            np.asarray(values, np.float64), t=t, rpm=speed_at(t))  # fmt: skip
                 sent += values.size
+        times, labels = run.events()
+        for t_event, label in zip(times.tolist(), labels, strict=True):
+            rpm_event = speed_at(np.array([t_event]))
+            at_rpm = None if rpm_event is None else float(rpm_event[0])
+            entry = rr.TextLog(label, level=rr.TextLogLevel.INFO)
+            stream.send(partial(log_at, rr, "events", entry, t=t_event, rpm=at_rpm))
+        layout = blueprint(
+            _blueprint_module(),
+            sensor_units=list(dict.fromkeys(c.spec.unit for c in run.sampled.values())),
+            can=bool(run.can),
+            timeline=TIME,
+        )
+    stream.send(partial(rr.send_blueprint, layout))
     return sent
+
+
+def _blueprint_module() -> Any:
+    import rerun.blueprint as rrb  # rerun itself is imported by import_rerun first
+
+    return rrb
 
 
 def _send_results(rr: Any, stream: RerunStream, path: Path) -> int:
     sent = 0
     results = read_results(path)
     for name, curve in results.stations.items():
-        _columns(rr, stream, f"rms_vs_rpm/{name}", curve.rms, rpm=curve.rpm)
+        send_series(rr, stream, rms_path(curve.unit, name), curve.rms, rpm=curve.rpm)
         sent += curve.rms.size
-        if curve.order_rpm.size:
-            keep = np.isfinite(curve.order_rpm)
-            _columns(rr, stream, f"order_cut/{name}", curve.order_magnitude[keep],
-                     rpm=curve.order_rpm[keep])  # fmt: skip
-        if curve.order_map is not None:
-            tensor = rr.Tensor(curve.order_map.magnitude, dim_names=["rpm bin", "order"])
-            stream.send(partial(rr.log, f"rpm_order_map/{name}", tensor, static=True))
+        for order, cut in curve.cuts.items():
+            keep = np.isfinite(cut.rpm) & np.isfinite(cut.magnitude)
+            send_series(rr, stream, cut_path(curve.unit, name, order), cut.magnitude[keep],
+                        t=cut.t[keep], rpm=cut.rpm[keep])  # fmt: skip
+            sent += int(keep.sum())
+        if curve.order_map is not None and curve.order_map.rpm.size:
+            for suffix, parts in map_archetypes(rr, curve.order_map, unit=curve.unit):
+                for part in parts if isinstance(parts, list) else [parts]:
+                    stream.send(partial(rr.log, f"{map_path(name)}/{suffix}", part, static=True))
         for peak in curve.peaks:
             text = rr.TextLog(f"{name}: {peak.frequency_hz:.2f} Hz at {peak.rpm:.0f} rpm")
-            stream.send(partial(_log_at_rpm, rr, f"resonances/{name}", round(peak.rpm), text))
+            stream.send(partial(log_at, rr, "resonances", text, rpm=peak.rpm))
+    lines = []
     for key, steady in enumerate(results.steady):
-        lines = ", ".join(f"{line.label} {line.frequency_hz:.2f} Hz" for line in steady.lines)
-        text = rr.TextDocument(f"{steady.segment.rpm:.0f} rpm: {lines}")
-        stream.send(partial(rr.log, f"steady/{key}/lines", text, static=True))
-        for channel, (_, amplitude) in steady.spectra.items():
-            chart = rr.BarChart(amplitude)
-            stream.send(partial(rr.log, f"steady/{key}/{channel}", chart, static=True))
+        found = ", ".join(f"{line.label} {line.frequency_hz:.2f} Hz" for line in steady.lines)
+        lines.append(f"stretch {key}, {steady.segment.rpm:.0f} rpm: {found}")
+        for channel, (frequency, amplitude) in steady.spectra.items():
+            chart = rr.BarChart(amplitude, abscissa=frequency)
+            stream.send(partial(rr.log, spectrum_path(key, channel), chart, static=True))
+    if lines:
+        document = rr.TextDocument("\n".join(lines))
+        stream.send(partial(rr.log, "spectra/lines", document, static=True))
+    units = list(dict.fromkeys(c.unit for c in results.stations.values()))
+    maps = [n for n, c in results.stations.items() if c.order_map is not None]
+    layout = blueprint(
+        _blueprint_module(), units=units, maps=maps, spectra=bool(results.steady), timeline=RPM
+    )
+    stream.send(partial(rr.send_blueprint, layout))
     return sent
 
 
@@ -150,6 +166,7 @@ def view(
     where: str | None = None,
     stall_s: float = STALL_TIMEOUT_S,
     close_s: float = CLOSE_TIMEOUT_S,
+    start_viewer: Callable[[], str] | None = None,
 ) -> int:
     """Send a run or results file to Rerun; returns the number of scalars sent.
 
@@ -171,6 +188,11 @@ def view(
         Seconds a destination may take nothing before the view fails.
     close_s : float
         Seconds the end of the stream gets to reach every destination.
+    start_viewer : callable, optional
+        Instead of ``spawn`` and ``url``: called once ``path`` is known to be a run or
+        results file, it starts a viewer and returns the URL to stream to
+        (``torsionlab view --web`` serves the web viewer there,
+        :func:`~torsionlab.acquisition.rerun_sink.serve_web`).
 
     Raises
     ------
@@ -188,7 +210,10 @@ def view(
         results = is_results_file(file)
     if not results and kind != fmt.FORMAT_NAME:
         raise RunFileError("neither a torsionlab run file nor a results file", where=path)
-    target = viewer_target(spawn=spawn, url=url, where=where) if spawn or url else None
+    if start_viewer is not None:
+        target: str | None = start_viewer()
+    else:
+        target = viewer_target(spawn=spawn, url=url, where=where) if spawn or url else None
     rr = import_rerun()
     stream = RerunStream(
         rr, "torsionlab", url=target, rrd=rrd, recording_id=path.name, capacity=32, stall_s=stall_s

@@ -211,11 +211,12 @@ def measured(tmp_path_factory):
 @pytest.fixture(scope="session")
 def demo_run(tmp_path_factory):
     """The demo end to end, once per session (the model swept every 250 rpm; static figures
-    where a browser can render them), and the progress lines it gave: tests read its files
+    where a browser can render them), and the progress events it gave: tests read its files
     and never write into its folder."""
+    from torsionlab._progress import ProgressEvent
     from torsionlab.workflows import run_demo
 
-    steps: list[str] = []
+    steps: list[ProgressEvent] = []
     result = run_demo(
         tmp_path_factory.mktemp("demo") / "demo", sweep_step=250, progress=steps.append
     )

@@ -17,7 +17,7 @@ import pytest
 import torsionlab._files as files
 from torsionlab.errors import RunFileError
 
-from support.cli import assert_one_line_error, run_cli
+from support.cli import assert_one_line_error, run_cli, without_progress
 
 UMASK = 0o027  # not the usual 0o022: the modes below come from it, not from a default
 
@@ -251,7 +251,7 @@ def test_a_full_disk_gives_one_line_and_leaves_nothing(tmp_path, inputs, command
         capture_output=True, text=True, timeout=300, preexec_fn=_limited(limit),
     )  # fmt: skip
     assert done.returncode == 2, (done.returncode, done.stderr[-2000:])
-    lines = done.stderr.strip().splitlines()
+    lines = without_progress(done.stderr).strip().splitlines()
     # the static figures' browser may be the first to fail (it cannot start under the limit)
     reason = "File too large|the browser could not render the static figures"
     assert len(lines) == 1 and lines[0].startswith("error: ") and re.search(reason, lines[0])
@@ -308,5 +308,5 @@ def test_sigterm_unwinds_a_command_and_leaves_nothing(tmp_path, inputs):
         assert child.wait(timeout=120) == 143
     finally:
         child.kill()
-    assert child.stderr.read().strip() == "error: terminated"
+    assert without_progress(child.stderr.read()).strip() == "error: terminated"
     assert list(tmp_path.iterdir()) == []

@@ -55,7 +55,13 @@ def test_run_demo_writes_every_file_and_compares(demo_run):
     assert list(result.timings_s) == ["record", "process", "family", "simulate", "compare",
                                       "report"]  # fmt: skip
     assert all(s > 0 for s in result.timings_s.values())
-    assert len(steps) == 6 and steps[0].startswith("recording")
+    # its progress: six stages, each saying what it does, with their work as parts
+    stages = list(dict.fromkeys(e.detail for e in steps if e.name == "demo"))
+    assert len(stages) == 6 and stages[0].startswith("recording")
+    assert steps[-1].name == "demo" and steps[-1].finished and steps[-1].done == 6
+    parts = {e.name for e in steps if e.depth == 1}
+    assert {"record: run.h5", "process: run.h5", "simulate: stepped sweep"} <= parts
+    assert "report: sections" in parts
 
     with pytest.raises(RunFileError, match="output exists; use --force"):
         run_demo(out, sweep_step=250)

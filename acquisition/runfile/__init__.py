@@ -14,4 +14,6 @@ reader
     :func:`~torsionlab.acquisition.runfile.reader.open_run` and the readers of each kind.
 inspection
     Summary and integrity check of a run file.
+catalog
+    A folder's run files listed quickly, one entry each (``torsionlab runs``).
 """

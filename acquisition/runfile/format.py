@@ -50,6 +50,10 @@ FINISHED_UTC = "finished_utc"
 #: Files written before it existed lack it (nothing to check against then).
 DECLARED = "declared_channels"
 
+#: Root attribute holding the run's tags (``RunInfo.tags``): an array of text, each a
+#: ``channels.checked_tag``. Files written before it existed lack it (read as no tags).
+TAGS = "tags"
+
 #: Root attributes every run file has besides ``format`` and ``format_version``.
 ROOT_ATTRIBUTES: tuple[str, ...] = (
     "run_id",

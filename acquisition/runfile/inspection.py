@@ -9,6 +9,12 @@ shorter than their committed rows, missing attributes: see
 :func:`~torsionlab.acquisition.runfile.reader.structure_problems`); a channel such a
 problem leaves unreadable is listed as a problem instead of summarized.
 
+A *quick* summary (``quick=True``, for listing folders of runs) reads only the
+attributes, the small tables (segments, counters), the ends of each channel and the
+edges or values of one speed channel (:func:`speed_reference`, whose range is the run's
+input speed): it has no NaN count, and the timestamps of the other encoders, CAN
+frames and signals are not checked.
+
 Examples
 --------
 >>> import tempfile, pathlib
@@ -18,6 +24,9 @@ Examples
 >>> enc = summary.channel("enc_input")
 >>> round(enc.rpm_min), round(enc.rpm_max), summary.problems
 (1036, 3489, [])
+>>> quick = inspect_run(path, quick=True)
+>>> quick.speed_channel, [round(rpm) for rpm in quick.input_rpm_range]
+('enc_input', [1036, 3489])
 """
 
 from __future__ import annotations
@@ -31,21 +40,35 @@ from typing import Any
 
 import numpy as np
 
-from torsionlab.acquisition.channels import EncoderChannel
+from torsionlab.acquisition.channels import CanSignal, EncoderChannel
 from torsionlab.acquisition.runfile.reader import (
     CanBusReader,
     EncoderReader,
     RunMetadata,
+    RunReader,
     SampledReader,
     open_run,
 )
 
-__all__ = ["ChannelSummary", "RunSummary", "inspect_run"]
+__all__ = [
+    "NOT_FINALIZED",
+    "ChannelSummary",
+    "RunSummary",
+    "inspect_run",
+    "speed_reference",
+    "summarize_run",
+]
 
 #: An edge interval this many times the median interval of its neighbourhood is a gap.
 EDGE_GAP_FACTOR = 10.0
 _CHUNK = 1 << 20
 _RPM_UNITS = ("rpm", "1/min", "min^-1", "r/min")
+
+#: The problem a summary lists for a run whose writer never closed the file.
+NOT_FINALIZED = (
+    "recording not finalized: the writer stopped without closing the file "
+    "(data up to its last flush are intact)"
+)
 
 
 @dataclass
@@ -85,7 +108,12 @@ class ChannelSummary:
 
 @dataclass
 class RunSummary:
-    """What :func:`inspect_run` found about a run file."""
+    """What :func:`inspect_run` found about a run file.
+
+    ``speed_channel`` names the channel whose speeds are the input's
+    (:func:`speed_reference`; None when the run has none), ``quick`` says the summary is
+    a quick one (see the module's notes).
+    """
 
     path: str
     size_bytes: int
@@ -94,6 +122,8 @@ class RunSummary:
     channels: list[ChannelSummary]
     n_events: int
     problems: list[str]
+    speed_channel: str | None = None
+    quick: bool = False
 
     def channel(self, name: str) -> ChannelSummary:
         """Summary of the channel called ``name``."""
@@ -101,6 +131,20 @@ class RunSummary:
             if summary.name == name:
                 return summary
         raise KeyError(name)
+
+    @property
+    def input_rpm_range(self) -> tuple[float, float] | None:
+        """The input shaft's lowest and highest speed, rpm, from :attr:`speed_channel`
+        (an encoder's per-revolution speeds referred to the input shaft, or a CAN signal in
+        rpm); None without a speed channel or speeds."""
+        if self.speed_channel is None:
+            return None
+        speed = self.channel(self.speed_channel)
+        if speed.kind == "encoder":
+            low, high = speed.input_rpm_min, speed.input_rpm_max
+        else:
+            low, high = speed.rpm_min, speed.rpm_max
+        return None if low is None or high is None else (low, high)
 
     @property
     def all_problems(self) -> list[str]:
@@ -179,7 +223,9 @@ class _TimeChecks:
         return found
 
 
-def _summarize_sampled(reader: SampledReader) -> ChannelSummary:
+def _summarize_sampled(reader: SampledReader, *, count_non_finite: bool = True) -> ChannelSummary:
+    """A sampled channel from its segment table and counters, and (``count_non_finite``)
+    its samples, read in chunks for the NaN count."""
     spec = reader.spec
     segments = reader.segment_bounds()
     problems = []
@@ -193,7 +239,7 @@ def _summarize_sampled(reader: SampledReader) -> ChannelSummary:
                 f"time goes back by {-jump:.6g} s at {_at(t0_next)} (overlapping blocks)"
             )
     non_finite = 0
-    if np.issubdtype(np.dtype(spec.dtype), np.floating):
+    if count_non_finite and np.issubdtype(np.dtype(spec.dtype), np.floating):
         for block in reader.iter_chunks(_CHUNK):
             non_finite += int(np.count_nonzero(~np.isfinite(block.samples)))
     if non_finite:
@@ -245,7 +291,7 @@ def _summarize_encoder(reader: EncoderReader) -> ChannelSummary:
         name=spec.name,
         kind="encoder",
         station=spec.station,
-        unit="tick" if spec.uses_ticks else "s",
+        unit=_encoder_unit(spec),
         detail=_encoder_detail(spec),
         count=reader.n_edges,
         counters=reader.counters(),
@@ -260,16 +306,64 @@ def _summarize_encoder(reader: EncoderReader) -> ChannelSummary:
     return summary
 
 
+def _encoder_outline(reader: EncoderReader) -> ChannelSummary:
+    """An encoder from its ends and counters (a quick summary): no speeds, no checks."""
+    spec = reader.spec
+    return _outline(
+        reader.time_span(),
+        name=spec.name,
+        kind="encoder",
+        station=spec.station,
+        unit=_encoder_unit(spec),
+        detail=_encoder_detail(spec),
+        count=reader.n_edges,
+        counters=reader.counters(),
+    )
+
+
+def _encoder_unit(spec: EncoderChannel) -> str:
+    return "tick" if spec.uses_ticks else "s"
+
+
 def _encoder_detail(spec: EncoderChannel) -> str:
     wheel = f"{spec.ppr}-{len(spec.missing_teeth)}" if spec.missing_teeth else f"{spec.ppr}"
     clock = f"ticks of {spec.timebase_hz / 1e6:.6g} MHz" if spec.timebase_hz else "seconds"
     return f"{wheel} ppr, {spec.edge} edges, ratio {spec.speed_ratio:.6g}, {clock}"
 
 
-def _mean_rate(n: int, checks: _TimeChecks) -> float | None:
-    if n < 2 or checks.t_first is None or checks.t_last is None or checks.t_last <= checks.t_first:
+def _mean_rate(n: int, t_first: float | None, t_last: float | None) -> float | None:
+    """The mean rate, Hz, of ``n`` values from ``t_first`` to ``t_last`` (s)."""
+    if n < 2 or t_first is None or t_last is None or t_last <= t_first:
         return None
-    return (n - 1) / (checks.t_last - checks.t_first)
+    return (n - 1) / (t_last - t_first)
+
+
+def _outline(
+    span: tuple[float, float] | None,
+    *,
+    name: str,
+    kind: str,
+    unit: str,
+    detail: str,
+    count: int,
+    station: str = "",
+    counters: dict[str, int] | None = None,
+) -> ChannelSummary:
+    """The summary of ``count`` time-stamped values known by their first and last time
+    only (``span``, s): their mean rate, no checks of their timestamps."""
+    t_first, t_last = span if span is not None else (None, None)
+    return ChannelSummary(
+        name=name,
+        kind=kind,
+        station=station,
+        unit=unit,
+        detail=detail,
+        count=count,
+        rate_hz=_mean_rate(count, t_first, t_last),
+        t_start=t_first,
+        t_end=t_last,
+        counters={} if counters is None else counters,
+    )
 
 
 def _series_summary(
@@ -286,19 +380,19 @@ def _series_summary(
 ) -> ChannelSummary:
     """The summary of ``count`` time-stamped values (edges, frames, signal values) whose
     times ``checks`` was fed: their mean rate and time span from it."""
-    return ChannelSummary(
+    first, last = checks.t_first, checks.t_last
+    summary = _outline(
+        None if first is None or last is None else (first, last),
         name=name,
         kind=kind,
         station=station,
         unit=unit,
         detail=detail,
         count=count,
-        rate_hz=_mean_rate(count, checks),
-        t_start=checks.t_first,
-        t_end=checks.t_last,
-        counters={} if counters is None else counters,
-        problems=problems,
+        counters=counters,
     )
+    summary.problems = problems
+    return summary
 
 
 def _summarize_can(reader: CanBusReader) -> list[ChannelSummary]:
@@ -323,34 +417,139 @@ def _summarize_can(reader: CanBusReader) -> list[ChannelSummary]:
         counters=reader.counters(),
         problems=problems,
     )
+    return [bus, *(_summarize_signal(reader, signal) for signal in spec.signals)]
+
+
+def _summarize_signal(reader: CanBusReader, signal: CanSignal) -> ChannelSummary:
+    """A decoded signal from its times and values: their checks, and the rpm range of a
+    signal in rpm."""
+    t, values = reader.signal(signal.name)
+    checks = _TimeChecks()
+    checks.feed(t)
+    summary = _series_summary(
+        checks,
+        name=f"{reader.spec.name}/{signal.name}",
+        kind="can-signal",
+        unit=signal.unit,
+        detail="decoded signal",
+        count=t.size,
+        problems=checks.problems("timestamps"),
+    )
+    finite = values[np.isfinite(values)]
+    if _in_rpm(signal) and finite.size:
+        summary.rpm_min, summary.rpm_max = float(finite.min()), float(finite.max())
+    return summary
+
+
+def _can_outline(reader: CanBusReader, speed_channel: str | None) -> list[ChannelSummary]:
+    """A CAN bus and its signals from their ends and counters (a quick summary), but the
+    speed channel summarized in full."""
+    spec = reader.spec
+    bus = _outline(
+        reader.time_span(),
+        name=spec.name,
+        kind="can",
+        unit="",
+        detail="CAN FD" if spec.fd else "CAN",
+        count=reader.n_frames,
+        counters=reader.counters(),
+    )
     summaries = [bus]
     for signal in spec.signals:
-        t, values = reader.signal(signal.name)
-        signal_checks = _TimeChecks()
-        signal_checks.feed(t)
-        summary = _series_summary(
-            signal_checks,
-            name=f"{spec.name}/{signal.name}",
-            kind="can-signal",
-            unit=signal.unit,
-            detail="decoded signal",
-            count=t.size,
-            problems=signal_checks.problems("timestamps"),
+        name = f"{spec.name}/{signal.name}"
+        if name == speed_channel:
+            summaries.append(_summarize_signal(reader, signal))
+            continue
+        count, span = reader.signal_extent(signal.name)
+        summaries.append(
+            _outline(
+                span,
+                name=name,
+                kind="can-signal",
+                unit=signal.unit,
+                detail="decoded signal",
+                count=count,
+            )
         )
-        finite = values[np.isfinite(values)]
-        if signal.unit.strip().lower() in _RPM_UNITS and finite.size:
-            summary.rpm_min, summary.rpm_max = float(finite.min()), float(finite.max())
-        summaries.append(summary)
     return summaries
 
 
-def inspect_run(path: str | os.PathLike[str]) -> RunSummary:
+def _in_rpm(signal: CanSignal) -> bool:
+    return signal.unit.strip().lower() in _RPM_UNITS
+
+
+def speed_reference(run: RunReader) -> str | None:
+    """The channel whose speeds a summary gives as the run's input speed: the first encoder
+    on the input shaft (speed ratio 1), else the first encoder (its speeds referred to the
+    input shaft through its speed ratio), else the first decoded CAN signal in rpm
+    (``bus/signal``); None when the run has none of them."""
+    encoders = [reader.spec for reader in run.encoders.values()]
+    on_input = [spec for spec in encoders if spec.speed_ratio == 1.0]
+    if on_input or encoders:
+        return (on_input or encoders)[0].name
+    for bus in run.can.values():
+        for signal in bus.spec.signals:
+            if _in_rpm(signal):
+                return f"{bus.spec.name}/{signal.name}"
+    return None
+
+
+def summarize_run(run: RunReader, *, quick: bool = False) -> RunSummary:
+    """Summarize an open run file (opened with ``allow_damage``) and check its integrity.
+
+    Parameters
+    ----------
+    run : RunReader
+        The run file.
+    quick : bool
+        Read only what a quick summary reads (see the module's notes), not every sample,
+        edge and frame.
+
+    Returns
+    -------
+    RunSummary
+    """
+    speed_channel = speed_reference(run)
+    channels: list[ChannelSummary] = []
+    for sampled in run.sampled.values():
+        channels.append(_summarize_sampled(sampled, count_non_finite=not quick))
+    for encoder in run.encoders.values():
+        in_full = not quick or encoder.spec.name == speed_channel
+        channels.append(_summarize_encoder(encoder) if in_full else _encoder_outline(encoder))
+    for bus in run.can.values():
+        channels.extend(_can_outline(bus, speed_channel) if quick else _summarize_can(bus))
+    problems = [str(p) for p in run.problems]
+    if not channels and not run.problems:
+        problems.append("the run holds no channels and no CAN buses")
+    if not run.metadata.finalized:
+        problems.append(NOT_FINALIZED)
+    for summary in channels:
+        dropped = {k: v for k, v in summary.counters.items() if v}
+        if dropped:
+            listed = ", ".join(f"{k}={v}" for k, v in dropped.items())
+            summary.problems.append(f"counters: {listed}")
+    return RunSummary(
+        path=str(run.path),
+        size_bytes=run.path.stat().st_size,
+        metadata=run.metadata,
+        recovered=run.recovered,
+        channels=channels,
+        n_events=run.n_events,
+        problems=problems,
+        speed_channel=speed_channel,
+        quick=quick,
+    )
+
+
+def inspect_run(path: str | os.PathLike[str], *, quick: bool = False) -> RunSummary:
     """Summarize a run file and check its integrity.
 
     Parameters
     ----------
     path : str or os.PathLike
         A run file, finished or not.
+    quick : bool
+        A quick summary (see the module's notes; :func:`summarize_run`).
 
     Returns
     -------
@@ -362,35 +561,5 @@ def inspect_run(path: str | os.PathLike[str]) -> RunSummary:
         If the file cannot be opened as a run file (see :func:`open_run`): its
         structural problems are listed in the summary, not raised.
     """
-    path = Path(path)
-    with open_run(path, allow_damage=True) as run:
-        channels: list[ChannelSummary] = []
-        for sampled in run.sampled.values():
-            channels.append(_summarize_sampled(sampled))
-        for encoder in run.encoders.values():
-            channels.append(_summarize_encoder(encoder))
-        for bus in run.can.values():
-            channels.extend(_summarize_can(bus))
-        events_t, _ = run.events()
-        problems = [str(p) for p in run.problems]
-        if not channels and not run.problems:
-            problems.append("the run holds no channels and no CAN buses")
-        if not run.metadata.finalized:
-            problems.append(
-                "recording not finalized: the writer stopped without closing the file "
-                "(data up to its last flush are intact)"
-            )
-        for summary in channels:
-            dropped = {k: v for k, v in summary.counters.items() if v}
-            if dropped:
-                listed = ", ".join(f"{k}={v}" for k, v in dropped.items())
-                summary.problems.append(f"counters: {listed}")
-        return RunSummary(
-            path=str(path),
-            size_bytes=path.stat().st_size,
-            metadata=run.metadata,
-            recovered=run.recovered,
-            channels=channels,
-            n_events=int(events_t.size),
-            problems=problems,
-        )
+    with open_run(Path(path), allow_damage=True) as run:
+        return summarize_run(run, quick=quick)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import os
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Generic, TypeVar
 
@@ -37,9 +37,11 @@ from torsionlab.acquisition.blocks import FRAME_DTYPE, SampledBlock
 from torsionlab.acquisition.channels import (
     CanBus,
     CanSignal,
+    ChannelSpec,
     EncoderChannel,
     RunInfo,
     SampledChannel,
+    checked_tag,
 )
 from torsionlab.acquisition.runfile import format as fmt
 from torsionlab.acquisition.runfile.appendtable import committed_rows
@@ -336,7 +338,9 @@ class EncoderReader(_ChannelReader[EncoderChannel]):
         n = self.n_edges
         if n == 0:
             return None
-        return float(self.to_seconds(self.raw(0, 1))[0]), float(self.to_seconds(self.raw(n - 1))[0])
+        ends = np.concatenate([read_rows(self.edges, 0, 1), read_rows(self.edges, n - 1, n)])
+        first, last = self.to_seconds(ends)
+        return float(first), float(last)
 
     def _describe(self) -> str:
         spec = self.spec
@@ -437,6 +441,16 @@ class CanBusReader(_ChannelReader[CanBus]):
         n = committed_rows(group)
         return group["t"][:n], group["value"][:n]
 
+    def signal_extent(self, name: str) -> tuple[int, tuple[float, float] | None]:
+        """How many values a decoded signal holds, and its first and last time (s; None
+        without values), reading only its ends."""
+        signals = self.group[fmt.SIGNALS]
+        if name not in signals:
+            self.signal(name)  # raises, naming the signals there are
+        group = signals[name]
+        n = committed_rows(group)
+        return n, None if n == 0 else (float(group["t"][0]), float(group["t"][n - 1]))
+
 
 class RunReader:
     """An open run file. Use :func:`open_run` to create one.
@@ -465,7 +479,8 @@ class RunReader:
         self.path = path
         self.recovered = recovered
         self.metadata = _read_metadata(file, path)
-        self.problems = structure_problems(file)
+        checked: dict[str, ChannelSpec] = {}  # the declarations the checks read
+        self.problems = structure_problems(file, specs=checked)
         if self.problems and not allow_damage:
             first, more = self.problems[0], len(self.problems) - 1
             others = f"; {more} more problem{'s' * (more > 1)}: torsionlab inspect lists them"
@@ -481,7 +496,7 @@ class RunReader:
             for name, group in _groups(file, fmt.CHANNELS):
                 if group.name in damaged:
                     continue
-                spec = fmt.spec_from_attributes(group.attrs)
+                spec = checked.get(group.name) or fmt.spec_from_attributes(group.attrs)
                 if isinstance(spec, SampledChannel):
                     self.sampled[name] = SampledReader(group, spec)
                 elif isinstance(spec, EncoderChannel):
@@ -494,7 +509,12 @@ class RunReader:
                     for s, g in group[fmt.SIGNALS].items()
                     if g.name not in damaged
                 )
-                spec = fmt.spec_from_attributes(group.attrs, signals)
+                bus = checked.get(group.name)
+                spec = (
+                    replace(bus, signals=signals)
+                    if isinstance(bus, CanBus)
+                    else fmt.spec_from_attributes(group.attrs, signals)
+                )
                 assert isinstance(spec, CanBus)
                 self.can[name] = CanBusReader(group, spec)
         except (KeyError, ValueError, TypeError) as exc:  # what the checks do not foresee
@@ -513,6 +533,13 @@ class RunReader:
         specs += [r.spec for r in self.encoders.values()]
         specs += [r.spec for r in self.can.values()]
         return specs
+
+    @property
+    def n_events(self) -> int:
+        """How many events were recorded (0 when the events are damaged), read without them."""
+        if any(p.group == f"/{fmt.EVENTS}" for p in self.problems):
+            return 0
+        return committed_rows(self._file[fmt.EVENTS])
 
     def events(self) -> tuple[np.ndarray, list[str]]:
         """Times (s) and labels of the recorded events (none when the events are damaged)."""
@@ -614,17 +641,22 @@ def _groups(file: h5py.File, parent: str) -> Iterator[tuple[str, h5py.Group]]:
                 yield name, item
 
 
-def structure_problems(file: h5py.File) -> list[StructureProblem]:
+def structure_problems(
+    file: h5py.File, *, specs: dict[str, ChannelSpec] | None = None
+) -> list[StructureProblem]:
     """What an open run file lacks or breaks of the format (docs/run-format.md): root
     attributes, declared channel groups, each group's attributes and members, append
     tables whose columns are shorter than their committed ``rows``, counters, segments.
 
-    Only metadata and the small tables (segments) are read, never the samples.
+    Only metadata and the small tables (segments) are read, never the samples. The
+    declarations read on the way (a bus's without its signals) are put in ``specs`` by
+    group path, when given.
     """
     found: list[StructureProblem] = []
     for name in fmt.ROOT_ATTRIBUTES:
         if name not in file.attrs:
             found.append(StructureProblem("/", f"root attribute {name!r} is missing"))
+    found += _stored_tags(file)[1]
     if not isinstance(file.get(fmt.FINISHED_UTC), h5py.Dataset):
         found.append(StructureProblem(f"/{fmt.FINISHED_UTC}", "dataset is missing"))
     events = f"/{fmt.EVENTS}"
@@ -641,8 +673,25 @@ def structure_problems(file: h5py.File) -> list[StructureProblem]:
             if not isinstance(item, h5py.Group):
                 found.append(StructureProblem(f"/{parent}/{name}", "is a dataset, not a group"))
                 continue
-            found += _group_problems(parent, name, item)
+            found += _group_problems(parent, name, item, {} if specs is None else specs)
     return found
+
+
+def _stored_tags(file: h5py.File) -> tuple[tuple[str, ...], list[StructureProblem]]:
+    """The run's tags (root attribute ``tags``; none in files written before it existed)
+    and a problem for each stored value that is no tag (left out of the tags)."""
+    if fmt.TAGS not in file.attrs:
+        return (), []
+    values = np.atleast_1d(file.attrs[fmt.TAGS]).ravel()
+    if values.dtype.kind not in "OSU":
+        return (), [StructureProblem("/", f"root attribute 'tags' holds {values.dtype}, not text")]
+    tags, problems = [], []
+    for value in values:
+        try:
+            tags.append(checked_tag("tag", attr_text(value)))
+        except ValueError as exc:
+            problems.append(StructureProblem("/", f"root attribute 'tags': {exc}"))
+    return tuple(tags), problems
 
 
 def _declared(file: h5py.File) -> list[StructureProblem]:
@@ -703,9 +752,12 @@ def _table(table: h5py.Group, *, group: str) -> list[StructureProblem]:
     return found
 
 
-def _group_problems(parent: str, name: str, group: h5py.Group) -> list[StructureProblem]:
+def _group_problems(
+    parent: str, name: str, group: h5py.Group, specs: dict[str, ChannelSpec]
+) -> list[StructureProblem]:
     """A channel or bus group: its attributes (kind, name, the declaration's fields), its
-    members, append tables, counters, and what each kind adds."""
+    members, append tables, counters, and what each kind adds; its declaration, once read,
+    goes into ``specs``."""
     path = group.name
     kind = attr_text(group.attrs.get("kind", ""))
     if kind not in fmt.MEMBERS or (parent == fmt.CAN) != (kind == "can"):
@@ -726,6 +778,7 @@ def _group_problems(parent: str, name: str, group: h5py.Group) -> list[Structure
         spec = fmt.spec_from_attributes(group.attrs)
     except (ValueError, TypeError) as exc:
         return [StructureProblem(path, f"invalid declaration: {exc}", group=path)]
+    specs[path] = spec
     found += _counters(group, path)
     if kind == "can":
         found += _table(group[fmt.FRAMES], group=path)
@@ -844,6 +897,7 @@ def _read_metadata(file: h5py.File, path: Path) -> RunMetadata:
             notes=get("notes"),
             bench_config=get("bench_config"),
             time_origin_utc=get("time_origin_utc"),
+            tags=_stored_tags(file)[0],
         ),
     )
 

@@ -83,6 +83,7 @@ from torsionlab.acquisition.blocks import (
     Block,
     CountBlock,
     EdgeBlock,
+    EventBlock,
     FrameBlock,
     SampledBlock,
     SignalBlock,
@@ -514,6 +515,7 @@ class RunWriter:
         attrs["notes"] = info.notes
         attrs["bench_config"] = info.bench_config
         attrs["time_origin_utc"] = info.time_origin_utc
+        attrs[fmt.TAGS] = np.array(info.tags, dtype=h5py.string_dtype())
 
     def _table(
         self, group: h5py.Group, columns: dict[str, Column], *, rate_hint: float
@@ -583,7 +585,8 @@ class RunWriter:
     # -- appending --------------------------------------------------------------------------
 
     def write(self, block: Block) -> None:
-        """Append any block (the sink interface sources fan out to)."""
+        """Append any block (the sink interface sources fan out to); an event's label is
+        cut to :data:`~.format.EVENT_LABEL_BYTES` with an ellipsis, after its channel."""
         if isinstance(block, SampledBlock):
             spec = self._spec(block.channel, SampledChannel)
             if not np.isclose(block.fs, spec.fs, rtol=1e-9, atol=0.0):
@@ -606,6 +609,8 @@ class RunWriter:
             self.append_signal(block.bus, block.signal, block.t, block.values)
         elif isinstance(block, CountBlock):
             self.count(block.channel, block.counter, block.n)
+        elif isinstance(block, EventBlock):  # a label too long is cut, not refused
+            self.add_event(block.t, block.text(fmt.EVENT_LABEL_BYTES))
         else:
             raise TypeError(f"cannot write a block of type {type(block).__name__}")
 

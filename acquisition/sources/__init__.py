@@ -12,18 +12,72 @@ calls the private hook :meth:`Source._read_blocks` that a source implements.
 
 from __future__ import annotations
 
+import contextlib
+import threading
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from importlib import metadata
-from typing import ClassVar
+from typing import Any, ClassVar, TypeVar
 
 from torsionlab.acquisition.benchconfig import SensorConfig, SourceConfig
 from torsionlab.acquisition.blocks import Block
 from torsionlab.errors import ConfigError, SourceError
 
-__all__ = ["ENTRY_POINT_GROUP", "Source", "open_source", "source_types"]
+__all__ = ["ENTRY_POINT_GROUP", "Source", "call_within", "open_source", "source_types"]
 
 ENTRY_POINT_GROUP = "torsionlab.sources"
+
+_T = TypeVar("_T")
+
+
+def call_within(
+    seconds: float, call: Callable[[], _T], late: Callable[[_T], object] = lambda _: None
+) -> _T:
+    """``call()``, if it returns within ``seconds``.
+
+    The call runs in a daemon thread, so one that never returns holds up nothing;
+    should it return after all, ``late`` gets its result (to close a bus nobody
+    took). An exception of ``call`` in time is raised here.
+
+    Raises
+    ------
+    TimeoutError
+        If ``call`` has not returned within ``seconds``.
+
+    Examples
+    --------
+    >>> call_within(1.0, lambda: 42)
+    42
+    """
+    outcome: list[tuple[bool, Any]] = []  # (returned, its result or exception)
+    lock = threading.Lock()
+    returned = threading.Event()
+    given_up = False
+
+    def run() -> None:
+        try:
+            result: tuple[bool, Any] = (True, call())
+        except BaseException as exc:
+            result = (False, exc)
+        with lock:
+            if given_up:
+                if result[0]:
+                    with contextlib.suppress(Exception):  # nobody is left to tell
+                        late(result[1])
+                return
+            outcome.append(result)
+        returned.set()
+
+    threading.Thread(target=run, name="python-can call", daemon=True).start()
+    returned.wait(seconds)
+    with lock:
+        if not outcome:
+            given_up = True
+            raise TimeoutError(f"no answer within {seconds:g} s")
+    ok, value = outcome[0]
+    if not ok:
+        raise value
+    return value
 
 
 class Source(ABC):

@@ -19,16 +19,15 @@ shutting the bus down gets :data:`SHUTDOWN_TIMEOUT_S`.
 from __future__ import annotations
 
 import contextlib
-import threading
-from collections.abc import Callable, Sequence
-from typing import Any, TypeVar
+from collections.abc import Sequence
+from typing import Any
 
 import can
 import numpy as np
 
 from torsionlab.acquisition.benchconfig import SensorConfig, SourceConfig
 from torsionlab.acquisition.blocks import FRAME_DTYPE, FRAME_FLAGS, Block, CountBlock, FrameBlock
-from torsionlab.acquisition.sources import Source
+from torsionlab.acquisition.sources import Source, call_within
 from torsionlab.errors import ConfigError, SourceError
 
 __all__ = ["OPEN_TIMEOUT_S", "SHUTDOWN_TIMEOUT_S", "CanSource", "frames_from_messages"]
@@ -39,58 +38,6 @@ _BATCH = 4096
 OPEN_TIMEOUT_S = 10.0
 #: Seconds python-can gets to shut a bus down.
 SHUTDOWN_TIMEOUT_S = 5.0
-
-_T = TypeVar("_T")
-
-
-def _within(
-    seconds: float, call: Callable[[], _T], late: Callable[[_T], object] = lambda _: None
-) -> _T:
-    """``call()``, if it returns within ``seconds``.
-
-    The call runs in a daemon thread, so one that never returns holds up nothing;
-    should it return after all, ``late`` gets its result (to close a bus nobody
-    took). An exception of ``call`` in time is raised here.
-
-    Raises
-    ------
-    TimeoutError
-        If ``call`` has not returned within ``seconds``.
-
-    Examples
-    --------
-    >>> _within(1.0, lambda: 42)
-    42
-    """
-    outcome: list[tuple[bool, Any]] = []  # (returned, its result or exception)
-    lock = threading.Lock()
-    returned = threading.Event()
-    given_up = False
-
-    def run() -> None:
-        try:
-            result: tuple[bool, Any] = (True, call())
-        except BaseException as exc:
-            result = (False, exc)
-        with lock:
-            if given_up:
-                if result[0]:
-                    with contextlib.suppress(Exception):  # nobody is left to tell
-                        late(result[1])
-                return
-            outcome.append(result)
-        returned.set()
-
-    threading.Thread(target=run, name="python-can call", daemon=True).start()
-    returned.wait(seconds)
-    with lock:
-        if not outcome:
-            given_up = True
-            raise TimeoutError(f"no answer within {seconds:g} s")
-    ok, value = outcome[0]
-    if not ok:
-        raise value
-    return value
 
 
 def _shut_down(bus: can.BusABC) -> None:
@@ -171,7 +118,7 @@ class CanSource(Source):
 
     def _start(self) -> None:
         try:
-            self._bus = _within(OPEN_TIMEOUT_S, lambda: can.Bus(**self._options), _shut_down)
+            self._bus = call_within(OPEN_TIMEOUT_S, lambda: can.Bus(**self._options), _shut_down)
         except TimeoutError:
             raise SourceError(
                 f"cannot open the CAN bus: the interface did not answer within "
@@ -186,7 +133,7 @@ class CanSource(Source):
     def _stop(self) -> None:
         if self._bus is not None:
             with contextlib.suppress(TimeoutError):  # a driver hanging here is left behind
-                _within(SHUTDOWN_TIMEOUT_S, self._bus.shutdown)
+                call_within(SHUTDOWN_TIMEOUT_S, self._bus.shutdown)
 
     def _read_blocks(self, timeout: float) -> list[Block]:
         assert self._bus is not None

@@ -27,7 +27,7 @@ from torsionlab.cli import main
 from torsionlab.errors import SourceError
 
 from support.bench import config
-from support.cli import assert_one_line_error, run_cli
+from support.cli import assert_one_line_error, run_cli, without_progress
 from support.paths import DBC
 from support.replay import acc_config, time_file
 
@@ -74,6 +74,7 @@ def run_import(capsys, *args: str) -> tuple[int, str, str]:
 
 def assert_refused(code: int, err: str, out_file: Path, *fragments: str) -> None:
     assert code == 2, err
+    err = without_progress(err)  # the lines of the import's progress before the error
     assert err.count("\n") == 1 and err.startswith("error: ") and "Traceback" not in err
     for fragment in fragments:
         assert fragment in err
@@ -444,7 +445,8 @@ def test_a_killed_import_does_not_block_its_rerun(tmp_path, capsys):
     assert partial_path(out).exists() and not out.exists()
     code, stdout, err = run_import(capsys, str(data), "--config", str(config), "--out", str(out))
     assert code == 0, err
-    assert err == f"note: removed {partial_path(out)}, left by an import that did not finish\n"
+    note = f"note: removed {partial_path(out)}, left by an import that did not finish\n"
+    assert without_progress(err) == note
     assert "acc: 1000 from data.csv" in stdout
     assert not partial_path(out).exists()
     with open_run(out) as run:

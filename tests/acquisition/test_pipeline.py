@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from torsionlab.acquisition.benchconfig import parse_bench_config
-from torsionlab.acquisition.blocks import EdgeBlock, SampledBlock
+from torsionlab.acquisition.blocks import EdgeBlock, EventBlock, SampledBlock
 from torsionlab.acquisition.importer import import_files
 from torsionlab.acquisition.pipeline import SensorPipeline
 from torsionlab.acquisition.runfile.reader import open_run
@@ -90,3 +90,10 @@ def test_a_live_recording_keeps_the_edges_held_back(tmp_path):
     assert tacho.size == teeth.size == 15  # 1000 -> 3500 rpm; the encoder gives the truth
     assert np.abs(tacho - teeth).max() * 20000.0 < 1.5  # 20 mV noise on a 0.05 V/sample flank
     assert stats.edges == 30
+
+
+def test_an_event_from_a_source_passes_to_the_sinks():
+    """A source's marker concerns the run, not a declared channel: it is not refused."""
+    pipeline = SensorPipeline(parse_bench_config(TestThroughThePipeline.config_text))
+    event = EventBlock(1.5, "operator mark", channel="tacho_in")
+    assert pipeline.process(event) == [event]

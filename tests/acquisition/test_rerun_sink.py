@@ -9,9 +9,7 @@ import os
 import subprocess
 import sys
 import threading
-from collections import Counter
 from importlib.util import find_spec
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,6 +20,7 @@ from torsionlab.cli import main
 from torsionlab.errors import SourceError
 
 from support.paths import DBC
+from support.rrd import rrd_rows
 from support.viewers import (
     bounded,
     free_port,
@@ -35,20 +34,8 @@ from support.viewers import (
 )
 
 if find_spec("rerun") is None:
-    pytest.skip("the view extra (rerun-sdk) is not installed", allow_module_level=True)
+    pytest.skip("rerun-sdk is not installed", allow_module_level=True)
 rr = rerun_sink.import_rerun()  # its Rust log silenced, as torsionlab imports it
-
-
-def rrd_rows(path: Path) -> Counter:
-    """Rows per entity path in an .rrd file."""
-    try:
-        from rerun.chunk import RrdReader
-    except ImportError:  # older rerun-sdk
-        from rerun.experimental import RrdReader  # type: ignore[no-redef]
-    rows: Counter = Counter()
-    for chunk in RrdReader(path).stream().to_chunks():
-        rows[str(chunk.entity_path)] += chunk.num_rows
-    return rows
 
 
 def test_acquire_streams_to_an_rrd_file(tmp_path, capsys):
@@ -91,7 +78,7 @@ live = {{ source = "bench" }}
     assert code == 0, err
     rows = rrd_rows(rrd)
     # 51.2 kHz decimated to at most 2 kHz: every 26th sample of each 0.1 s block
-    assert rows["/sensors/acc"] == 20 * int(np.ceil(5120 / 26))
+    assert rows["/sensors/m_s2/acc"] == 20 * int(np.ceil(5120 / 26))
     assert rows["/can/can0/BENCH_SPEED.InputSpeed"] == 200
     assert 20 * 25 <= rows["/speed/enc"] <= 20 * 100  # 50 to 100 speed points per block
     code = main(
@@ -190,8 +177,8 @@ def test_no_display_is_refused_at_once_before_any_viewer_starts(monkeypatch, no_
     with pytest.raises(SourceError) as info:
         rerun_sink.spawn_viewer(where="--live")
     assert str(info.value) == (
-        "no Rerun viewer can start here (no display); use --rrd FILE to record, "
-        "or --viewer-url URL for a running viewer (--live)"
+        "no Rerun viewer can start here (no display); use --web to serve the web viewer, "
+        "--rrd FILE to record, or --viewer-url URL for a running viewer (--live)"
     )
     assert not listening(no_viewer_yet)
 
@@ -212,7 +199,7 @@ def test_a_viewer_that_stops_at_start_says_why(monkeypatch, display, tmp_path):
     with pytest.raises(SourceError) as info:
         bounded(lambda: rerun_sink.spawn_viewer(where="--live"))
     assert str(info.value).startswith(
-        "the Rerun viewer stopped at start (exit 1: no X server); use --rrd FILE"
+        "the Rerun viewer stopped at start (exit 1: no X server); use --web to serve"
     )
     assert info.value.where == "--live"
 
@@ -265,7 +252,7 @@ def test_a_viewer_that_never_answers_holds_up_nothing(tmp_path):
         p.startswith("the live view skipped") and p.endswith(f"({target})") for p in problems
     )
     assert any("did not get through in time" in p and target in p for p in problems)
-    assert rrd_rows(rrd)["/sensors/acc"] == 400 * 100
+    assert rrd_rows(rrd)["/sensors/1/acc"] == 400 * 100
 
 
 def test_a_bulk_stream_that_stalls_fails_naming_the_viewer():

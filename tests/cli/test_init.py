@@ -20,7 +20,8 @@ from support.cli import assert_one_line_error, run_cli
 def test_help_lists_every_command(capsys):
     code, out, _ = run_cli(capsys, "--help")
     assert code == 0
-    for name in ("inspect", "demo", "process", "modal", "simulate", "compare", "report", "view"):
+    commands = ("inspect", "runs", "demo", "process", "modal", "simulate", "compare", "report")
+    for name in (*commands, "view", "acquire", "import"):
         assert name in out
 
 
@@ -109,3 +110,27 @@ def test_an_error_of_a_library_quoting_control_characters(capsys, tmp_path, monk
     monkeypatch.setattr(inspection, "inspect_run", fail)
     code, _, err = run_cli(capsys, "inspect", "x.h5")
     assert_one_line_error(code, err, "error: OSError: disk says \\x1b[5mno\\x1b[0m\\nsecond line")
+
+
+def test_ctrl_c_in_a_command_ends_it_in_one_line(tmp_path):
+    """A Ctrl-C during a long command (a model sweep): `error: interrupted`, exit 130, no
+    output left behind."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "sim.h5"
+    command = [sys.executable, "-m", "torsionlab.cli", "simulate", "--model", "paper-2020"]
+    process = subprocess.Popen(
+        [*command, "--rpm", "1000:3500:5", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(6.0)  # imports and the first batches of the sweep
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130
+    assert err.strip().splitlines()[-1] == "error: interrupted"
+    assert not out.exists()

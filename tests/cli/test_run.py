@@ -247,8 +247,8 @@ live = { source = "bench" }
 """
 
 NO_DISPLAY = (
-    "error: no Rerun viewer can start here (no display); use --rrd FILE to record, "
-    "or --viewer-url URL for a running viewer"
+    "error: no Rerun viewer can start here (no display); use --web to serve the web viewer, "
+    "--rrd FILE to record, or --viewer-url URL for a running viewer"
 )
 
 
@@ -283,8 +283,10 @@ def test_acquire_live_without_a_display_is_refused_at_once(capsys, tmp_path, liv
 
 
 def test_view_without_a_display_is_refused_at_once(capsys, synthetic_run, headless):
+    started = time.monotonic()
     code, _, err = run_cli(capsys, "view", str(synthetic_run))
-    assert_one_line_error(code, err)
+    assert time.monotonic() - started < 2.0
+    assert_one_line_error(code, err, "use --web to serve the web viewer")
     assert err.strip() == NO_DISPLAY
 
 

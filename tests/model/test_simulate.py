@@ -235,3 +235,46 @@ def test_a_stiff_model_cannot_make_a_sweep_run_for_ever():
     assert info.value.where == "rpm"
     assert "highest natural frequency 2.251e+05 Hz" in info.value.message
     assert stepped_sweep(stiff, np.array([1000.0]), max_windows=1).rms.shape == (1, 1)
+
+
+def test_progress_counts_the_speeds_and_seconds_and_changes_no_number(two_dof, monkeypatch):
+    """A sweep integrated in batches and a run-up in stretches, for their progress, give the
+    numbers of one call: each point as if alone, each stretch continuing the last exactly."""
+    from torsionlab.model import simulate
+
+    driveline, _ = two_dof
+    rpm = np.linspace(1000.0, 2500.0, 13)
+    events: list = []
+    batched = stepped_sweep(driveline, rpm, progress=events.append)
+    ramp = runup(driveline, rpm_start=1000, rpm_stop=1500, duration_s=0.5, progress=events.append)
+    ends = {e.name: e for e in events if e.finished}
+    assert ends["simulate: stepped sweep"].done == 13 and ends["simulate: stepped sweep"].unit
+    assert ends["simulate: run-up"].fraction == 1.0
+    monkeypatch.setattr(simulate, "PROGRESS_STEPS", 1)  # one kernel call each
+    whole = stepped_sweep(driveline, rpm)
+    for name in ("rms", "velocity_rms", "acceleration_rms", "windows", "settled", "step_s"):
+        assert np.array_equal(getattr(batched, name), getattr(whole, name)), name
+    assert batched.rhs_evaluations == whole.rhs_evaluations
+    once = runup(driveline, rpm_start=1000, rpm_stop=1500, duration_s=0.5)
+    assert np.array_equal(ramp.t, once.t) and ramp.angles.keys() == once.angles.keys()
+    assert all(np.array_equal(ramp.angles[s], once.angles[s]) for s in once.angles)
+
+
+def test_ctrl_c_stops_a_sweep_after_its_batch(paper):
+    """Ctrl-C while the compiled kernel runs: a KeyboardInterrupt once its batch is back (a
+    handler run inside numba's return gave a SystemError, or a crash)."""
+    import os
+    import signal
+    import threading
+    import time
+
+    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
+    started = time.monotonic()
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            stepped_sweep(paper, np.arange(1000.0, 3500.0 + 5, 10.0))
+    finally:
+        timer.cancel()
+    assert time.monotonic() - started < 30
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

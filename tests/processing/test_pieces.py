@@ -107,3 +107,25 @@ def test_repairs_of_a_short_last_piece_are_counted():
     edges = np.delete(edges, [100, edges.size - 20])  # a dropout early and one in the last piece
     pieces = list(torsional_pieces(shaft_pieces([edges], ppr=60, piece_edges=60 * 90)))
     assert sum(p.dropouts for p in pieces) == 2
+
+
+def test_pieces_share_the_grid_out_whatever_errors_each_was_compensated_with():
+    """A live view estimates the tooth errors again with every piece (in place): the pieces'
+    own grid points still follow one another, each pitch once."""
+    ppr = 60
+    edges = runup_edges(ppr=ppr, defects=False)
+    errors = np.zeros(ppr)
+    rng = np.random.default_rng(0)
+
+    def refining(pieces):
+        for piece in pieces:
+            errors[:] = rng.normal(0.0, 2e-3, ppr)  # a new estimate before each piece
+            yield piece
+
+    chunks = np.array_split(edges, 40)
+    pieces = torsional_pieces(
+        refining(shaft_pieces(chunks, ppr=ppr, piece_edges=10 * ppr)), errors=errors
+    )
+    grid = np.concatenate([p.grid for p in pieces])
+    steps = np.rint(np.diff(grid) / (2 * np.pi / ppr))
+    assert grid.size > 200 * ppr and np.all(steps == 1)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from collections import Counter
 from importlib.util import find_spec
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,19 +14,12 @@ from torsionlab.cli import main
 from torsionlab.errors import RunFileError, SourceError
 from torsionlab.reports.view import view
 
+from support.rrd import blueprint_texts, column, rrd_chunks, rrd_rows, timelines
 from support.viewers import bounded, free_port, rerun_server, silent_listener, url
 
 if find_spec("rerun") is None:
-    pytest.skip("the view extra (rerun-sdk) is not installed", allow_module_level=True)
+    pytest.skip("rerun-sdk is not installed", allow_module_level=True)
 rr = rerun_sink.import_rerun()  # its Rust log silenced, as torsionlab imports it
-
-
-def rrd_chunks(path: Path) -> list:
-    try:
-        from rerun.chunk import RrdReader
-    except ImportError:  # older rerun-sdk
-        from rerun.experimental import RrdReader  # type: ignore[no-redef]
-    return list(RrdReader(path).stream().to_chunks())
 
 
 @pytest.fixture(scope="module")
@@ -57,18 +49,38 @@ def test_run_file_goes_in_bulk_on_time_and_rpm(processed, tmp_path, capsys):
     batch = big[0].to_record_batch()
     rpm = np.array(batch.column(batch.schema.names.index("rpm")).to_pylist())
     assert rpm.min() > 900 and rpm.max() < 3600
+    # sampled channels grouped by unit; the layout opens on the time timeline
+    assert any(p.startswith("/sensors/m_s2/") for p in rows)
+    texts = blueprint_texts(rrd)
+    assert {"Speeds and channels", "time"} <= texts
     assert main(["view", str(run), "--rrd", str(rrd)]) == 2
     assert "exists" in capsys.readouterr().err
 
 
-def test_results_file_curves_maps_and_resonances(processed, tmp_path):
+def test_results_file_curves_maps_spectra_and_layout(processed, tmp_path):
     _, results = processed
     rrd = tmp_path / "results.rrd"
     assert main(["view", str(results), "--rrd", str(rrd)]) == 0
-    paths = {str(c.entity_path) for c in rrd_chunks(rrd)}
-    assert any(p.startswith("/rms_vs_rpm/") for p in paths)
-    assert any(p.startswith("/rpm_order_map/") for p in paths)
-    assert any(p.startswith("/resonances/") for p in paths)
+    rows = rrd_rows(rrd)
+    rms = [p for p in rows if p.startswith("/rms/")]
+    # every curve under its unit, on the rpm timeline only (speeds in the run's range)
+    assert rms and all(p.split("/")[2] in ("rad", "m_s2") for p in rms)
+    assert timelines(rrd, rms[0]) == {"rpm"}
+    speeds = np.array(column(rrd, rms[0], "rpm"))
+    assert speeds.min() >= 900 and speeds.max() <= 3600
+    assert any(p.startswith("/order_cuts/") and p.endswith("/order_2") for p in rows)
+    # a map is a colour image with its speed and order labels and a colour bar
+    maps = {p.split("/")[2] for p in rows if p.startswith("/maps/")}
+    assert maps
+    name = sorted(maps)[0]
+    for part in ("image", "rpm_axis", "order_axis", "colour_bar", "colour_bar/labels"):
+        assert f"/maps/{name}/{part}" in rows
+    labels = column(rrd, f"/maps/{name}/rpm_axis", "Points2D:labels")
+    assert labels and all(text.endswith(" rpm") for text in labels[0])
+    assert "/resonances" in rows
+    texts = blueprint_texts(rrd)
+    assert {"Orders", "Maps", "rpm", f"rpm-order map: {name}"} <= texts
+    assert any(t.startswith("RMS vs speed, rad") for t in texts)
 
 
 def test_view_refuses_other_files(tmp_path, capsys):

@@ -17,6 +17,7 @@ from torsionlab.processing.results import write_results
 from torsionlab.processing.runprocess import process_run
 from torsionlab.processing.sweeps import detect_sweeps
 
+from support.cli import without_progress
 from support.rigs import Rig, peak_frequency, sine_tacho
 
 ORDERS = ProcessingParameters(order=1.0, more_orders=(4.0,))
@@ -203,7 +204,7 @@ class TestCommandLine:
         rig = Rig(knots=((0, 600), (20, 700)))
         run = rig.write(tmp_path / "run.h5", ppr=1, edges=np.array([0.1, 0.2]))
         assert main(["process", str(run), "--out", str(tmp_path / "r.h5")]) == 2
-        (line,) = capsys.readouterr().err.strip().splitlines()
+        (line,) = without_progress(capsys.readouterr().err).strip().splitlines()
         assert line.startswith("error: need at least 3 edge times") and "channel 'tacho'" in line
         assert not (tmp_path / "r.h5").exists()
 

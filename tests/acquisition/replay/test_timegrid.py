@@ -12,7 +12,7 @@ from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.errors import SourceError
 
 from support.bench import config
-from support.cli import assert_one_line_error, run_cli
+from support.cli import assert_one_line_error, run_cli, without_progress
 from support.replay import acc_config, read_all, time_file
 
 
@@ -64,7 +64,7 @@ class TestRoundedTimeColumns:
         code, stdout, err = run_cli(
             capsys, "import", str(path), "--config", str(bench), "--out", str(out)
         )
-        assert code == 0 and err == "", err
+        assert code == 0 and without_progress(err) == "", err
         assert (
             "note: time column 'time' jumps from t = 4.9995 s to 5.5 s: the samples after it "
             "are a new segment" in stdout

@@ -16,7 +16,7 @@ from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.errors import SourceError
 
 from support.bench import config
-from support.cli import assert_one_line_error, run_cli
+from support.cli import assert_one_line_error, run_cli, without_progress
 from support.replay import PCM16, samples_of, write_pcm24
 
 
@@ -156,7 +156,7 @@ def test_a_truncated_wav_is_read_as_far_as_its_whole_frames_with_a_note(capsys, 
     code, out, err = run_cli(
         capsys, "import", str(path), "--config", str(bench), "--out", str(out_path)
     )
-    assert code == 0 and err == "", err
+    assert code == 0 and without_progress(err) == "", err
     assert f"note: {note} ({path})" in out
     with open_run(out_path) as run:
         np.testing.assert_array_equal(run.sampled["mic"].read().samples, PCM16[:3, 0] / 32768)
