@@ -62,7 +62,7 @@ from torsionlab.processing.pieces import (
     shaft_pieces,
     torsional_pieces,
 )
-from torsionlab.processing.plan import ANTI_ALIAS_MARGIN
+from torsionlab.processing.plan import ANTI_ALIAS_MARGIN, pickup_notes
 from torsionlab.processing.reference import (
     PROFILE_POINTS_PER_REV,
     SpeedReference,
@@ -126,8 +126,6 @@ class LiveUpdate:
 
     Attributes
     ----------
-    speed : dict
-        Per encoder station, ``(t, rpm)`` of its mean rotation (its own shaft's speed).
     rms : dict
         Per channel, ``(rpm, rms, t)`` of the speed bins done since (bin centre, RMS in the
         channel's unit, run time the pass ended).
@@ -142,7 +140,6 @@ class LiveUpdate:
         Seconds from the arrival of each result's newest data to the result.
     """
 
-    speed: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     rms: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
     cuts: dict[str, dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]]] = field(
         default_factory=dict
@@ -358,9 +355,12 @@ class _EncoderStation(_Station):
 
     spec: EncoderChannel
 
-    def __init__(self, spec: EncoderChannel, processor: LiveProcessor, *, reference: bool):
+    def __init__(
+        self, spec: EncoderChannel, processor: LiveProcessor, *, reference: bool, torsional: bool
+    ) -> None:
         super().__init__(spec, processor)
         self.is_reference = reference
+        self.torsional = torsional  # False: the speed only (too few pulses for the orders)
         p = processor.p
         self.tracks = OrderTracks(
             samples_per_rev=spec.ppr, ratio=spec.speed_ratio, orders=p.orders,
@@ -369,7 +369,6 @@ class _EncoderStation(_Station):
         )  # fmt: skip
         self.arrivals: deque[tuple[float, float]] = deque()  # (last edge time, wall time)
         self.vibration: deque[tuple[np.ndarray, np.ndarray]] = deque()  # (t, theta), KEEP_S
-        self.speed_parts: list[tuple[np.ndarray, np.ndarray]] = []
 
     def _edges(self) -> Iterator[np.ndarray]:
         while True:
@@ -466,11 +465,10 @@ class _EncoderStation(_Station):
                 if processor.reference.closed:
                     return
         reference = processor.reference.snapshot()
-        if reference is None:
+        if reference is None or not self.torsional:
             return
         with self.lock:
             track_piece(piece, self.bins, self.tracks, reference)
-            self.speed_parts.append((t, rpm * spec.speed_ratio))
             self.vibration.append((piece.t, piece.theta))
             while self.vibration and self.vibration[0][0][-1] < piece.t[-1] - KEEP_S:
                 self.vibration.popleft()
@@ -486,14 +484,8 @@ class _EncoderStation(_Station):
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
     def collect(self, update: LiveUpdate, band_hz: float | None = None) -> None:
-        with self.lock:
-            speed, self.speed_parts = self.speed_parts, []
-        if speed:
-            update.speed[self.spec.name] = (
-                np.concatenate([s[0] for s in speed]),
-                np.concatenate([s[1] for s in speed]),
-            )
-        super().collect(update)
+        if self.torsional:  # a speed-only pickup gives the reference, no results
+            super().collect(update)
 
 
 class _SampledStation(_Station):
@@ -615,17 +607,30 @@ class LiveProcessor:
         chosen = reference_spec(encoders)
         self.reference = LiveReference(chosen.name if chosen else "")
         self.stations: dict[str, _Station] = {}
+        self._notes: list[str] = []
         if chosen is not None:  # without an encoder there is no speed to process against
             for spec in specs:
                 if isinstance(spec, EncoderChannel):
-                    self.stations[spec.name] = _EncoderStation(spec, self, reference=spec is chosen)
+                    # a pickup too coarse for the orders gives the speed only (as in process)
+                    notes, torsional = pickup_notes(spec, self.p)
+                    if torsional or spec is chosen:
+                        self.stations[spec.name] = _EncoderStation(
+                            spec, self, reference=spec is chosen, torsional=torsional
+                        )
+                    if not torsional:
+                        self._notes += [n for n in notes if "speed only" in n]
                 elif isinstance(spec, SampledChannel):
                     self.stations[spec.name] = _SampledStation(spec, self)
         self.limits = list(limits)
         for limit in self.limits:
             for name in (limit.channel, limit.other):
-                if name is not None and name not in self.stations:
-                    raise ValueError(f"limit {limit.describe()!r}: no processed channel {name!r}")
+                if name is not None and name not in self.channels:
+                    why = (
+                        "gives the speed only (too few pulses per revolution for the orders)"
+                        if name in self.stations
+                        else "is not processed"
+                    )
+                    raise ValueError(f"limit {limit.describe()!r}: {name!r} {why}")
             if limit.kind == "twist" and not all(
                 isinstance(self.stations[n], _EncoderStation) for n in (limit.channel, limit.other)
                 if n is not None
@@ -633,11 +638,17 @@ class LiveProcessor:
                 raise ValueError(f"limit {limit.describe()!r}: twist is between two encoders")
         self.closing = False
         self._lock = threading.Lock()
-        self._notes: list[str] = []
         self._alarms: list[Alarm] = []
         self._lags: list[float] = []
         self._quiet_until: dict[Limit, float] = {}
         self._started = False
+
+    @property
+    def channels(self) -> list[str]:
+        """The channels that give live results (RMS, cuts, maps), in the run's order."""
+        return [
+            name for name, station in self.stations.items() if getattr(station, "torsional", True)
+        ]
 
     @property
     def active(self) -> bool:

@@ -35,6 +35,7 @@ from torsionlab.acquisition.benchconfig import BenchConfig
 from torsionlab.acquisition.blocks import Block, EventBlock
 from torsionlab.acquisition.channels import CanBus, ChannelSpec, EncoderChannel, SampledChannel
 from torsionlab.acquisition.rerun_sink import RerunSink
+from torsionlab.errors import ConfigError
 from torsionlab.processing.live import LiveProcessor, LiveUpdate
 from torsionlab.processing.parameters import ProcessingParameters
 from torsionlab.reports.rerun_layout import (
@@ -65,16 +66,18 @@ def _unit(spec: ChannelSpec) -> str:
     return "rad" if isinstance(spec, EncoderChannel) else getattr(spec, "unit", "")
 
 
-def live_blueprint(rrb: Any, specs: Sequence[ChannelSpec], *, can: bool = False) -> Any:
-    """The layout of a live session of these channels (see
-    :func:`~torsionlab.reports.rerun_layout.blueprint`), on the rpm timeline."""
-    processed = [s for s in specs if isinstance(s, EncoderChannel | SampledChannel)]
-    units = list(dict.fromkeys(_unit(s) for s in processed))
+def live_blueprint(
+    rrb: Any, specs: Sequence[ChannelSpec], processed: Sequence[str], *, can: bool = False
+) -> Any:
+    """The layout of a live session of these channels, the ``processed`` ones with results
+    (see :func:`~torsionlab.reports.rerun_layout.blueprint`), on the rpm timeline."""
+    with_results = [s for s in specs if s.name in set(processed)]
+    units = list(dict.fromkeys(_unit(s) for s in with_results))
     sensor_units = list(dict.fromkeys(s.unit for s in specs if isinstance(s, SampledChannel)))
     return blueprint(
         rrb,
         units=units,
-        maps=[s.name for s in processed],
+        maps=[s.name for s in with_results],
         can=can,
         sensor_units=sensor_units,
         counters=True,
@@ -122,7 +125,7 @@ class LiveView:
         self._stop = threading.Event()
         import rerun.blueprint as rrb
 
-        layout = live_blueprint(rrb, specs, can=can)
+        layout = live_blueprint(rrb, specs, processor.channels, can=can)
         sink.stream.send(partial(self.rr.send_blueprint, layout))
         processor.start()
         self._thread = threading.Thread(target=self._run, name="live view", daemon=True)
@@ -205,15 +208,23 @@ def live_view(
 
     Raises
     ------
+    ConfigError
+        If a limit watches a channel live processing gives no results for (a pickup that
+        gives the speed only).
     SourceError
         At once when no viewer can be reached, or rerun-sdk is missing.
     """
     specs = config.channel_specs()
     encoders = {s.name: s for s in specs if isinstance(s, EncoderChannel)}
     units = {s.name: s.unit for s in specs if isinstance(s, SampledChannel)}
-    processor = (
-        LiveProcessor(specs, p=p, rpm_range=rpm_range, limits=config.limits) if process else None
-    )
+    try:
+        processor = (
+            LiveProcessor(specs, p=p, rpm_range=rpm_range, limits=config.limits)
+            if process
+            else None
+        )
+    except ValueError as exc:  # a limit on a channel live processing gives no results for
+        raise ConfigError(str(exc), where="--limit") from None
     sink = RerunSink(encoders, units=units, spawn=spawn, url=url, rrd=rrd, where=where)
     if processor is None or not processor.active:
         return sink

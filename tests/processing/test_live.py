@@ -12,6 +12,7 @@ from torsionlab.acquisition.channels import EncoderChannel, SampledChannel
 from torsionlab.acquisition.limits import Limit, parse_limit
 from torsionlab.acquisition.runfile.reader import open_run
 from torsionlab.processing.live import LiveBins, LiveProcessor, LiveReference
+from torsionlab.processing.parameters import ProcessingParameters
 from torsionlab.processing.runprocess import process_run
 
 BENCH = """
@@ -187,7 +188,7 @@ def test_a_limit_on_a_channel_not_processed_is_refused():
         EncoderChannel(name="enc", ppr=60, station="input"),
         SampledChannel(name="acc", fs=1000.0, unit="m/s^2", quantity="acceleration"),
     ]
-    with pytest.raises(ValueError, match="no processed channel 'nope'"):
+    with pytest.raises(ValueError, match="'nope' is not processed"):
         LiveProcessor(specs, limits=[Limit("order", "nope", 1.0, order=2.0)])
     with pytest.raises(ValueError, match="twist is between two encoders"):
         LiveProcessor(specs, limits=[Limit("twist", "enc", 1.0, other="acc")])
@@ -201,3 +202,38 @@ def test_without_an_encoder_nothing_is_processed():
     processor.add(SampledBlock("acc", 0.0, 1000.0, np.zeros(100)))
     processor.close()
     assert processor.take().rms == {}
+
+
+def test_a_keyphasor_rig_with_a_runup_and_a_coast_down(tmp_path):
+    """Another rig's shape: a 1-pulse keyphasor (speed only), an accelerometer logged at
+    2 kHz, 600 -> 3600 -> 600 rpm. The live order cuts follow the rig's known response
+    (single-degree-of-freedom modes) on both sweeps; the RMS bins come once per pass."""
+    from support.rigs import Rig
+
+    rig = Rig()
+    path = rig.write(tmp_path / "rig.h5", ppr=1)
+    with open_run(path) as run:
+        specs = [e.spec for e in run.encoders.values()] + [s.spec for s in run.sampled.values()]
+    parameters = ProcessingParameters(order=1.0, more_orders=(4.0,))
+    processor = LiveProcessor(specs, p=parameters, rpm_range=(500.0, 4000.0))
+    assert processor.channels == ["acc"]  # the keyphasor gives the speed only
+    with pytest.raises(ValueError, match="'tacho' gives the speed only"):
+        LiveProcessor(specs, p=parameters, limits=[Limit("order", "tacho", 1.0, order=1.0)])
+    processor.start()
+    replay(path, processor)
+    processor.close(timeout_s=60.0)
+    update = processor.take()
+    assert update.notes == [
+        "tacho (1 per revolution) resolves torsional vibration of no order (order 4 asked): "
+        "no torsional results, speed only"
+    ]
+    assert "tacho" not in update.rms
+    for order in (1.0, 4.0):
+        t, _, magnitude = update.cuts["acc"][order]
+        expected = np.abs(rig.response(order, rig.rpm(t))) / np.sqrt(2)  # RMS
+        for sweep in (t < 40.0, t >= 40.0):
+            assert sweep.sum() > 100
+            ratio = magnitude[sweep] / expected[sweep]
+            assert np.percentile(np.abs(ratio - 1), 95) < 0.03
+    _, _, ends = update.rms["acc"]
+    assert (ends < 40.0).sum() > 100 and (ends >= 40.0).sum() > 100
