@@ -62,7 +62,9 @@ class Sink(Protocol):
     """What the recorder hands blocks to (the run writer is one).
 
     A sink may also have a method ``bind(recorder)``: the recorder calls it once, before
-    the sources start, so that the sink can :meth:`Recorder.post` events.
+    the sources start, so that the sink can :meth:`Recorder.post` events; and a method
+    ``finish()``, called once the data are in, before the last posted events are written
+    (a live view posts the alarms of its last results then).
     """
 
     def write(self, block: Block) -> None:
@@ -190,6 +192,17 @@ class Recorder:
                 self.late_events += 1
             else:
                 self._posted.append(block)
+
+    def _finish_sinks(self) -> None:
+        """Call ``finish()`` of the sinks that have one: the data are in, what a sink still
+        has to post (a live view's last alarms) is posted now."""
+        for sink in self.sinks:
+            finish = getattr(sink, "finish", None)
+            if callable(finish):
+                try:
+                    finish()
+                except Exception as exc:  # raised by run() once the sources have stopped
+                    self._sink_error = self._sink_error or exc
 
     def _deliver_posted(self, *, last: bool = False) -> None:
         """Hand the events posted so far to the sinks; with ``last``, refuse later ones."""
@@ -330,6 +343,7 @@ class Recorder:
             if self._sink_error is None:
                 self._deliver(self._gated(self.pipeline.flush()))  # edges a tacho held back
             self._flush_drops()
+            self._finish_sinks()  # their last events still reach the run file
             self._deliver_posted(last=True)
             if self.trigger is not None and self._sink_error is None:
                 self._deliver(self.trigger.finish())  # what an open trigger still holds

@@ -180,13 +180,21 @@ class LiveView:
             for part in parts if isinstance(parts, list) else [parts]:
                 stream.offer(partial(rr.log, f"{root}/{suffix}", part, static=True))
 
-    def close(self) -> list[str]:
-        """Finish the processing (what is queued, within seconds), send the rest, close the
-        stream; what the view did not get, one line each."""
+    def finish(self) -> None:
+        """Finish the processing (what is queued, within seconds) and send the rest, its
+        alarms posted to the recorder (which calls this once the data are in, so that they
+        reach the run file); once."""
+        if self._stop.is_set():
+            return
         self._stop.set()
         self._thread.join(timeout=5.0)
         self.processor.close()
         self._send(self.processor.take(), final=True)
+
+    def close(self) -> list[str]:
+        """:meth:`finish` (if the recorder has not), then close the stream; what the view did
+        not get, one line each."""
+        self.finish()
         return self.sink.close()
 
 

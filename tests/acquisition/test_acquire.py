@@ -126,6 +126,33 @@ def test_fast_recording_matches_the_virtual_bench(tmp_path):
         )
 
 
+def test_a_sinks_last_events_reach_the_run_file(tmp_path):
+    """A sink that posts once the data are in (a live view's last alarms): the recorder calls
+    its finish() before the run file's last events, so they are in the file."""
+    from torsionlab.acquisition.blocks import EventBlock
+
+    class LastWords:
+        def bind(self, recorder):
+            self.recorder = recorder
+
+        def write(self, block):
+            pass
+
+        def finish(self):
+            self.recorder.post(EventBlock(0.5, "alarm: found in the last results"))
+
+    config = parse_bench_config(
+        live_config(tmp_path, duration=1.0, channel="unused", realtime=False)
+        .read_text()
+        .replace('send_to = { interface = "virtual", channel = "unused" }', "")
+        .replace('live = { source = "bus" }', 'live = { source = "bench" }'),
+        path=tmp_path / "bench.toml",
+    )
+    path, _ = acquire(config, tmp_path / "run.h5", extra_sinks=[LastWords()])
+    with open_run(path) as run:
+        assert run.events()[1] == ["alarm: found in the last results"]
+
+
 def test_every_sensor_needs_a_live_source(tmp_path):
     text = '[[sensor]]\nname = "acc"\nkind = "accelerometer"\nfs = 100.0\n'
     with pytest.raises(ConfigError, match="has no live source") as info:
