@@ -52,6 +52,7 @@ __all__ = [
     "blueprint",
     "colour_map",
     "cut_path",
+    "even_rows",
     "log_at",
     "map_archetypes",
     "map_path",
@@ -177,6 +178,26 @@ def _ticks(low: float, high: float, count: int = 6) -> np.ndarray:
     return np.arange(np.ceil(low / step), np.floor(high / step) + 1) * step
 
 
+def even_rows(result: RpmMapResult) -> tuple[np.ndarray, np.ndarray]:
+    """A map's rows at every bin from its lowest speed to its highest, NaN where no block
+    fell: the speed axis of an image stays even where the run skipped bins (a fast sweep,
+    a stop). Returns the bin centres (rpm) and the magnitudes (bins, axis).
+
+    Examples
+    --------
+    >>> rpm = np.array([1012.5, 1062.5])  # the bin at 1037.5 rpm has no block
+    >>> rpm, magnitude = even_rows(RpmMapResult(rpm, np.arange(2), np.ones((2, 2)), rpm, 25.0))
+    >>> rpm.tolist(), magnitude[:, 0].tolist()
+    ([1012.5, 1037.5, 1062.5], [1.0, nan, 1.0])
+    """
+    width = float(result.bin_rpm)
+    index = np.rint((np.asarray(result.rpm, dtype=np.float64) - result.rpm[0]) / width)
+    index = index.astype(np.int64)
+    magnitude = np.full((int(index[-1]) + 1, result.magnitude.shape[1]), np.nan)
+    magnitude[index] = result.magnitude
+    return result.rpm[0] + width * np.arange(magnitude.shape[0]), magnitude
+
+
 def map_archetypes(
     rr: Any, result: RpmMapResult, *, unit: str, axis: str = "order"
 ) -> list[tuple[str, Any]]:
@@ -198,16 +219,16 @@ def map_archetypes(
     axis : str
         What the columns are: ``"order"`` or ``"Hz"``.
     """
-    magnitude = np.asarray(result.magnitude, dtype=np.float64)
+    rpm, magnitude = even_rows(result)
     rows, columns = magnitude.shape
-    top = float(np.nanmax(magnitude)) if np.isfinite(magnitude).any() else 0.0
+    known = np.isfinite(magnitude)
+    top = float(np.nanmax(magnitude)) if known.any() else 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
         db = 20 * np.log10(magnitude / top) if top > 0 else np.full(magnitude.shape, np.nan)
     level = np.clip(1 + db / DB_RANGE, 0.0, 1.0)
-    level[~np.isfinite(db) & np.isfinite(magnitude)] = 0.0  # zero magnitude: the lowest colour
+    level[~np.isfinite(db) & known] = 0.0  # zero magnitude: the lowest colour
     image = colour_map(level[::-1])  # row 0 at the top: the highest speed
     out: list[tuple[str, Any]] = [("image", rr.Image(image, magnification_filter="Nearest"))]
-    rpm = np.asarray(result.rpm, dtype=np.float64)
     lines = np.asarray(result.axis, dtype=np.float64)
     # speed ticks on the left, at the row of each round speed
     tick_rpm = _ticks(float(rpm[0]), float(rpm[-1]))
