@@ -69,6 +69,7 @@ __all__ = [
     "CLOSE_TIMEOUT_S",
     "CONNECT_TIMEOUT_S",
     "NO_VIEWER_HINT",
+    "RPM_TIMELINE",
     "STALL_TIMEOUT_S",
     "TIMELINE",
     "VIEWER_PORT",
@@ -82,6 +83,7 @@ __all__ = [
     "check_viewer",
     "check_viewer_url",
     "import_rerun",
+    "log_at",
     "name_part",
     "sensor_path",
     "serve_web",
@@ -92,6 +94,8 @@ __all__ = [
 ]
 
 TIMELINE = "time"
+#: The input speed's timeline (whole rpm).
+RPM_TIMELINE = "rpm"
 
 #: Port of a spawned viewer (Rerun's default), on 127.0.0.1.
 VIEWER_PORT = 9876
@@ -930,10 +934,17 @@ class RerunSink:
             key = f"{block.channel}/{block.counter}"
             self._drops[key] = self._drops.get(key, 0) + block.n
             self.stream.offer(
-                partial(_log_count, self.rr, f"counters/{key}", self._last_t, self._drops[key])
+                partial(
+                    log_at,
+                    self.rr,
+                    f"counters/{key}",
+                    self.rr.Scalars(float(self._drops[key])),
+                    t=self._last_t,
+                )
             )
         elif isinstance(block, EventBlock):  # the label as the run file keeps it
-            self.stream.offer(partial(_log_event, self.rr, block.t, block.text(EVENT_LABEL_BYTES)))
+            entry = self.rr.TextLog(block.text(EVENT_LABEL_BYTES), level=self.rr.TextLogLevel.INFO)
+            self.stream.offer(partial(log_at, self.rr, "events", entry, t=block.t))
 
     @property
     def last_t(self) -> float:
@@ -968,11 +979,20 @@ def _send_scalars(
     )
 
 
-def _log_count(rr: Any, entity: str, t: float, count: int, *, recording: Any) -> None:
-    recording.set_time(TIMELINE, duration=t)  # the time is per thread: set in the sender's
-    rr.log(entity, rr.Scalars(float(count)), recording=recording)
-
-
-def _log_event(rr: Any, t: float, text: str, *, recording: Any) -> None:
-    recording.set_time(TIMELINE, duration=t)
-    rr.log("events", rr.TextLog(text, level=rr.TextLogLevel.INFO), recording=recording)
+def log_at(
+    rr: Any,
+    entity: str,
+    entry: Any,
+    *,
+    t: float | None = None,
+    rpm: float | None = None,
+    recording: Any,
+) -> None:
+    """``rr.log`` of ``entry`` at run time ``t`` (s) and/or speed ``rpm``, in the sender
+    thread (the time of a log call is per thread: the other timelines are cleared)."""
+    recording.reset_time()
+    if t is not None:
+        recording.set_time(TIMELINE, duration=t)
+    if rpm is not None:
+        recording.set_time(RPM_TIMELINE, sequence=round(rpm))
+    rr.log(entity, entry, recording=recording)

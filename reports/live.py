@@ -34,15 +34,15 @@ import numpy as np
 from torsionlab.acquisition.benchconfig import BenchConfig
 from torsionlab.acquisition.blocks import Block, EventBlock
 from torsionlab.acquisition.channels import CanBus, ChannelSpec, EncoderChannel, SampledChannel
-from torsionlab.acquisition.rerun_sink import RerunSink
+from torsionlab.acquisition.rerun_sink import RerunSink, log_at
 from torsionlab.errors import ConfigError
 from torsionlab.processing.live import LiveProcessor, LiveUpdate
 from torsionlab.processing.parameters import ProcessingParameters
 from torsionlab.reports.rerun_layout import (
     RPM,
     blueprint,
+    blueprint_module,
     cut_path,
-    log_at,
     map_archetypes,
     map_path,
     rms_path,
@@ -123,9 +123,7 @@ class LiveView:
         self._map_sent: dict[str, float] = {}
         self._pending_maps: dict[str, Any] = {}
         self._stop = threading.Event()
-        import rerun.blueprint as rrb
-
-        layout = live_blueprint(rrb, specs, processor.channels, can=can)
+        layout = live_blueprint(blueprint_module(), specs, processor.channels, can=can)
         sink.stream.send(partial(self.rr.send_blueprint, layout))
         processor.start()
         self._thread = threading.Thread(target=self._run, name="live view", daemon=True)

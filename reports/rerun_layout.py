@@ -37,7 +37,10 @@ from typing import Any
 import numpy as np
 
 from torsionlab.acquisition.rerun_sink import (
+    RPM_TIMELINE,
+    TIMELINE,
     RerunStream,
+    import_rerun,
     name_part,
     sensor_path,
     speed_path,
@@ -50,10 +53,10 @@ __all__ = [
     "RPM",
     "TIME",
     "blueprint",
+    "blueprint_module",
     "colour_map",
     "cut_path",
     "even_rows",
-    "log_at",
     "map_archetypes",
     "map_path",
     "rms_path",
@@ -64,8 +67,8 @@ __all__ = [
     "unit_part",
 ]
 
-TIME = "time"
-RPM = "rpm"
+TIME = TIMELINE
+RPM = RPM_TIMELINE
 #: Range of the map's colours below its largest value, dB.
 DB_RANGE = 60.0
 #: Pixels between the map and its tick labels.
@@ -129,25 +132,6 @@ def send_series(
         rr.send_columns, entity, indexes=indexes, columns=rr.Scalars.columns(scalars=values)
     )
     (stream.offer if offer else stream.send)(call)
-
-
-def log_at(
-    rr: Any,
-    entity: str,
-    entry: Any,
-    *,
-    t: float | None = None,
-    rpm: float | None = None,
-    recording: Any,
-) -> None:
-    """``rr.log`` of ``entry`` at run time ``t`` (s) and/or speed ``rpm``, in the sender
-    thread (the time of a log call is per thread: the other timelines are cleared)."""
-    recording.reset_time()
-    if t is not None:
-        recording.set_time(TIME, duration=t)
-    if rpm is not None:
-        recording.set_time(RPM, sequence=round(rpm))
-    rr.log(entity, entry, recording=recording)
 
 
 def colour_map(level: np.ndarray) -> np.ndarray:
@@ -277,6 +261,15 @@ def map_archetypes(
         )
     )
     return out
+
+
+def blueprint_module() -> Any:
+    """``rerun.blueprint`` (rerun itself imported first by
+    :func:`~torsionlab.acquisition.rerun_sink.import_rerun`, its log silenced)."""
+    import_rerun()
+    import rerun.blueprint as rrb
+
+    return rrb
 
 
 def blueprint(

@@ -39,6 +39,7 @@ from torsionlab.acquisition.rerun_sink import (
     STALL_TIMEOUT_S,
     RerunStream,
     import_rerun,
+    log_at,
     name_part,
     sensor_path,
     speed_path,
@@ -47,13 +48,14 @@ from torsionlab.acquisition.rerun_sink import (
 from torsionlab.acquisition.runfile import format as fmt
 from torsionlab.acquisition.runfile.reader import open_hdf5, open_run
 from torsionlab.errors import RunFileError, SourceError
+from torsionlab.processing.reference import reference_spec
 from torsionlab.processing.results import is_results_file, read_results
 from torsionlab.reports.rerun_layout import (
     RPM,
     TIME,
     blueprint,
+    blueprint_module,
     cut_path,
-    log_at,
     map_archetypes,
     map_path,
     rms_path,
@@ -68,8 +70,8 @@ def _send_run(rr: Any, stream: RerunStream, path: Path, max_rate_hz: float) -> i
     sent = 0
     with open_run(path) as run:
         speed_t = speed_rpm = None
-        encoders = list(run.encoders.values())
-        encoders.sort(key=lambda e: (e.spec.station != "input", abs(np.log(e.spec.speed_ratio))))
+        reference = reference_spec(e.spec for e in run.encoders.values())
+        encoders = sorted(run.encoders.values(), key=lambda e: e.spec is not reference)
         for k, encoder in enumerate(encoders):
             t, rpm = encoder.spec.revolution_rpm(encoder.read())
             rpm = rpm / encoder.spec.speed_ratio  # referred to the input
@@ -104,19 +106,13 @@ def _send_run(rr: Any, stream: RerunStream, path: Path, max_rate_hz: float) -> i
             entry = rr.TextLog(label, level=rr.TextLogLevel.INFO)
             stream.send(partial(log_at, rr, "events", entry, t=t_event, rpm=at_rpm))
         layout = blueprint(
-            _blueprint_module(),
+            blueprint_module(),
             sensor_units=list(dict.fromkeys(c.spec.unit for c in run.sampled.values())),
             can=bool(run.can),
             timeline=TIME,
         )
     stream.send(partial(rr.send_blueprint, layout))
     return sent
-
-
-def _blueprint_module() -> Any:
-    import rerun.blueprint as rrb  # rerun itself is imported by import_rerun first
-
-    return rrb
 
 
 def _send_results(rr: Any, stream: RerunStream, path: Path) -> int:
@@ -150,7 +146,7 @@ def _send_results(rr: Any, stream: RerunStream, path: Path) -> int:
     units = list(dict.fromkeys(c.unit for c in results.stations.values()))
     maps = [n for n, c in results.stations.items() if c.order_map is not None]
     layout = blueprint(
-        _blueprint_module(), units=units, maps=maps, spectra=bool(results.steady), timeline=RPM
+        blueprint_module(), units=units, maps=maps, spectra=bool(results.steady), timeline=RPM
     )
     stream.send(partial(rr.send_blueprint, layout))
     return sent
