@@ -25,6 +25,8 @@ FORBIDDEN = {
     "reports": ("workflows", "cli"),
     "workflows": ("cli",),
     "notebook": ("cli",),
+    # a root helper: the Dask client and its task loop know no room's work
+    "cluster": ("acquisition", "processing", "model", "reports", "workflows", "cli"),
 }
 
 
