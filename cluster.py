@@ -3,7 +3,7 @@
 A campaign (:mod:`torsionlab.campaign`) and a parameter study (:mod:`torsionlab.study`) are
 many independent tasks: one per run, one per model variant. :func:`cluster_client` gives a
 Dask ``distributed`` client: by default on a :class:`~distributed.LocalCluster` of worker
-*processes* on this machine, bound to 127.0.0.1 with no dashboard; with ``scheduler`` on an
+*processes* on this machine, bound to 127.0.0.1 only; with ``scheduler`` on an
 existing cluster of any size (``tcp://host:8786``: dask-jobqueue, Kubernetes, SSH; see
 docs/scale-out.md). :func:`run_tasks` submits the tasks a few at a time and hands each
 outcome to the caller the moment it arrives, so the client holds a bounded number of futures
@@ -125,7 +125,8 @@ def cluster_client(*, scheduler: str | None = None, workers: int | None = None) 
     """A Dask client: on the cluster at ``scheduler``, or on a local cluster of ``workers``
     processes (default: :func:`default_workers`) that it starts and stops.
 
-    The local cluster listens on 127.0.0.1 only, has no dashboard, one thread per worker
+    The local cluster listens on 127.0.0.1 only (every port, its HTTP endpoint on a free
+    one: no dashboard unless bokeh is installed), has one thread per worker
     (the model's kernels and the processing are single-threaded numpy: processes, not
     threads, use the cores) and lets a task take down :data:`ALLOWED_FAILURES` workers.
 
@@ -169,7 +170,10 @@ def cluster_client(*, scheduler: str | None = None, workers: int | None = None) 
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=None,
+            # the scheduler's HTTP endpoint (health, metrics; the dashboard where bokeh is
+            # installed) on a free loopback port: ``None`` would still take 8787, on every
+            # address
+            dashboard_address="127.0.0.1:0",
             silence_logs=logging.CRITICAL,
         )
         with cluster, Client(cluster) as client:

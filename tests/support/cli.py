@@ -9,7 +9,7 @@ from torsionlab.cli import main
 #: A line of a long command's progress on stderr in a log (cli/_progress.py): a task's name,
 #: indented for a task's parts, then what it says.
 PROGRESS_LINE = re.compile(
-    r"^ *(demo|(import|process|record|report|simulate): .*?) (started|done \(|stopped at |\d)"
+    r"^ *(demo|campaign|study|(import|process|record|report|simulate): .*?) (started|done \(|stopped at |\d)"
 )
 
 
