@@ -60,13 +60,16 @@ def process_run(
     *,
     layout: ShaftLayout | None = None,
     progress: Progress | None = None,
+    threads: int | None = None,
 ) -> RunResults:
     """Process a run file (see the module documentation).
 
     ``layout`` (meshes and U-joints, for the excitation lines of fixed-speed spectra)
     defaults to the shaft layout of the bench configuration stored in the run.
     ``progress`` receives the channels done and each channel's pieces
-    (:mod:`torsionlab._progress`).
+    (:mod:`torsionlab._progress`). ``threads`` is the size of the pool the channels are
+    processed in (default: one per core, ``os.cpu_count()``); a campaign's task, one per
+    worker process and core, runs with 1. The results do not depend on it.
 
     Raises
     ------
@@ -77,10 +80,17 @@ def process_run(
     ProcessingError
         If the run has no speed reference (no encoder, tacho or CAN speed), or too few
         revolutions to process; it names the run file (and the channel, where one is
-        concerned).
+        concerned); if ``threads`` is not a positive integer (``where="threads"``).
     """
+    if threads is not None and (
+        isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
+    ):
+        raise ProcessingError(f"must be a positive integer, got {threads!r}", where="threads")
+    pool_size = threads or os.cpu_count() or 1
     try:
-        return _process(Path(path), parameters or ProcessingParameters(), layout, progress)
+        return _process(
+            Path(path), parameters or ProcessingParameters(), layout, progress, pool_size
+        )
     except ProcessingError as exc:
         run = os.fspath(path)
         if exc.where is not None and run in str(exc.where):
@@ -90,7 +100,11 @@ def process_run(
 
 
 def _process(
-    source: Path, p: ProcessingParameters, layout: ShaftLayout | None, progress: Progress | None
+    source: Path,
+    p: ProcessingParameters,
+    layout: ShaftLayout | None,
+    progress: Progress | None,
+    threads: int,
 ) -> RunResults:
     """The work of :func:`process_run`."""
     with (
@@ -101,7 +115,7 @@ def _process(
             total=len(run.encoders) + len(run.sampled),
             unit="channels",
         ) as channels,
-        ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool,
+        ThreadPoolExecutor(max_workers=threads) as pool,
     ):
         digest = pool.submit(sha256_file, source)
         # an encoder is read twice where its vibration resolves (its tooth errors first)

@@ -123,13 +123,21 @@ def test_an_existing_output_is_kept_when_a_forced_rewrite_fails(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5"]
 
 
-@pytest.mark.parametrize("where", ["/dev/null", "folder"])
-def test_a_device_or_folder_is_never_replaced(tmp_path, capsys, inputs, where):
-    target = Path(where) if where.startswith("/") else tmp_path
-    args = ["process", str(inputs[0]), "-o", str(target), "--force"]
+def test_a_device_is_never_replaced(capsys, inputs):
+    args = ["process", str(inputs[0]), "-o", "/dev/null", "--force"]
     code, _, err = run_cli(capsys, *args)
-    assert_one_line_error(code, err, str(target))
-    assert target.exists() and not target.is_file()
+    assert_one_line_error(code, err, "/dev/null")
+    assert Path("/dev/null").exists() and not Path("/dev/null").is_file()
+
+
+def test_a_folder_given_as_the_output_is_filled_not_replaced(tmp_path, capsys, inputs):
+    """``process RUN -o FOLDER`` is a campaign of one run: its results go into the folder,
+    what the folder held stays."""
+    (tmp_path / "kept.txt").write_text("the user's")
+    code, _, err = run_cli(capsys, "process", str(inputs[0]), "-o", str(tmp_path), "--workers", "1")
+    assert code == 0, err
+    assert (tmp_path / "kept.txt").read_text() == "the user's"
+    assert (tmp_path / f"{inputs[0].stem}.h5").is_file()
 
 
 def test_a_folder_appears_whole_or_not_at_all(tmp_path):

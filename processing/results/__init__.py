@@ -15,10 +15,20 @@ writer
     :func:`write_results`, atomic.
 reader
     :func:`read_results`, :class:`ResultsFile`, :class:`StationCurve`, :class:`SweepPeak`.
+campaign
+    A campaign's summary tables (CSV and Parquet): :class:`Campaign`,
+    :func:`read_campaign`, :func:`write_campaign_tables`.
 """
 
 from __future__ import annotations
 
+from torsionlab.processing.results.campaign import (
+    SUMMARY_RESONANCES,
+    SUMMARY_RUNS,
+    Campaign,
+    read_campaign,
+    write_campaign_tables,
+)
 from torsionlab.processing.results.data import (
     OrderCut,
     RunResults,
@@ -38,6 +48,9 @@ from torsionlab.processing.results.writer import write_results
 __all__ = [
     "FORMAT_NAME",
     "FORMAT_VERSION",
+    "SUMMARY_RESONANCES",
+    "SUMMARY_RUNS",
+    "Campaign",
     "OrderCut",
     "ResultsFile",
     "RunResults",
@@ -47,6 +60,8 @@ __all__ = [
     "SweepCurves",
     "SweepPeak",
     "is_results_file",
+    "read_campaign",
     "read_results",
+    "write_campaign_tables",
     "write_results",
 ]

@@ -327,6 +327,9 @@ def test_an_output_path(tmp_path, capsys, synthetic_run, how):
     _assert_clean(code, err)
     if how == "missing folder":
         assert code == 0 and target.exists(), err
+    elif how == "a folder":  # a campaign of one run: its results go into the folder
+        assert code == 0 and (target / f"{synthetic_run.stem}.h5").is_file(), err
+        assert blocker.read_text() == "mine"
     else:
         assert code == 2 and str(target) in err, err
         assert blocker.read_text() == "mine"
