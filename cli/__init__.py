@@ -13,6 +13,8 @@ analysis
     ``process``, ``compare``, ``report``: results.
 model
     ``modal``, ``simulate``, ``calibrate``: driveline models.
+study
+    ``study``: a parameter study of a driveline model on a Dask cluster.
 demo
     ``demo``: the built-in default end to end (:func:`torsionlab.workflows.run_demo`).
 _common
@@ -32,7 +34,7 @@ import typer
 
 import torsionlab
 from torsionlab._files import command_scope
-from torsionlab.cli import analysis, catalog, demo, model, run
+from torsionlab.cli import analysis, catalog, demo, model, run, study
 from torsionlab.cli._common import CommandGroup, Settings, print_line, set_debug
 from torsionlab.errors import TorsionlabError
 
@@ -75,7 +77,7 @@ def _root(
     """Torsional vibration of powertrain test benches."""
 
 
-for _commands in (demo, run, catalog, analysis, model):
+for _commands in (demo, run, catalog, analysis, model, study):
     app.add_typer(_commands.app)
 
 

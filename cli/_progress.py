@@ -9,7 +9,8 @@ them, and closes what it drew when the command ends, however it ends (an error, 
 * otherwise (a log, a pipe, a CI job): :class:`PlainLines`, one line when a task starts, a
   line at most every :data:`PLAIN_INTERVAL_S` and only after another :data:`PLAIN_STEP` of
   it (a task of unknown size: every :data:`PLAIN_UNKNOWN_INTERVAL_S`), a line when it moves
-  to a new stage and one at its end: ``process: enc_input 40 % (2.1 s)``.
+  to a new stage and one at its end: ``process: enc_input 40 % (2.1 s, about 3 s left)``
+  (the time left from the rate since its first line: a resumed task's earlier work aside).
 
 Nothing goes to stdout: a command's results and JSON stay as they were.
 
@@ -23,7 +24,7 @@ Examples
 >>> show(sweep(0, 0.0))
 simulate: stepped sweep started (251 speeds)
 >>> show(sweep(100, 2.5))
-simulate: stepped sweep 40 % (2.5 s)
+simulate: stepped sweep 40 % (2.5 s, about 4 s left)
 >>> show(sweep(110, 5.0))  # 2 s on, but not 10 % more: no line
 >>> show(sweep(251, 9.0, finished=True))
 simulate: stepped sweep done (251 speeds, 9.0 s)
@@ -112,6 +113,15 @@ def _size(event: ProgressEvent) -> str:
     return f" ({amount(event.total)}{_of(event.total, event.unit)})"
 
 
+def _left(event: ProgressEvent, first: tuple[float, float]) -> str:
+    """``, about 12 s left`` at the rate since the task was first seen (nothing before a
+    rate is known)."""
+    done, elapsed = event.done - first[0], event.elapsed - first[1]
+    if event.total is None or done <= 0 or elapsed <= 0:
+        return ""
+    return f", about {(event.total - event.done) * elapsed / done:.0f} s left"
+
+
 @dataclass
 class _Shown:
     """What a log last showed of a task."""
@@ -133,6 +143,7 @@ class PlainLines:
     def __init__(self, write: Callable[[str], None] | None = None) -> None:
         self.write = write or (lambda line: print_line(line, err=True))
         self._shown: dict[int, _Shown] = {}
+        self._first: dict[int, tuple[float, float]] = {}  # task -> (done, elapsed) first seen
         self._lock = threading.Lock()
 
     def __call__(self, event: ProgressEvent, /) -> None:
@@ -146,8 +157,10 @@ class PlainLines:
         fraction = event.fraction
         last = self._shown.get(event.task)
         stage = f": {event.detail}" if event.detail else ""
+        first = self._first.setdefault(event.task, (event.done, event.elapsed))
         if event.finished:
             self._shown.pop(event.task, None)
+            self._first.pop(event.task, None)
             if event.failed:
                 where = f"{100 * fraction:.0f} %" if fraction is not None else _count(event)
                 return f"{event.name} stopped at {where} ({event.elapsed:.1f} s)"
@@ -167,7 +180,9 @@ class PlainLines:
         ):
             return None
         else:
-            line = f"{event.name} {100 * fraction:.0f} % ({event.elapsed:.1f} s)"
+            line = (
+                f"{event.name} {100 * fraction:.0f} % ({event.elapsed:.1f} s{_left(event, first)})"
+            )
         self._shown[event.task] = _Shown(event.elapsed, fraction or 0.0, event.detail)
         return line
 

@@ -794,11 +794,21 @@ def parse_driveline(
     ConfigError
         On any invalid content, naming the file and the field.
     """
-    check = TableChecker(str(path) if path is not None else "<model>")
+    where = str(path) if path is not None else "<model>"
     try:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"invalid TOML: {exc}", where=check.where) from None
+        raise ConfigError(f"invalid TOML: {exc}", where=where) from None
+    return _driveline_from_document(document, path=path, name=name)
+
+
+def _driveline_from_document(
+    document: dict[str, Any], *, path: str | os.PathLike[str] | None = None, name: str = ""
+) -> Driveline:
+    """Validate a parsed description (the tables of its TOML document): what
+    :func:`parse_driveline` does after reading the text (a parameter study's variants are
+    documents with values set)."""
+    check = TableChecker(str(path) if path is not None else "<model>")
     check.keys(document, _TOP, "top level")
     model = check.table(document.get("model", {}), "model")
     check.keys(model, _MODEL, "model")

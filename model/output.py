@@ -32,13 +32,13 @@ from torsionlab.model.description import Driveline
 from torsionlab.model.modal import excitation_orders
 from torsionlab.model.simulate import RunupResult, SweepResult
 from torsionlab.processing.parameters import ProcessingParameters
-from torsionlab.processing.peaks import find_resonances
+from torsionlab.processing.peaks import Resonance, find_resonances
 from torsionlab.processing.quantities import UNITS
 from torsionlab.processing.results import RunResults, StationResult, SteadyResult, write_results
 from torsionlab.processing.rpmbins import RpmCurve
 from torsionlab.processing.spectra import Line, SteadySegment
 
-__all__ = ["model_provenance", "write_runup", "write_sweep"]
+__all__ = ["model_provenance", "sweep_order", "sweep_resonances", "write_runup", "write_sweep"]
 
 
 def model_provenance(driveline: Driveline) -> dict[str, str]:
@@ -50,6 +50,18 @@ def model_provenance(driveline: Driveline) -> dict[str, str]:
         "model_sha256": hashlib.sha256(text).hexdigest(),
         "model_assumptions": json.dumps(list(driveline.assumptions)),
     }
+
+
+def sweep_order(driveline: Driveline) -> float:
+    """The order a stepped sweep's curves are read against: the input torque's harmonic
+    (2 without an excitation)."""
+    return driveline.excitation.order if driveline.excitation else 2.0
+
+
+def sweep_resonances(driveline: Driveline, rpm: np.ndarray, rms: np.ndarray) -> list[Resonance]:
+    """The resonances of one RMS curve of a stepped sweep (rpm, the curve's unit), as its
+    results file holds them (also a parameter study's peaks)."""
+    return find_resonances(rpm, rms, order=sweep_order(driveline))
 
 
 def _station_ratio(driveline: Driveline, station: str) -> float:
@@ -118,7 +130,7 @@ def write_sweep(
     translation accelerations (see the module notes), and with ``spectra = (rpm,
     window_s, {station: (f_hz, amplitude)})`` the fixed-speed spectra at that speed with
     the model's excitation lines."""
-    order = driveline.excitation.order if driveline.excitation else 2.0
+    order = sweep_order(driveline)
     step = float(np.median(np.diff(result.rpm))) if result.rpm.size > 1 else 0.0
 
     def curve(
@@ -139,7 +151,7 @@ def write_sweep(
             ),
             order_rpm=np.empty(0),
             order_magnitude=np.empty(0),
-            peaks=find_resonances(result.rpm, rms, order=order),
+            peaks=sweep_resonances(driveline, result.rpm, rms),
             attributes={"quantity": quantity, **extra},
         )
 

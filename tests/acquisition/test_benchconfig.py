@@ -30,7 +30,11 @@ type = "virtual"
 """
 
 
-@pytest.mark.parametrize("example", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.name)
+#: The example bench configurations (the examples' study files are tests/model/test_study.py's).
+BENCH_EXAMPLES = sorted(p for p in EXAMPLES.glob("*.toml") if not p.name.startswith("study-"))
+
+
+@pytest.mark.parametrize("example", BENCH_EXAMPLES, ids=lambda p: p.name)
 def test_examples_load(example):
     config = load_bench_config(example)
     assert config.sensors and config.text == example.read_text()

@@ -51,8 +51,8 @@ def test_a_log_gets_a_start_a_line_every_two_seconds_and_ten_percent_and_an_end(
     )
     assert lines == [
         "process: enc_input started (100 edges)",
-        "process: enc_input 40 % (3.0 s)",
-        "process: enc_input 60 % (5.0 s)",
+        "process: enc_input 40 % (3.0 s, about 4 s left)",
+        "process: enc_input 60 % (5.0 s, about 3 s left)",
         "process: enc_input done (100 edges, 8.5 s)",
     ]
 
