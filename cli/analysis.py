@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.markup import escape
@@ -25,10 +26,16 @@ from torsionlab.cli._common import (
     print_json,
     print_line,
     print_peaks,
+    tag_list,
 )
 from torsionlab.cli._progress import shown_progress
+from torsionlab.errors import ConfigError, RunFileError
 from torsionlab.reports.compare import ACCEPT_PCT
 from torsionlab.reports.figures.style import SCALES, Scale
+
+if TYPE_CHECKING:
+    from torsionlab.processing.parameters import ProcessingParameters
+    from torsionlab.workflows.campaign import RunOutcome
 
 PANEL = "Analysis"
 
@@ -45,8 +52,53 @@ app = typer.Typer()
 
 @app.command(rich_help_panel=PANEL)
 def process(
-    run: Annotated[Path, typer.Argument(metavar="RUN", help="Run file (.h5).")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Results file to write (.h5).")],
+    out: Annotated[
+        Path,
+        typer.Option(
+            "-o",
+            "--out",
+            help="Results file to write (.h5); for a campaign (several runs, --runs, "
+            "--scheduler or --workers) the folder of the results files and summary tables.",
+        ),
+    ],
+    run: Annotated[
+        list[Path] | None,
+        typer.Argument(metavar="RUN...", help="Run files (.h5).", show_default=False),
+    ] = None,
+    runs_folder: Annotated[
+        Path | None,
+        typer.Option("--runs", metavar="DIR", help="Process every run file of this folder."),
+    ] = None,
+    recursive: Annotated[
+        bool, typer.Option("-r", "--recursive", help="With --runs: its sub-folders too.")
+    ] = False,
+    tag: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--tag",
+            metavar="TAG",
+            callback=tag_list,
+            help="Only runs with this tag (repeatable: all must match; as runs --tag).",
+        ),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            metavar="ADDR",
+            help="Run the campaign on this Dask scheduler (tcp://HOST:PORT); the workers "
+            "must see the runs and --out at the same paths.",
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers",
+            metavar="N",
+            help="Run the campaign on a local cluster of N worker processes (default: one "
+            "per core).",
+        ),
+    ] = None,
     order: Annotated[
         list[OrderList] | None,
         typer.Option(
@@ -85,6 +137,10 @@ def process(
     """Speed, torsional vibration, RMS per rpm, order cuts, maps and resonances of a run.
 
     Also the fixed-speed spectra of its steady stretches, with the excitation lines labelled.
+
+    Several runs (or --runs DIR) are a campaign: one task per run on a Dask cluster, the
+    results files and the summary tables in the --out folder; runs already processed with
+    the same input and parameters are skipped.
     """
     from torsionlab.acquisition.benchconfig import load_bench_config
     from torsionlab.processing.parameters import ProcessingParameters
@@ -97,10 +153,16 @@ def process(
         parameters = ProcessingParameters(
             order=cut[0], more_orders=cut[1:], bin_rpm=bin_rpm, sweep_min_rpm=sweep_min_rpm
         )
+    given = list(run or [])
+    campaign = CampaignOptions(runs_folder, recursive, tag or [], scheduler, workers)
+    if campaign.asked or len(given) != 1 or out.suffix.lower() != ".h5":
+        _process_campaign(given, out, parameters, campaign, config, as_json, force)
+        return
+    single = given[0]
     claim_output(out, force=force)  # before the work, not after it
     layout = load_bench_config(config).shaft_layout if config is not None else None
     with shown_progress() as progress:
-        results = process_run(run, parameters, layout=layout, progress=progress)
+        results = process_run(single, parameters, layout=layout, progress=progress)
     path = write_results(results, out, force=force)
     for warning in results.warnings:
         print_line(f"warning: {warning}", err=True)
@@ -108,8 +170,80 @@ def process(
     if as_json:
         print_json(summary)
         return
-    print_peaks(summary, run)
+    print_peaks(summary, single)
     print_line(f"results: {path}")
+
+
+@dataclass(frozen=True)
+class CampaignOptions:
+    """The options of ``process`` that only a campaign has."""
+
+    runs_folder: Path | None
+    recursive: bool
+    tags: list[str]
+    scheduler: str | None
+    workers: int | None
+
+    @property
+    def asked(self) -> bool:
+        """Whether one of them makes a campaign of even one run."""
+        given = (self.runs_folder, self.scheduler, self.workers)
+        return any(v is not None for v in given) or bool(self.tags)
+
+
+def _process_campaign(
+    given: list[Path],
+    out: Path,
+    parameters: ProcessingParameters,
+    options: CampaignOptions,
+    config: Path | None,
+    as_json: bool,
+    force: bool,
+) -> None:
+    """``process`` of several runs: a campaign (:func:`torsionlab.workflows.campaign`)."""
+    from torsionlab.workflows.campaign import campaign_runs, process_campaign, tagged_runs
+
+    if options.scheduler is not None and options.workers is not None:
+        raise ConfigError("give --scheduler or --workers, not both")
+    if options.workers is not None and options.workers < 1:
+        raise ConfigError(f"must be a positive integer, got {options.workers}", where="--workers")
+    if options.recursive and options.runs_folder is None:
+        raise ConfigError("--recursive looks in the sub-folders of --runs DIR; give --runs")
+    if out.suffix.lower() == ".h5":
+        raise ConfigError(
+            "a campaign writes a folder of results files; give a folder, not a .h5 file",
+            where="--out",
+        )
+    for path in given:  # each named before any cluster starts
+        if not path.exists():
+            raise RunFileError("run file not found", where=path)
+    runs = list(given)
+    if options.runs_folder is not None:
+        runs += campaign_runs(options.runs_folder, recursive=options.recursive)
+    if not runs:
+        raise ConfigError("give run files (RUN...) or a folder of runs (--runs DIR)")
+    runs = tagged_runs(runs, options.tags)
+    if not runs:
+        raise ConfigError(f"no run is tagged {' and '.join(options.tags)}", where="--tag")
+
+    def ended(outcome: RunOutcome) -> None:
+        print_line(outcome.line(), err=as_json)
+
+    with shown_progress() as progress:
+        result = process_campaign(
+            runs, out, parameters, config=config, scheduler=options.scheduler,
+            workers=options.workers, force=force, progress=progress, on_run=ended,
+        )  # fmt: skip
+    if as_json:
+        print_json(result.summary())
+    else:
+        for table in result.tables:
+            print_line(f"summary: {table}")
+    for failed in result.failed:
+        print_line(f"error: {failed.error}", err=True)
+    print_line(result.count_line(), err=as_json)
+    if result.failed:
+        raise typer.Exit(2)
 
 
 @app.command(rich_help_panel=PANEL)
@@ -174,9 +308,57 @@ def compare(
 
 @app.command(rich_help_panel=PANEL)
 def report(
-    measured: MeasuredResults,
-    simulated: SimulatedResults,
     out: Annotated[Path, typer.Option("-o", "--out", help="The report to write (.html).")],
+    measured: Annotated[
+        Path | None,
+        typer.Argument(
+            metavar="MEASURED",
+            help="Results file of a measurement (process): the validation report's.",
+            show_default=False,
+        ),
+    ] = None,
+    simulated: Annotated[
+        Path | None,
+        typer.Argument(
+            metavar="SIMULATED",
+            help="Results file of the model (simulate): the validation report's.",
+            show_default=False,
+        ),
+    ] = None,
+    campaign: Annotated[
+        Path | None,
+        typer.Option(
+            "--campaign",
+            metavar="RESULTS_DIR",
+            help="A campaign's report: the folder `process --out` wrote (its runs' curves by "
+            "tag family, the spread of each resonance).",
+        ),
+    ] = None,
+    group_by: Annotated[
+        str | None,
+        typer.Option(
+            "--group-by",
+            metavar="PREFIX",
+            help="With --campaign: a run's family is its first tag starting with PREFIX "
+            "(e.g. torque=, or a whole tag); default its first tag.",
+        ),
+    ] = None,
+    study: Annotated[
+        Path | None,
+        typer.Option(
+            "--study",
+            metavar="STUDY.h5",
+            help="A parameter study's report: the file `study --out` wrote (or its partial).",
+        ),
+    ] = None,
+    colour_by: Annotated[
+        str | None,
+        typer.Option(
+            "--colour-by",
+            metavar="PARAM",
+            help="With --study: the parameter colouring the RMS curves (default the first).",
+        ),
+    ] = None,
     model: ModelName = "paper-2020",
     tolerance: Tolerance = 15.0,
     accept: Annotated[
@@ -219,13 +401,23 @@ def report(
     ] = None,
     force: Force = False,
 ) -> None:
-    """Self-contained HTML validation report (opens offline), with PNG/SVG figures beside it."""
+    """Self-contained HTML report (opens offline), with PNG/SVG figures beside it.
+
+    Validation (MEASURED SIMULATED), a campaign's (--campaign) or a study's (--study).
+    """
     from torsionlab.model.description import load_driveline
     from torsionlab.processing.results import read_results
     from torsionlab.reports.compare import compare as compare_results
     from torsionlab.reports.report import ReportOptions, write_report
 
+    kind = _report_kind(measured, simulated, campaign, study, group_by=group_by,
+                        colour_by=colour_by, family=family)  # fmt: skip
     options = ReportOptions(Scale(scale, db_reference), accept_pct=accept, static=static)
+    if kind != "validation":
+        _scaleout_report(out, campaign, study, group_by, colour_by, options.scale,
+                         static=static, force=force)  # fmt: skip
+        return
+    assert measured is not None and simulated is not None  # _report_kind's check
     claim_output(out, force=force)
     m, s = read_results(measured), read_results(simulated)
     driveline = load_driveline(model)
@@ -238,3 +430,92 @@ def report(
         )  # fmt: skip
     print_line(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB, {len(figures)} static "
                f"figures in {figures[0].parent if figures else '-'})")  # fmt: skip
+
+
+#: The report kinds and what asks for each.
+REPORT_KINDS = {
+    "validation": "MEASURED SIMULATED",
+    "campaign": "--campaign RESULTS_DIR",
+    "study": "--study STUDY.h5",
+}
+
+
+def _report_kind(
+    measured: Path | None,
+    simulated: Path | None,
+    campaign: Path | None,
+    study: Path | None,
+    *,
+    group_by: str | None,
+    colour_by: str | None,
+    family: list[Path] | None,
+) -> str:
+    """Which report ``report`` is asked for; a one-line error naming the options when it is
+    not exactly one, or an option is given to a kind it does not belong to."""
+    given = {
+        "validation": measured is not None or simulated is not None,
+        "campaign": campaign is not None,
+        "study": study is not None,
+    }
+    kinds = [kind for kind, asked in given.items() if asked]
+    if len(kinds) != 1:
+        told = f", not {' and '.join(REPORT_KINDS[k] for k in kinds)}" if kinds else ""
+        raise ConfigError(
+            f"give one kind of report: {REPORT_KINDS['validation']} (validation), "
+            f"{REPORT_KINDS['campaign']} or {REPORT_KINDS['study']}{told}"
+        )
+    kind = kinds[0]
+    if kind == "validation" and simulated is None:
+        raise ConfigError("the validation report needs SIMULATED after MEASURED")
+    for option, value, belongs in (
+        ("--group-by", group_by, "campaign"),
+        ("--colour-by", colour_by, "study"),
+        ("--family", family, "validation"),
+    ):
+        if value and kind != belongs:
+            raise ConfigError(
+                f"belongs to the {belongs} report ({REPORT_KINDS[belongs]}), not the {kind} one",
+                where=option,
+            )
+    return kind
+
+
+def _scaleout_report(
+    out: Path,
+    campaign: Path | None,
+    study: Path | None,
+    group_by: str | None,
+    colour_by: str | None,
+    scale: Scale,
+    *,
+    static: bool,
+    force: bool,
+) -> None:
+    """The campaign's or the study's report: read, drawn, written, its path printed."""
+    from torsionlab.reports.page import figures_folder
+    from torsionlab.reports.report import ReportOptions
+
+    options = ReportOptions(scale, static=static)
+    claim_output(out, force=force)
+    with shown_progress() as progress:
+        if campaign is not None:
+            from torsionlab.processing.results.campaign import read_campaign
+            from torsionlab.reports.campaign import write_campaign_report
+
+            found = read_campaign(campaign)
+            path = write_campaign_report(
+                found, out, group_by=group_by, options=options, force=force, progress=progress
+            )
+        else:
+            from torsionlab.model.studyfile import read_study
+            from torsionlab.reports.study import write_study_report
+
+            assert study is not None  # _report_kind's check
+            points = read_study(study)
+            with naming_options({"colour_by": "--colour-by"}):
+                path = write_study_report(
+                    points, out, colour_by=colour_by, options=options, force=force,
+                    progress=progress,
+                )  # fmt: skip
+    beside = f", static figures in {figures_folder(path)}" if static else ""
+    print_line(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB{beside})")

@@ -15,4 +15,10 @@ cuts
     Order cuts with phase (Bode) and around each resonance (Nyquist).
 spectra
     Fixed-speed spectra with labelled excitation lines and noise floors (Fig. 6).
+campaign
+    A campaign's runs: every run's RMS curves per station coloured by tag family, the spread
+    of each resonance across the runs.
+study
+    A parameter study: RMS curves coloured by a parameter, natural frequencies and resonance
+    peaks against each parameter, the sensitivity heat map.
 """
