@@ -50,6 +50,7 @@ __all__ = [
     "default_workers",
     "failure_of",
     "run_tasks",
+    "use_client",
 ]
 
 #: Workers a task may take down with it before it is reported failed (Dask's
@@ -178,6 +179,28 @@ def cluster_client(*, scheduler: str | None = None, workers: int | None = None) 
         )
         with cluster, Client(cluster) as client:
             yield client
+
+
+@contextlib.contextmanager
+def use_client(
+    client: Any = None, *, scheduler: str | None = None, workers: int | None = None
+) -> Iterator[Any]:
+    """``client`` when one is given (a notebook's, a benchmark's: left open), else a new
+    :func:`cluster_client` on ``scheduler`` or a local cluster of ``workers``.
+
+    Raises
+    ------
+    ConfigError
+        A client together with a scheduler or a number of workers; see
+        :func:`cluster_client`.
+    """
+    if client is None:
+        with cluster_client(scheduler=scheduler, workers=workers) as made:
+            yield made
+        return
+    if scheduler is not None or workers is not None:
+        raise ConfigError("give a client, or a scheduler or a number of workers, not both")
+    yield client
 
 
 def _outcome(key: str, future: Any) -> TaskOutcome:

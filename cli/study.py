@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import pandas as pd
 import typer
 
@@ -125,11 +124,9 @@ def _print_outcome(result: StudyResult, found: Study) -> None:
         f"{result.resumed} done before, {result.failed} failed ({result.wall_s:.1f} s)"
     )
     natural = found.natural_frequencies.values
-    elastic = [m for m in range(natural.shape[1]) if np.nanmax(natural[:, m], initial=0) > 1e-6]
-    shown = elastic[:SHOWN_MODES]
     table = found.parameters.rename(columns=_labelled(found.units))
-    for m in shown:
-        table[f"mode {m} [Hz]"] = natural[:, m]
+    for k, mode in enumerate(found.natural_frequencies["mode"].values[:SHOWN_MODES]):
+        table[f"mode {mode} [Hz]"] = natural[:, k]
     print("natural frequencies against the parameters:")
     _print_table(table[found.done])
     if not found.sensitivity.empty:

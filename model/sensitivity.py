@@ -7,7 +7,8 @@ curve) the done points of a study give a linear fit over all parameters at once,
 (``d ln f / d ln p``, as the calibration's sensitivity matrix; 0.5 for the stiffness of a
 lone spring). What is tracked:
 
-* **natural frequencies** by mode index (the n-th lowest of every point). Where two modes
+* **natural frequencies** by mode number (the n-th lowest elastic mode of every point,
+  ``mode 1`` the lowest). Where two modes
   cross within the study's range the index swaps them and the fit mixes the two;
   zero-frequency (rigid-body) modes are left out;
 * **resonance peaks** per station: the peaks of the station's RMS angle curve at the base
@@ -29,7 +30,7 @@ Examples
 >>> f = 10 * np.sqrt(k)[:, None]
 >>> table = sensitivity_table(parameters, np.ones(5, bool), f, pd.DataFrame())
 >>> table[["what", "kind"]].iloc[0].tolist(), float(round(table["k"].iloc[0], 2))
-(['mode 0', 'natural frequency'], 0.5)
+(['mode 1', 'natural frequency'], 0.5)
 """
 
 from __future__ import annotations
@@ -37,13 +38,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from torsionlab.model.study import RIGID_BODY_HZ
+
 __all__ = ["TRACK_TOLERANCE", "base_point", "normalised_slopes", "sensitivity_table"]
 
 #: A resonance is the same in another point when its frequency is within this share of the
 #: base point's.
 TRACK_TOLERANCE = 0.10
-#: Natural frequencies below this are rigid-body modes, Hz.
-RIGID_BODY_HZ = 1e-6
 #: The table's columns before the parameters'.
 COLUMNS = ["what", "kind", "station", "f_hz"]
 
@@ -135,7 +136,7 @@ def sensitivity_table(
         if not use.any() or np.mean(f[use]) <= RIGID_BODY_HZ:
             continue
         slopes = normalised_slopes(values[use], f[use])
-        rows.append([f"mode {mode}", "natural frequency", "", float(np.mean(f[use])), *slopes])
+        rows.append([f"mode {mode + 1}", "natural frequency", "", float(np.mean(f[use])), *slopes])
     rows += _resonance_rows(values, done, parameters, peaks)
     return pd.DataFrame(rows, columns=[*COLUMNS, *names]).astype({"f_hz": float})
 

@@ -78,11 +78,13 @@ __all__ = [
     "MAX_POINTS",
     "METHODS",
     "QUANTITIES",
+    "RIGID_BODY_HZ",
     "Parameter",
     "PointResult",
     "StudySpec",
     "evaluate_point",
     "load_study_spec",
+    "natural_frequencies",
     "parse_study_spec",
     "plan",
     "variant",
@@ -99,6 +101,9 @@ DISTRIBUTIONS = {
     "lognormal": ("median", "sigma"),
     "triangular": ("low", "mode", "high"),
 }
+#: Natural frequencies below this are rigid-body rotations (a driveline free at both ends),
+#: Hz: a study keeps the elastic modes only.
+RIGID_BODY_HZ = 1e-6
 #: The station quantities a study keeps (RMS curves per station and rpm) and their units.
 QUANTITIES = {"angle": "rad", "angular_velocity": "rad/s", "angular_acceleration": "rad/s^2"}
 #: Column names of the sensitivity table that a parameter may not take.
@@ -730,6 +735,13 @@ def _culprit(spec: StudySpec, values: Mapping[str, float], exc: ConfigError) -> 
 # -- one point --------------------------------------------------------------------------
 
 
+def natural_frequencies(driveline: Driveline) -> np.ndarray:
+    """The driveline's elastic natural frequencies, Hz, lowest first (rigid-body rotations,
+    below :data:`RIGID_BODY_HZ`, left out): a study's modes 1, 2, ..."""
+    found = [m.frequency_hz for m in modes(driveline)]
+    return np.array([f for f in found if f > RIGID_BODY_HZ], dtype=float)
+
+
 def evaluate_point(spec: StudySpec | str, values: Mapping[str, float]) -> PointResult:
     """The work of one study point: the variant with ``values`` (parameter name -> value as
     varied), its natural frequencies and its stepped sweep's RMS curves per station of
@@ -752,12 +764,15 @@ def evaluate_point(spec: StudySpec | str, values: Mapping[str, float]) -> PointR
     driveline = variant(task["model_text"], parameters, values, model_source=task["model_source"])
     low, high, step = task["rpm_grid"]
     rpm = np.arange(low, high + step / 2, step)
+    threads = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
         sweep = stepped_sweep(driveline, rpm)
     except TorsionlabError as exc:
         varied = ", ".join(f"{name} = {float(values[name]):g}" for name in parameters)
         raise type(exc)(f"{varied}: {exc.message}", where=exc.where) from None
+    finally:
+        numba.set_num_threads(threads)  # a serial caller's kernels keep every core
     curves = {
         "angle": sweep.rms.T,
         "angular_velocity": sweep.velocity_rms.T,
@@ -772,7 +787,7 @@ def evaluate_point(spec: StudySpec | str, values: Mapping[str, float]) -> PointR
     peaks = pd.DataFrame(
         rows, columns=["station", "quantity", "rpm", "frequency_hz", "amplitude", "at_edge"]
     )
-    frequencies = np.array([m.frequency_hz for m in modes(driveline)])
+    frequencies = natural_frequencies(driveline)
     return PointResult(
         stations=list(sweep.stations),
         rpm=rpm,

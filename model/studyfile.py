@@ -20,7 +20,7 @@ path                           shape                   content
 ``stations``                   (station,)              station names
 ``rms/<quantity>``             (point, station, rpm)   RMS angle (rad), angular velocity
                                                        (rad/s), angular acceleration (rad/s^2)
-``natural_frequencies``        (point, mode)           Hz, lowest first
+``natural_frequencies``        (point, mode)           Hz, the elastic modes from 1, lowest first
 ``peaks/<column>``             (point, peak)           station (index, -1: none), quantity
                                                        (index), rpm, frequency_hz, amplitude,
                                                        at_edge
@@ -367,7 +367,7 @@ def read_study(path: str | os.PathLike[str]) -> Study:
         natural_frequencies = xr.DataArray(
             natural,
             dims=("point", "mode"),
-            coords={"point": points, "mode": np.arange(natural.shape[1])},
+            coords={"point": points, "mode": np.arange(1, natural.shape[1] + 1)},
             attrs={"unit": "Hz"},
             name="natural_frequencies",
         )

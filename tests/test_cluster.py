@@ -12,6 +12,7 @@ from typing import Any
 
 import pytest
 
+from torsionlab import cluster
 from torsionlab.cluster import (
     TaskFailure,
     TaskOutcome,
@@ -56,7 +57,8 @@ class TestClusterClient:
         pids = set(client.run(os.getpid).values())
         assert os.getpid() not in pids and len(pids) == 2
 
-    def test_an_unreachable_scheduler_is_one_line_naming_it(self) -> None:
+    def test_an_unreachable_scheduler_is_one_line_naming_it(self, monkeypatch) -> None:
+        monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1.0)
         started = time.perf_counter()
         with (
             pytest.raises(ConfigError, match="cannot reach the Dask scheduler") as caught,
@@ -90,6 +92,20 @@ class TestRunTasks:
         assert sorted(outcomes) == sorted(f"p{i}" for i in range(12))
         assert all(o.ok for o in outcomes.values())
         assert [outcomes[f"p{i}"].value[0] for i in range(12)] == [i * i for i in range(12)]
+
+    def test_no_more_tasks_in_flight_than_asked_whatever_their_number(self, client: Any) -> None:
+        taken = 0
+        most = 0
+
+        def tasks() -> Iterator[tuple[str, tuple[int, float]]]:
+            nonlocal most
+            for i in range(200):
+                most = max(most, i - taken)  # submitted and not yet taken in
+                yield str(i), (i, 0.0)
+
+        for _ in run_tasks(client, _slow_square, tasks(), in_flight=4):
+            taken += 1
+        assert taken == 200 and most <= 4
 
     def test_both_workers_are_used(self, client: Any) -> None:
         tasks = [(str(i), (i, 0.3)) for i in range(6)]

@@ -39,13 +39,12 @@ Examples
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
 import tempfile
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -53,7 +52,7 @@ from typing import Any
 from torsionlab._files import output_lock, sha256_file
 from torsionlab._progress import Progress, track
 from torsionlab.acquisition.runfile.catalog import catalog_entry, run_file_candidates
-from torsionlab.cluster import TaskFailure, TaskOutcome, cluster_client, failure_of, run_tasks
+from torsionlab.cluster import TaskFailure, TaskOutcome, failure_of, run_tasks, use_client
 from torsionlab.errors import ConfigError, RunFileError
 from torsionlab.processing.parameters import ProcessingParameters
 from torsionlab.processing.results.campaign import (
@@ -456,18 +455,6 @@ def _outcome(planned: PlannedRun, outcome: TaskOutcome) -> tuple[RunOutcome, lis
     )
 
 
-@contextlib.contextmanager
-def _cluster(client: Any, scheduler: str | None, workers: int | None) -> Iterator[Any]:
-    """The client given, or one on the cluster asked for (:func:`cluster_client`)."""
-    if client is not None:
-        if scheduler is not None or workers is not None:
-            raise ConfigError("give a client, or a scheduler or a number of workers, not both")
-        yield client
-        return
-    with cluster_client(scheduler=scheduler, workers=workers) as made:
-        yield made
-
-
 def _check_workers_see(client: Any, folder: Path) -> None:
     """Every worker sees the output folder at the client's path (a shared filesystem)."""
     seen = client.run(os.path.isdir, str(folder))
@@ -548,7 +535,10 @@ def process_campaign(
                   None if config_path is None else str(config_path), force))
         for p in plan
     )  # fmt: skip
-    with output_lock(folder / _FOLDER_LOCK), _cluster(client, scheduler, workers) as c:
+    with (
+        output_lock(folder / _FOLDER_LOCK),
+        use_client(client, scheduler=scheduler, workers=workers) as c,
+    ):
         _check_workers_see(c, folder)
         n_workers = len(c.nthreads())
         with track(progress, "campaign", total=len(plan), unit="runs") as task:

@@ -33,15 +33,15 @@ from typing import Any
 
 from torsionlab._files import check_output, output_lock
 from torsionlab._progress import Progress, track
-from torsionlab.cluster import cluster_client, failure_of, run_tasks
+from torsionlab.cluster import failure_of, run_tasks, use_client
 from torsionlab.errors import RunFileError
-from torsionlab.model.modal import modes
 from torsionlab.model.study import (
     PointResult,
     StudySpec,
     base_point,
     evaluate_point,
     load_study_spec,
+    natural_frequencies,
     plan,
 )
 from torsionlab.model.studyfile import StudyWriter, partial_path, read_spec_sha256
@@ -121,7 +121,8 @@ def _writer(spec: StudySpec, partial: Path, *, force: bool) -> StudyWriter:
     points = plan(spec)
     base = base_point(spec)
     stations = sorted(n.station for n in base.inertias if n.station)
-    return StudyWriter.create(partial, spec, points, stations=stations, modes=len(modes(base)))
+    modes = natural_frequencies(base).size
+    return StudyWriter.create(partial, spec, points, stations=stations, modes=modes)
 
 
 def run_study(
@@ -130,6 +131,7 @@ def run_study(
     *,
     scheduler: str | None = None,
     workers: int | None = None,
+    client: Any = None,
     force: bool = False,
     progress: Progress | None = None,
 ) -> StudyResult:
@@ -145,6 +147,8 @@ def run_study(
         Address of a running Dask scheduler (``tcp://HOST:PORT``).
     workers : int, optional
         Worker processes of the local cluster started otherwise (default: one per core).
+    client : distributed.Client, optional
+        An existing client to use instead (a notebook's, a benchmark's).
     force : bool
         Replace an existing ``out``; start over from a partial file of another study.
     progress : Progress, optional
@@ -176,8 +180,8 @@ def run_study(
             computed, errors = 0, {}
             with task:
                 if missing:
-                    with cluster_client(scheduler=scheduler, workers=workers) as client:
-                        for outcome in run_tasks(client, study_task, _tasks(spec, missing)):
+                    with use_client(client, scheduler=scheduler, workers=workers) as c:
+                        for outcome in run_tasks(c, study_task, _tasks(spec, missing)):
                             point = int(outcome.key)
                             if outcome.ok:
                                 writer.write_point(point, outcome.value)

@@ -152,7 +152,7 @@ def natural_frequencies(study: Study) -> Any:
         x = study.parameters[name].to_numpy(np.float64)[done]
         for mode in found["mode"].values:
             y = found.sel(mode=mode).values[done]
-            if not (y > 0).any():  # not computed, or a free rotation (0 Hz)
+            if not (y > 0).any():  # not computed (a study file of before, with 0 Hz)
                 continue
             label = f"mode {mode}"
             figure.add_trace(

@@ -248,7 +248,7 @@ def test_a_point_is_the_variant_s_sweep_with_its_modes_and_peaks(tmp_path):
         q: (2, 20) for q in ("angle", "angular_velocity", "angular_acceleration")
     }
     expected_hz = np.sqrt(1.1 * K * (1 / 0.1 + 1 / 0.3)) / (2 * np.pi)
-    assert result.natural_frequencies == pytest.approx([0.0, expected_hz], abs=1e-6)
+    assert result.natural_frequencies == pytest.approx([expected_hz], abs=1e-6)  # elastic only
     # the peaks are those a results file of the same sweep holds
     line = parse_driveline(TWO_DOF.replace(f"k = {K}", f"k = {1.1 * K!r}"))
     sweep = stepped_sweep(line, spec.rpm)

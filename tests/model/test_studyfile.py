@@ -44,7 +44,7 @@ def computed(tmp_path_factory):
 
 def written(path, computed, which):
     spec, points, results = computed
-    writer = StudyWriter.create(path, spec, points, stations=["input", "output"], modes=2)
+    writer = StudyWriter.create(path, spec, points, stations=["input", "output"], modes=1)
     with writer:
         for point in which:
             writer.write_point(point, results[point])

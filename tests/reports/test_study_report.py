@@ -72,8 +72,8 @@ def test_curves_one_per_point_done_coloured_by_the_parameter(finished, partial):
 def test_natural_frequencies_against_each_parameter(partial):
     figure = figures.natural_frequencies(partial)
     done = [0, 2, 3]
-    assert [(t.name, t.xaxis) for t in figure.data] == [("mode 0", "x"), ("mode 1", "x"),
-                                                        ("mode 0", "x2"), ("mode 1", "x2")]  # fmt: skip
+    assert [(t.name, t.xaxis) for t in figure.data] == [("mode 1", "x"), ("mode 2", "x"),
+                                                        ("mode 1", "x2"), ("mode 2", "x2")]  # fmt: skip
     np.testing.assert_allclose(figure.data[1].x, grid()["k11"].to_numpy()[done])
     np.testing.assert_allclose(figure.data[1].y, [mode_hz(grid()["k11"][p])[1] for p in done])
     np.testing.assert_allclose(figure.data[3].x, grid()["td2"].to_numpy()[done])

@@ -223,7 +223,7 @@ def synthetic_study(path: Path, *, points_done: int | None = None,
                 "rpm": ("rpm", STUDY_RPM, {"unit": "rpm"})},
     )  # fmt: skip
     natural = xr.DataArray(frequencies, dims=("point", "mode"),
-                           coords={"point": np.arange(n), "mode": [0, 1]}, attrs={"unit": "Hz"})  # fmt: skip
+                           coords={"point": np.arange(n), "mode": [1, 2]}, attrs={"unit": "Hz"})  # fmt: skip
     peak_table = pd.DataFrame(peaks, columns=["point", "station", "quantity", "rpm",
                                               "frequency_hz", "amplitude", "at_edge"])  # fmt: skip
     return SyntheticStudy(path, "k11 and td2", "paper-2020", "f" * 64, parameters, dict(UNITS),

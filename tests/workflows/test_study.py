@@ -169,7 +169,9 @@ def test_another_study_in_the_partial_file_is_refused_unless_forced(tmp_path, sc
     assert result.computed == 6 and out.exists()
 
 
-def test_the_client_s_memory_stays_flat_over_1000_points(tmp_path, scheduler):
+def test_the_client_s_memory_stays_flat_in_the_number_of_points(tmp_path, scheduler):
+    """30 and 300 points (benchmarks/bench_study.py measures 100 and 1000)."""
+
     def peak_mib(samples):
         folder = tmp_path / str(samples)
         sampling = f'[sampling]\nmethod = "random"\nsamples = {samples}\nseed = 1\n'
@@ -187,8 +189,8 @@ def test_the_client_s_memory_stays_flat_over_1000_points(tmp_path, scheduler):
         assert result.computed == samples and result.failed == 0
         return peak
 
-    small, large = peak_mib(100), peak_mib(1000)
-    assert large < small + 4, (small, large)
+    small, large = peak_mib(30), peak_mib(300)
+    assert large < small + 2, (small, large)
 
 
 def test_the_paper_model_studied_on_the_cluster(tmp_path, scheduler):
