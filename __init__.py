@@ -16,7 +16,8 @@ reports
     Comparison of measured and simulated results, figures, HTML report, Rerun views.
 
 In a notebook: :func:`open_run`, :func:`read_results` (labelled curves, maps and spectra,
-the report's figures), :func:`compare` and :func:`load_model` (module :mod:`torsionlab.notebook`,
+the report's figures), :func:`compare`, :func:`load_model`, :func:`read_campaign` and
+:func:`read_study` (module :mod:`torsionlab.notebook`,
 loaded on first use: ``import torsionlab`` stays light).
 """
 
@@ -38,7 +39,7 @@ except _metadata.PackageNotFoundError:  # running from a source tree that is not
     __version__ = "0+unknown"
 
 #: The notebook API (:mod:`torsionlab.notebook`), imported when first asked for.
-_NOTEBOOK = ("compare", "load_model", "open_run", "read_results")
+_NOTEBOOK = ("compare", "load_model", "open_run", "read_campaign", "read_results", "read_study")
 
 #: The exception tree of :mod:`torsionlab.errors` (its helpers stay there), the version and
 #: the notebook API.

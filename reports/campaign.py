@@ -33,7 +33,6 @@ Examples
 
 from __future__ import annotations
 
-import datetime as dt
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -42,13 +41,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-import torsionlab
 from torsionlab._progress import Progress, track
 from torsionlab.errors import TorsionlabError
 from torsionlab.processing.results import StationCurve
 from torsionlab.reports.figures import campaign as figures
 from torsionlab.reports.figures.campaign import RunCurve
-from torsionlab.reports.page import check_page_outputs, make_sections, render_page, write_page
+from torsionlab.reports.page import (
+    check_page_outputs,
+    make_sections,
+    render_page,
+    write_page,
+    written_by,
+)
 from torsionlab.reports.report import Figure, ReportOptions, Section, Table
 
 if TYPE_CHECKING:
@@ -396,8 +400,7 @@ class _CampaignReport:
                     f"within {100 * CLUSTER_WITHIN:g} % of the lowest frequency",
                 ],
                 ["amplitude scale", self.options.scale.describe],
-                ["software", f"torsionlab {torsionlab.__version__}"],
-                ["written", dt.datetime.now(dt.UTC).isoformat(timespec="seconds")],
+                *written_by(),
             ],
         )
         return Section("provenance", "Provenance", tables=[table])
@@ -458,4 +461,5 @@ def write_campaign_report(
             counts=report.counts,
             failed=report.failed_note,
         )
-    return write_page(target, page, sections, static=options.static, force=force, progress=progress)
+    write_page(target, page, sections, static=options.static, force=force, progress=progress)
+    return target

@@ -20,19 +20,29 @@ True
 
 from __future__ import annotations
 
+import datetime as dt
 import os
 from collections.abc import Callable, Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torsionlab
 from torsionlab._files import atomic_folder, check_output, check_output_folder, write_text_atomic
 from torsionlab._progress import Progress, Task
-from torsionlab.reports.report import Section
 from torsionlab.reports.static import require_browser, write_static
 
-__all__ = ["check_page_outputs", "figures_folder", "make_sections", "render_page", "write_page"]
+if TYPE_CHECKING:  # the validation report's module uses this one
+    from torsionlab.reports.report import Section
+
+__all__ = [
+    "check_page_outputs",
+    "figures_folder",
+    "make_sections",
+    "render_page",
+    "write_page",
+    "written_by",
+]
 
 
 def _template_text(name: str) -> str:
@@ -73,12 +83,23 @@ def render_page(template: str, title: str, sections: Sequence[Section], **contex
     )
 
 
-def make_sections(makers: Sequence[Callable[[], Section]], task: Task) -> list[Section]:
+def written_by() -> list[list[str]]:
+    """The last rows of every page's provenance table: the software and when (UTC)."""
+    return [
+        ["software", f"torsionlab {torsionlab.__version__}"],
+        ["written", dt.datetime.now(dt.UTC).isoformat(timespec="seconds")],
+    ]
+
+
+def make_sections(
+    makers: Sequence[Callable[[], Section]], task: Task | None = None
+) -> list[Section]:
     """Each section made in order (its figures drawn), counted to ``task``."""
     made = []
     for make in makers:
         made.append(make())
-        task.advance()
+        if task is not None:
+            task.advance()
     return made
 
 
@@ -111,15 +132,17 @@ def write_page(
     static: bool,
     force: bool,
     progress: Progress | None = None,
-) -> Path:
+) -> list[Path]:
     """Write ``page`` to ``target`` atomically and, with ``static``, every figure of
     ``sections`` as PNG and SVG into :func:`figures_folder` (counted to ``progress`` as
-    ``report: static files``). Returns ``target``."""
+    ``report: static files``). Returns the static figures' paths (none without
+    ``static``)."""
     if not static:
-        return write_text_atomic(target, page, force=force)
+        write_text_atomic(target, page, force=force)
+        return []
     figures = [(f.key, f.figure) for s in sections for f in s.all_figures()]
     folder = figures_folder(target)
     with atomic_folder(folder, force=force) as building:
-        write_static(figures, building, where=folder, progress=progress)
+        written = write_static(figures, building, where=folder, progress=progress)
         write_text_atomic(target, page, force=force)
-    return target
+    return [folder / p.name for p in written]

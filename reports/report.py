@@ -25,24 +25,15 @@ image. The PNG/SVG files are Plotly's own export of the same figure objects (kal
 
 from __future__ import annotations
 
-import datetime as dt
 import math
 import os
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import torsionlab
-from torsionlab._files import (
-    atomic_folder,
-    check_output,
-    check_output_folder,
-    sha256_file,
-    write_text_atomic,
-)
+from torsionlab._files import sha256_file
 from torsionlab._progress import Progress, Task, track
 from torsionlab.model.description import Driveline
 from torsionlab.model.modal import Mode
@@ -50,8 +41,14 @@ from torsionlab.processing.results import ResultsFile, StationCurve
 from torsionlab.reports.compare import ACCEPT_PCT, Comparison
 from torsionlab.reports.figures import curves, cuts, maps, spectra
 from torsionlab.reports.figures.style import Palette, Scale
+from torsionlab.reports.page import (
+    check_page_outputs,
+    make_sections,
+    render_page,
+    write_page,
+    written_by,
+)
 from torsionlab.reports.plots import Plots
-from torsionlab.reports.static import require_browser, write_static
 
 __all__ = ["ReportOptions", "measured_run", "write_report"]
 
@@ -409,8 +406,7 @@ class _Report:
             *[[f"processing: {key}", _text(value)] for key, value in m.parameters.items()],
             ["amplitude scale", self.scale.describe],
             ["acceptance tolerance", f"\u00b1{self.options.accept_pct:g} % in frequency"],
-            ["software", f"torsionlab {torsionlab.__version__}"],
-            ["written", dt.datetime.now(dt.UTC).isoformat(timespec="seconds")],
+            *written_by(),
         ])  # fmt: skip
         return Section("provenance", "Provenance", tables=[table])
 
@@ -422,12 +418,7 @@ class _Report:
 
     def sections(self, task: Task | None = None) -> list[Section]:
         """The page's sections in order, each counted to ``task`` when its figures are drawn."""
-        made = []
-        for make in self.makers():
-            made.append(make())
-            if task is not None:
-                task.advance()
-        return made
+        return make_sections(self.makers(), task)
 
 
 def _ratio(value: float | None) -> str:
@@ -441,30 +432,6 @@ def _text(value: object) -> str:
     if isinstance(value, list | tuple):
         return ", ".join(_text(v) for v in value) or "-"
     return f"{value:g}" if isinstance(value, float) else str(value)
-
-
-def _render(report: _Report, sections: list[Section]) -> str:
-    import jinja2
-    import markupsafe
-    import plotly.io as pio
-    from plotly.offline import get_plotlyjs
-
-    for section in sections:
-        for item in section.all_figures():
-            item.html = pio.to_html(item.figure, include_plotlyjs=False, full_html=False,
-                                    div_id=item.key, config={"displaylogo": False})  # fmt: skip
-    template = (resources.files("torsionlab.reports") / "templates" / "report.html.j2").read_text(
-        encoding="utf-8"
-    )
-    environment = jinja2.Environment(
-        autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True
-    )
-    return environment.from_string(template).render(
-        title=f"Validation report: {report.driveline.name} against the measurement",
-        sections=sections,
-        plotly_js=markupsafe.Markup(get_plotlyjs()),
-        software=f"torsionlab {torsionlab.__version__}",
-    )
 
 
 def write_report(
@@ -496,22 +463,14 @@ def write_report(
         is no Chrome or Chromium to render them.
     """
     options = options or ReportOptions()
-    target = Path(out)
-    check_output(target, force=force)
-    figures_dir = target.with_name(f"{target.stem}_figures")
-    if options.static:
-        check_output_folder(figures_dir, force=force)
-        require_browser(str(target))
+    target = check_page_outputs(out, static=options.static, force=force)
     report = _Report(measured, simulated, comparison, driveline, family, options)
     count = len(report.makers())
     with track(progress, "report: sections", total=count, unit="sections") as task:
         sections = report.sections(task)
-        page = _render(report, sections)
-    if not options.static:
-        return write_text_atomic(target, page, force=force), []
-    figures = [(f.key, f.figure) for s in sections for f in s.all_figures()]
-    with atomic_folder(figures_dir, force=force) as folder:
-        written = write_static(figures, folder, where=figures_dir, progress=progress)
-        static = [figures_dir / p.name for p in written]
-        write_text_atomic(target, page, force=force)
+        title = f"Validation report: {report.driveline.name} against the measurement"
+        page = render_page("report.html.j2", title, sections)
+    static = write_page(
+        target, page, sections, static=options.static, force=force, progress=progress
+    )
     return target, static

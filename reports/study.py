@@ -20,7 +20,6 @@ comes with the study file).
 
 from __future__ import annotations
 
-import datetime as dt
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -28,13 +27,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-import torsionlab
 from torsionlab._files import sha256_file
 from torsionlab._progress import Progress, track
 from torsionlab.errors import ConfigError
 from torsionlab.reports.figures import study as figures
 from torsionlab.reports.figures.study import parameter_title
-from torsionlab.reports.page import check_page_outputs, make_sections, render_page, write_page
+from torsionlab.reports.page import (
+    check_page_outputs,
+    make_sections,
+    render_page,
+    write_page,
+    written_by,
+)
 from torsionlab.reports.report import Figure, ReportOptions, Section, Table
 
 if TYPE_CHECKING:
@@ -271,8 +275,7 @@ class _StudyReport:
                 ["model", s.model],
                 ["curves coloured by", self.colour_by or "-"],
                 ["amplitude scale", self.options.scale.describe],
-                ["software", f"torsionlab {torsionlab.__version__}"],
-                ["written", dt.datetime.now(dt.UTC).isoformat(timespec="seconds")],
+                *written_by(),
             ],
         )
         return Section("provenance", "Provenance", tables=[table])
@@ -326,4 +329,5 @@ def write_study_report(
             counts=report.counts,
             partial=report.partial,
         )
-    return write_page(target, page, sections, static=options.static, force=force, progress=progress)
+    write_page(target, page, sections, static=options.static, force=force, progress=progress)
+    return target

@@ -89,5 +89,20 @@ def test_an_unknown_attribute_is_an_attribute_error():
 
 
 def test_the_notebook_api_is_exported():
-    assert {"compare", "load_model", "open_run", "read_results"} <= set(torsionlab.__all__)
+    api = {"compare", "load_model", "open_run", "read_campaign", "read_results", "read_study"}
+    assert api <= set(torsionlab.__all__)
     assert torsionlab.read_results is torsionlab.notebook.read_results
+
+
+def test_read_campaign_and_read_study(tmp_path):
+    from torsionlab.processing.results.campaign import write_campaign_tables
+
+    from support.scaleout import synthetic_campaign, write_study_file
+
+    made = synthetic_campaign(tmp_path / "campaign")
+    write_campaign_tables(made.runs, made.resonances, made.folder, force=True)
+    campaign = torsionlab.read_campaign(made.folder)
+    assert len(campaign.runs) and set(campaign.resonances["run"]) <= set(campaign.runs["run"])
+    study = torsionlab.read_study(write_study_file(tmp_path / "study.h5"))
+    assert study.rms["angle"].dims == ("point", "station", "rpm") and study.done.all()
+    assert list(study.natural_frequencies["mode"].values) == [1, 2]

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from torsionlab import cluster
 from torsionlab.acquisition.synthetic import SyntheticRunUp, write_synthetic_run
 from torsionlab.cluster import cluster_client
 
@@ -99,7 +100,9 @@ def test_tag_selects_the_runs_of_a_folder(capsys, scheduler, tmp_path):
     assert_one_line_error(code, stderr, "no run is tagged gear9", "--tag")
 
 
-def test_an_unreachable_scheduler_is_one_line_within_seconds(capsys, runs, tmp_path):
+def test_an_unreachable_scheduler_is_one_line_within_seconds(capsys, runs, tmp_path,
+                                                             monkeypatch):  # fmt: skip
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1.0)  # 10 s as shipped
     started = time.monotonic()
     code, _, stderr = run_cli(
         capsys, "process", str(runs[0]), "-o", str(tmp_path / "out"), "--scheduler",

@@ -15,7 +15,7 @@ import pytest
 from torsionlab.cli import main
 from torsionlab.model.description import load_driveline
 from torsionlab.processing.results import read_results
-from torsionlab.reports import report as report_module
+from torsionlab.reports import page as page_module
 from torsionlab.reports.compare import compare
 from torsionlab.reports.report import ReportOptions, write_report
 
@@ -124,7 +124,7 @@ def test_report_refuses_bad_options_in_one_line(small, tmp_path, capsys, options
 
 def test_without_a_browser_static_figures_are_refused_before_any_work(small, tmp_path, capsys,
                                                                      monkeypatch):  # fmt: skip
-    monkeypatch.setattr(report_module, "require_browser", _no_browser)
+    monkeypatch.setattr(page_module, "require_browser", _no_browser)
     measured, simulated = small.parent / "measured.h5", small.parent / "simulated.h5"
     out = tmp_path / "r.html"
     assert main(["report", str(measured), str(simulated), "--out", str(out)]) == 2

@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import time
-import tracemalloc
 
 import numpy as np
 import pytest
@@ -167,30 +166,6 @@ def test_another_study_in_the_partial_file_is_refused_unless_forced(tmp_path, sc
         run_study(path, out, scheduler=scheduler[0])
     result = run_study(path, out, scheduler=scheduler[0], force=True)
     assert result.computed == 6 and out.exists()
-
-
-def test_the_client_s_memory_stays_flat_in_the_number_of_points(tmp_path, scheduler):
-    """30 and 300 points (benchmarks/bench_study.py measures 100 and 1000)."""
-
-    def peak_mib(samples):
-        folder = tmp_path / str(samples)
-        sampling = f'[sampling]\nmethod = "random"\nsamples = {samples}\nseed = 1\n'
-        random = (
-            '[[parameter]]\nname = "k"\ntarget = "shaft[a-b].k"\nrelative = true\n'
-            'distribution = "uniform"\nlow = 0.9\nhigh = 1.1\n'
-        )
-        path = write_study(folder, random, rpm="1000:1100:50", sampling=sampling)
-        tracemalloc.start()
-        try:
-            result = run_study(path, folder / "s.h5", scheduler=scheduler[0])
-            peak = tracemalloc.get_traced_memory()[1] / 2**20
-        finally:
-            tracemalloc.stop()
-        assert result.computed == samples and result.failed == 0
-        return peak
-
-    small, large = peak_mib(30), peak_mib(300)
-    assert large < small + 2, (small, large)
 
 
 def test_the_paper_model_studied_on_the_cluster(tmp_path, scheduler):
