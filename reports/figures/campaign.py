@@ -21,6 +21,7 @@ Examples
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -58,13 +59,26 @@ class RunCurve:
     curve: StationCurve
 
 
+#: A tag's value that stands for a number: the number, then a unit if any (``50``,
+#: ``50Nm``, ``-10 degC``, ``2.5e3rpm``).
+_NUMBER = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(?:[^\d\s.+-]\S*)?\s*")
+
+
 def numeric_value(family: str) -> float | None:
-    """The number a family stands for, after its last ``=`` (``"torque=50"`` -> 50.0), or
-    None when it is no number."""
-    try:
-        value = float(family.rsplit("=", 1)[-1])
-    except ValueError:
+    """The number a family stands for, after its last ``=`` and before a unit
+    (``"torque=50"`` and ``"torque=50Nm"`` -> 50.0), or None when it is no number.
+
+    Examples
+    --------
+    >>> [numeric_value(f) for f in ("torque=50", "torque=83.5Nm", "temp=-10 degC", "gear=3rd")]
+    [50.0, 83.5, -10.0, 3.0]
+    >>> numeric_value("gear=high") is None
+    True
+    """
+    found = _NUMBER.fullmatch(family.rsplit("=", 1)[-1])
+    if found is None:
         return None
+    value = float(found.group(1))
     return value if math.isfinite(value) else None
 
 
