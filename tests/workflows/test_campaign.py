@@ -34,6 +34,7 @@ from torsionlab.workflows.campaign import (
 )
 
 from support.paths import REPO
+from support.rigs import Rig, peak_frequency
 from support.runfolders import write_run
 
 #: Root attributes that differ between two writings of the same results.
@@ -106,6 +107,31 @@ def test_results_equal_the_serial_processing_task_for_task(client, small, tmp_pa
     again = process_campaign(small, tmp_path / "out", parameters, client=client)
     assert set(_statuses(again).values()) == {"skipped"}
     pd.testing.assert_frame_equal(read_campaign(tmp_path / "out").resonances, campaign.resonances)
+
+
+def test_other_rigs_recordings_as_a_campaign(client, tmp_path):
+    """A keyphasor rig at 2 kHz (run-up then coast-down), the same rig coasting down only,
+    and a 4-pulse tacho: each as ``process`` gives it, the order-1 resonance of the 30 Hz
+    mode found in each sweep of the campaign's table."""
+    rigs = {
+        "keyphasor-up-down": (Rig(), 1),
+        "keyphasor-coast-down": (Rig(knots=((0.0, 3600.0), (40.0, 600.0))), 1),
+        "four-pulse-up": (Rig(knots=((0.0, 600.0), (40.0, 3600.0))), 4),
+    }
+    runs = [rig.write(tmp_path / f"{name}.h5", ppr=ppr) for name, (rig, ppr) in rigs.items()]
+    parameters = ProcessingParameters(order=1.0)
+    result = process_campaign(runs, tmp_path / "out", parameters, client=client)
+    assert {r.status for r in result.runs} == {"processed"}, [r.line() for r in result.runs]
+    for run in runs:
+        serial = write_results(process_run(run, parameters), tmp_path / "serial" / run.name)
+        _assert_same_file(tmp_path / "out" / run.name, serial)
+    table = read_campaign(tmp_path / "out").resonances
+    found = table[(table["curve"] == "rms") & ~table["at_edge"]]
+    first_mode = peak_frequency(30.0, 0.03)
+    for name, directions in (("keyphasor-up-down", {"up", "down"}),
+                             ("keyphasor-coast-down", {"down"}), ("four-pulse-up", {"up"})):  # fmt: skip
+        near = found[(found["run"] == name) & (abs(found["frequency_hz"] - first_mode) < 1.5)]
+        assert set(near["direction"]) == directions, (name, found[found["run"] == name])
 
 
 def _campaign_command(runs: list[Path], out: Path, *extra: str) -> list[str]:
