@@ -352,6 +352,43 @@ def orders(lists: Sequence[OrderList] | None) -> tuple[float, ...]:
 # -- options shared by several commands -----------------------------------------------
 
 Force = Annotated[bool, typer.Option("-f", "--force", help="Overwrite existing outputs.")]
+
+
+def _worker_count(param: typer.CallbackParam, value: int | None) -> int | None:
+    if value is not None and value < 1:
+        raise TorsionlabError(
+            f"must be a positive integer of worker processes, got {value}", where=_option(param)
+        )
+    return value
+
+
+#: ``--scheduler`` and ``--workers`` of the commands that run tasks on Dask (``process`` of a
+#: campaign, ``study``): one of them at most (:func:`one_cluster`).
+Scheduler = Annotated[
+    str | None,
+    typer.Option(
+        "--scheduler",
+        metavar="ADDR",
+        help="Run the tasks on this Dask scheduler (tcp://HOST:PORT) instead of a local cluster.",
+    ),
+]
+Workers = Annotated[
+    int | None,
+    typer.Option(
+        "--workers",
+        metavar="N",
+        callback=_worker_count,
+        help="Worker processes of the local cluster (default: one per core).",
+    ),
+]
+
+
+def one_cluster(scheduler: str | None, workers: int | None) -> None:
+    """Refuse ``--scheduler`` with ``--workers`` (before any cluster starts)."""
+    if scheduler is not None and workers is not None:
+        raise TorsionlabError("give --scheduler or --workers, not both", where="--workers")
+
+
 ModelName = Annotated[
     str, typer.Option("--model", help="Built-in model name (paper-2020) or a model file.")
 ]

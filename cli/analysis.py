@@ -15,9 +15,12 @@ from torsionlab.cli._common import (
     MeasuredResults,
     ModelName,
     OrderList,
+    Scheduler,
     SimulatedResults,
     Tolerance,
+    Workers,
     naming_options,
+    one_cluster,
     one_of,
     order_list,
     orders,
@@ -81,24 +84,8 @@ def process(
             help="Only runs with this tag (repeatable: all must match; as runs --tag).",
         ),
     ] = None,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(
-            "--scheduler",
-            metavar="ADDR",
-            help="Run the campaign on this Dask scheduler (tcp://HOST:PORT); the workers "
-            "must see the runs and --out at the same paths.",
-        ),
-    ] = None,
-    workers: Annotated[
-        int | None,
-        typer.Option(
-            "--workers",
-            metavar="N",
-            help="Run the campaign on a local cluster of N worker processes (default: one "
-            "per core).",
-        ),
-    ] = None,
+    scheduler: Scheduler = None,
+    workers: Workers = None,
     order: Annotated[
         list[OrderList] | None,
         typer.Option(
@@ -203,10 +190,7 @@ def _process_campaign(
     """``process`` of several runs: a campaign (:func:`torsionlab.workflows.campaign`)."""
     from torsionlab.workflows.campaign import campaign_runs, process_campaign, tagged_runs
 
-    if options.scheduler is not None and options.workers is not None:
-        raise ConfigError("give --scheduler or --workers, not both")
-    if options.workers is not None and options.workers < 1:
-        raise ConfigError(f"must be a positive integer, got {options.workers}", where="--workers")
+    one_cluster(options.scheduler, options.workers)
     if options.recursive and options.runs_folder is None:
         raise ConfigError("--recursive looks in the sub-folders of --runs DIR; give --runs")
     if out.suffix.lower() == ".h5":

@@ -9,7 +9,7 @@ import pandas as pd
 import typer
 
 from torsionlab._files import claim_output
-from torsionlab.cli._common import Force, print_json, print_line
+from torsionlab.cli._common import Force, Scheduler, Workers, one_cluster, print_json, print_line
 from torsionlab.cli._progress import shown_progress
 from torsionlab.errors import ConfigError
 
@@ -26,12 +26,6 @@ SHOWN_MODES = 6
 app = typer.Typer()
 
 
-def _workers(value: int | None) -> int | None:
-    if value is not None and value < 1:
-        raise typer.BadParameter(f"must be a positive number of workers, got {value}")
-    return value
-
-
 def _print_table(frame: pd.DataFrame, number: str = ".6g") -> None:
     """A table, line by line: in full up to :data:`FULL_TABLE_ROWS` rows, else its ends."""
     rows = {} if len(frame) <= FULL_TABLE_ROWS else {"max_rows": FULL_TABLE_ROWS}
@@ -46,14 +40,8 @@ def study(
     out: Annotated[
         Path | None, typer.Option("-o", "--out", help="Study file to write (.h5).")
     ] = None,
-    scheduler: Annotated[
-        str | None,
-        typer.Option("--scheduler", help="Address of a running Dask scheduler, tcp://HOST:PORT."),
-    ] = None,
-    workers: Annotated[
-        int | None,
-        typer.Option("--workers", callback=_workers, help="Worker processes of a local cluster."),
-    ] = None,
+    scheduler: Scheduler = None,
+    workers: Workers = None,
     show_plan: Annotated[
         bool, typer.Option("--plan", help="Print the planned points and compute nothing.")
     ] = False,
@@ -69,8 +57,7 @@ def study(
     from torsionlab.model.studyfile import read_study
     from torsionlab.workflows.study import run_study
 
-    if scheduler is not None and workers is not None:
-        raise ConfigError("give --scheduler or --workers, not both", where="--workers")
+    one_cluster(scheduler, workers)
     loaded = load_study_spec(spec)
     if show_plan:
         points = plan(loaded)

@@ -69,7 +69,7 @@ def test_bad_studies_and_options_are_refused_in_one_line(tmp_path, capsys):
     )  # fmt: skip
     assert_one_line_error(code, err, "not both")
     code, _, err = run_cli(capsys, "study", str(path), "-o", "s.h5", "--workers", "0")
-    assert_one_line_error(code, err, "positive number of workers")
+    assert_one_line_error(code, err, "positive integer of worker processes", "--workers")
     path.write_text(path.read_text().replace("0.9, 1.0", "0.9, 1e20"))
     code, _, err = run_cli(capsys, "study", str(path), "--plan")
     assert_one_line_error(code, err, "point 2", "'k' = 1e+20", "shaft[a-b].k", str(path))
