@@ -55,6 +55,7 @@ from torsionlab.acquisition.runfile.catalog import catalog_entry, run_file_candi
 from torsionlab.cluster import TaskFailure, TaskOutcome, failure_of, run_tasks, use_client
 from torsionlab.errors import ConfigError, RunFileError
 from torsionlab.processing.parameters import ProcessingParameters
+from torsionlab.processing.results import ResultsFile
 from torsionlab.processing.results.campaign import (
     RUN_COLUMNS,
     TAG_SEPARATOR,
@@ -362,22 +363,27 @@ def campaign_task(
     return result
 
 
-def _existing(results: Path, digest: str, parameters: dict[str, Any], config_sha: str) -> str:
-    """What ``results`` holds: ``"none"``, ``"same"`` (this input, these parameters),
-    ``"changed"`` (this input, other parameters or configuration) or ``"other: ..."``."""
+def _existing(
+    results: Path, digest: str, parameters: dict[str, Any], config_sha: str
+) -> tuple[str, ResultsFile | None]:
+    """What ``results`` holds: ``"none"``, ``"same"`` (this input, these parameters: with
+    the results read), ``"changed"`` (this input, other parameters or configuration) or
+    ``"other: ..."``."""
     from torsionlab.processing.results import read_results
 
     if not results.exists():
-        return "none"
+        return "none", None
     try:
         held = read_results(results)
     except RunFileError:
-        return "other: it is no results file"
+        return "other: it is no results file", None
     if str(held.attributes.get("source_sha256", "")) != digest:
         source = held.attributes.get("source_file", "?")
-        return f"other: they are the results of another input ({source})"
+        return f"other: they are the results of another input ({source})", None
     same_config = str(held.attributes.get(CONFIG_SHA256, "")) == config_sha
-    return "same" if held.parameters == parameters and same_config else "changed"
+    if held.parameters == parameters and same_config:
+        return "same", held
+    return "changed", None
 
 
 def _process_one(
@@ -400,20 +406,20 @@ def _process_one(
         ) from None
     with open_run(run) as reader:
         tags = tuple(reader.metadata.info.tags)
-    held = _existing(results, digest, _payload(p), config_sha)
+    held, written = _existing(results, digest, _payload(p), config_sha)
     if held.startswith("other") and not force:
         reason = held.removeprefix("other: ")
         raise RunFileError(f"results exist and {reason}; use --force to replace them",
                            where=results)  # fmt: skip
     status = "skipped"
-    if held != "same":
+    if written is None:
         layout = load_bench_config(config).shaft_layout if config is not None else None
         found = process_run(run, p, layout=layout, threads=1)
         if config is not None:
             found.provenance[CONFIG_SHA256] = config_sha
         write_results(found, results, force=True)
         status = "processed"
-    written = read_results(results)
+        written = read_results(results)  # the rows of the file as written
     rows = resonance_rows(written, results.stem, TAG_SEPARATOR.join(tags))
     return {
         "status": status,
