@@ -13,9 +13,9 @@ DIR`` calls it (docs/cli.md, docs/scale-out.md).
   (:func:`torsionlab.cluster.run_tasks`): its memory does not grow with the runs' sizes.
 - **Resume**: a results file already holding this run's results (the same input SHA-256,
   the same parameters and bench configuration) is not recomputed: the run is ``skipped``.
-  A results file of the same run with other parameters is recomputed and replaced; one of
-  another input (another run of the same name, or the run changed since) is refused
-  unless ``force``, with a line naming it.
+  Any other results file under the run's name (other parameters or configuration, another
+  input: another run of the same name, or the run changed since) is never replaced unless
+  ``force``: the run fails with a line naming the file and why.
 - **Failures**: a run that cannot be processed (a truncated file, no run file, no speed
   signal) is ``failed`` with its one-line error; the others go on. A worker that dies (killed,
   out of memory) has its task run again on another worker (Dask, up to
@@ -366,9 +366,9 @@ def campaign_task(
 def _existing(
     results: Path, digest: str, parameters: dict[str, Any], config_sha: str
 ) -> tuple[str, ResultsFile | None]:
-    """What ``results`` holds: ``"none"``, ``"same"`` (this input, these parameters: with
-    the results read), ``"changed"`` (this input, other parameters or configuration) or
-    ``"other: ..."``."""
+    """What ``results`` holds: ``"none"``, ``"same"`` (this input, these parameters and
+    configuration: with the results read) or ``"other: <why>"`` (another input, other
+    parameters or configuration, no results file)."""
     from torsionlab.processing.results import read_results
 
     if not results.exists():
@@ -383,7 +383,7 @@ def _existing(
     same_config = str(held.attributes.get(CONFIG_SHA256, "")) == config_sha
     if held.parameters == parameters and same_config:
         return "same", held
-    return "changed", None
+    return "other: they were processed with other parameters or configuration", None
 
 
 def _process_one(

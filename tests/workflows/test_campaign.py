@@ -233,12 +233,19 @@ def test_corrupt_runs_give_their_error_line_and_the_others_finish(client, small,
     assert runs.loc["notes", "results_path"] == "" and np.isnan(runs.loc["notes", "rpm_min"])
 
 
-def test_other_parameters_recompute_and_another_inputs_results_are_refused(client, small,
-                                                                           tmp_path):  # fmt: skip
+def test_results_of_other_parameters_or_another_input_are_replaced_only_with_force(
+    client, small, tmp_path
+):
     out = tmp_path / "out"
     process_campaign(small[:2], out, ProcessingParameters(bin_rpm=25.0), client=client)
     stamp = (out / "run0.h5").stat().st_mtime_ns
-    changed = process_campaign(small[:2], out, ProcessingParameters(bin_rpm=50.0), client=client)
+    kept = process_campaign(small[:2], out, ProcessingParameters(bin_rpm=50.0), client=client)
+    assert set(_statuses(kept).values()) == {"failed"}
+    assert all("other parameters" in r.error and "--force" in r.error for r in kept.runs)
+    assert (out / "run0.h5").stat().st_mtime_ns == stamp  # untouched
+    changed = process_campaign(
+        small[:2], out, ProcessingParameters(bin_rpm=50.0), client=client, force=True
+    )
     assert set(_statuses(changed).values()) == {"processed"}
     assert read_results(out / "run0.h5").parameters["bin_rpm"] == 50.0
     assert (out / "run0.h5").stat().st_mtime_ns != stamp
