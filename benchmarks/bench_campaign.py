@@ -6,14 +6,15 @@ The runs are the paper's bench recorded from the virtual bench at 8 torque fluct
 - serial: ``process_run`` + ``write_results`` for each run in this process (the processing's
   own thread pool on every core), the reference of the results;
 - ``process_campaign`` on a warmed local cluster of 1 worker and of 2 workers (one thread
-  each): wall time from the first task to the summary tables (the cluster's start is
-  reported apart), the client's peak memory and its rise during the campaign;
+  each), ``--repeats`` times on fresh folders: the median and the worst wall time from the
+  first task to the summary tables (the cluster's start is reported apart), the client's
+  peak memory and its rise during the last campaign;
 - the campaign again on the same folder: every run skipped (the resume check's cost).
 
 Every campaign's results are compared with the serial ones, dataset for dataset.
 Target: >= 1.8x from 1 to 2 workers on 2 cores.
 
-Usage: python benchmarks/bench_campaign.py [--runs 8]
+Usage: python benchmarks/bench_campaign.py [--runs 8] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -88,6 +89,7 @@ def same_results(a: Path, b: Path) -> bool:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=8)
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -106,12 +108,15 @@ def main() -> None:
             "serial_s": round(serial_s, 2),
         }
         for workers in (1, 2):
-            out = folder / f"campaign-{workers}"
             with warm_cluster(workers) as (client, start_s):
-                with PeakRss() as memory:
-                    started = time.perf_counter()
-                    result = process_campaign(runs, out, client=client)
-                    wall_s = time.perf_counter() - started
+                walls = []
+                for repeat in range(args.repeats):
+                    out = folder / f"campaign-{workers}-{repeat}"
+                    with PeakRss() as memory:
+                        started = time.perf_counter()
+                        result = process_campaign(runs, out, client=client)
+                        walls.append(time.perf_counter() - started)
+                wall_s = float(np.median(walls))
                 resumed_at = time.perf_counter()
                 again = process_campaign(runs, out, client=client)
                 resume_s = time.perf_counter() - resumed_at
@@ -123,6 +128,7 @@ def main() -> None:
             figures |= {
                 f"workers{workers}_start_s": round(start_s, 2),
                 f"workers{workers}_s": round(wall_s, 2),
+                f"workers{workers}_worst_s": round(max(walls), 2),
                 f"workers{workers}_client_peak_rss_mb": round(memory.peak_mb),
                 f"workers{workers}_client_rss_rise_mb": round(memory.rise_mb, 1),
                 f"workers{workers}_resume_all_skipped_s": round(resume_s, 2),
