@@ -667,6 +667,20 @@ def _set(document: dict[str, Any], target: str, value: float, *, relative: bool)
     table[key] = int(value) if integral else float(value)
 
 
+def _varied(
+    document: Mapping[str, Any],
+    parameters: Mapping[str, tuple[tuple[str, ...], bool]],
+    values: Mapping[str, float],
+) -> dict[str, Any]:
+    """A copy of the description ``document`` with each parameter's ``values[name]`` set on
+    its targets (``parameters[name] = (targets, relative)``)."""
+    varied = copy.deepcopy(dict(document))
+    for name, (targets, relative) in parameters.items():
+        for target in targets:
+            _set(varied, target, float(values[name]), relative=relative)
+    return varied
+
+
 def variant(
     model_text: str,
     parameters: Mapping[str, tuple[tuple[str, ...], bool]],
@@ -683,10 +697,7 @@ def variant(
     ConfigError
         The variant is invalid: one line naming the parameter, its value and the target.
     """
-    document = tomllib.loads(model_text)
-    for name, (targets, relative) in parameters.items():
-        for target in targets:
-            _set(document, target, float(values[name]), relative=relative)
+    document = _varied(tomllib.loads(model_text), parameters, values)
     try:
         return _driveline_from_document(document, path=model_source or None)
     except ConfigError as exc:
@@ -703,13 +714,9 @@ def _validate_points(spec: StudySpec, points: pd.DataFrame) -> None:
     parameters = _targets(spec)
     base = tomllib.loads(spec.model_text)
     for point, row in zip(points.index, points.itertuples(index=False), strict=True):
-        document = copy.deepcopy(base)
         values = dict(zip(points.columns, row, strict=True))
-        for name, (targets, relative) in parameters.items():
-            for target in targets:
-                _set(document, target, values[name], relative=relative)
         try:
-            _driveline_from_document(document, path=spec.model_source)
+            _driveline_from_document(_varied(base, parameters, values), path=spec.model_source)
         except ConfigError as exc:
             culprit = _culprit(spec, values, exc)
             raise ConfigError(
