@@ -46,13 +46,7 @@ from torsionlab.errors import TorsionlabError
 from torsionlab.processing.results import StationCurve
 from torsionlab.reports.figures import campaign as figures
 from torsionlab.reports.figures.campaign import RunCurve
-from torsionlab.reports.page import (
-    check_page_outputs,
-    make_sections,
-    render_page,
-    write_page,
-    written_by,
-)
+from torsionlab.reports.page import check_page_outputs, publish_page, written_by
 from torsionlab.reports.report import Figure, ReportOptions, Section, Table
 
 if TYPE_CHECKING:
@@ -451,15 +445,15 @@ def write_campaign_report(
     target = check_page_outputs(out, static=options.static, force=force)
     report = _CampaignReport(campaign, group_by, options)
     report.read(progress)
-    makers = report.makers()
-    with track(progress, "report: sections", total=len(makers), unit="sections") as task:
-        sections = make_sections(makers, task)
-        page = render_page(
-            "campaign.html.j2",
-            f"Campaign report: {campaign.folder.name}",
-            sections,
-            counts=report.counts,
-            failed=report.failed_note,
-        )
-    write_page(target, page, sections, static=options.static, force=force, progress=progress)
+    publish_page(
+        target,
+        "campaign.html.j2",
+        f"Campaign report: {campaign.folder.name}",
+        report.makers(),
+        static=options.static,
+        force=force,
+        progress=progress,
+        counts=report.counts,
+        failed=report.failed_note,
+    )
     return target

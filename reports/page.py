@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import torsionlab
 from torsionlab._files import atomic_folder, check_output, check_output_folder, write_text_atomic
-from torsionlab._progress import Progress, Task
+from torsionlab._progress import Progress, Task, track
 from torsionlab.reports.static import require_browser, write_static
 
 if TYPE_CHECKING:  # the validation report's module uses this one
@@ -39,6 +39,7 @@ __all__ = [
     "check_page_outputs",
     "figures_folder",
     "make_sections",
+    "publish_page",
     "render_page",
     "write_page",
     "written_by",
@@ -146,3 +147,24 @@ def write_page(
         written = write_static(figures, building, where=folder, progress=progress)
         write_text_atomic(target, page, force=force)
     return [folder / p.name for p in written]
+
+
+def publish_page(
+    target: Path,
+    template: str,
+    title: str,
+    makers: Sequence[Callable[[], Section]],
+    *,
+    static: bool,
+    force: bool,
+    progress: Progress | None = None,
+    **context: Any,
+) -> list[Path]:
+    """A page made and written: its sections drawn (counted to ``progress`` as ``report:
+    sections``), ``template`` rendered (:func:`render_page`, with ``context``) and written
+    (:func:`write_page`, checked before by :func:`check_page_outputs`). Returns the static
+    figures' paths."""
+    with track(progress, "report: sections", total=len(makers), unit="sections") as task:
+        sections = make_sections(makers, task)
+        page = render_page(template, title, sections, **context)
+    return write_page(target, page, sections, static=static, force=force, progress=progress)

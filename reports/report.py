@@ -34,20 +34,14 @@ from pathlib import Path
 from typing import Any
 
 from torsionlab._files import sha256_file
-from torsionlab._progress import Progress, Task, track
+from torsionlab._progress import Progress
 from torsionlab.model.description import Driveline
 from torsionlab.model.modal import Mode
 from torsionlab.processing.results import ResultsFile, StationCurve
 from torsionlab.reports.compare import ACCEPT_PCT, Comparison
 from torsionlab.reports.figures import curves, cuts, maps, spectra
 from torsionlab.reports.figures.style import Palette, Scale
-from torsionlab.reports.page import (
-    check_page_outputs,
-    make_sections,
-    render_page,
-    write_page,
-    written_by,
-)
+from torsionlab.reports.page import check_page_outputs, publish_page, written_by
 from torsionlab.reports.plots import Plots
 
 __all__ = ["ReportOptions", "measured_run", "write_report"]
@@ -416,10 +410,6 @@ class _Report:
                 self.spectra_section, self.model_section, self.family_section,
                 self.resonances, self.provenance)  # fmt: skip
 
-    def sections(self, task: Task | None = None) -> list[Section]:
-        """The page's sections in order, each counted to ``task`` when its figures are drawn."""
-        return make_sections(self.makers(), task)
-
 
 def _ratio(value: float | None) -> str:
     return "-" if value is None else f"{value:.4f}"
@@ -465,12 +455,14 @@ def write_report(
     options = options or ReportOptions()
     target = check_page_outputs(out, static=options.static, force=force)
     report = _Report(measured, simulated, comparison, driveline, family, options)
-    count = len(report.makers())
-    with track(progress, "report: sections", total=count, unit="sections") as task:
-        sections = report.sections(task)
-        title = f"Validation report: {report.driveline.name} against the measurement"
-        page = render_page("report.html.j2", title, sections)
-    static = write_page(
-        target, page, sections, static=options.static, force=force, progress=progress
+    title = f"Validation report: {report.driveline.name} against the measurement"
+    static = publish_page(
+        target,
+        "report.html.j2",
+        title,
+        report.makers(),
+        static=options.static,
+        force=force,
+        progress=progress,
     )
     return target, static

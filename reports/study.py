@@ -28,17 +28,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from torsionlab._files import sha256_file
-from torsionlab._progress import Progress, track
+from torsionlab._progress import Progress
 from torsionlab.errors import ConfigError
 from torsionlab.reports.figures import study as figures
 from torsionlab.reports.figures.study import parameter_title
-from torsionlab.reports.page import (
-    check_page_outputs,
-    make_sections,
-    render_page,
-    write_page,
-    written_by,
-)
+from torsionlab.reports.page import check_page_outputs, publish_page, written_by
 from torsionlab.reports.report import Figure, ReportOptions, Section, Table
 
 if TYPE_CHECKING:
@@ -319,15 +313,15 @@ def write_study_report(
     options = options or ReportOptions(static=False)
     report = _StudyReport(study, colour_by, options)
     target = check_page_outputs(out, static=options.static, force=force)
-    makers = report.makers()
-    with track(progress, "report: sections", total=len(makers), unit="sections") as task:
-        sections = make_sections(makers, task)
-        page = render_page(
-            "study.html.j2",
-            f"Study report: {study.title}",
-            sections,
-            counts=report.counts,
-            partial=report.partial,
-        )
-    write_page(target, page, sections, static=options.static, force=force, progress=progress)
+    publish_page(
+        target,
+        "study.html.j2",
+        f"Study report: {study.title}",
+        report.makers(),
+        static=options.static,
+        force=force,
+        progress=progress,
+        counts=report.counts,
+        partial=report.partial,
+    )
     return target
